@@ -1,0 +1,205 @@
+//! WGS-84 geodesy: geodetic ↔ ECEF ↔ local East-North-Up about a datum (paper §3.1, ref. [9]).
+//!
+//! Geodetic ↔ ECEF uses the `map_3d` crate; the ENU rotation is precomputed once per [`Datum`]
+//! because it runs on every solution at up to 1 kHz.
+
+use map_3d::Ellipsoid;
+
+/// Standard gravity, m/s² (used to remove gravity from the IMU's forward specific force).
+pub const GRAVITY_MPS2: f64 = 9.80665;
+
+/// Geodetic → ECEF. Angles in degrees, height and result in metres.
+pub fn geodetic_to_ecef(lat_deg: f64, lon_deg: f64, height_m: f64) -> [f64; 3] {
+    let (x, y, z) = map_3d::geodetic2ecef(
+        lat_deg.to_radians(),
+        lon_deg.to_radians(),
+        height_m,
+        Ellipsoid::WGS84,
+    );
+    [x, y, z]
+}
+
+/// ECEF → geodetic: `(lat_deg, lon_deg, height_m)`.
+pub fn ecef_to_geodetic(ecef_m: [f64; 3]) -> (f64, f64, f64) {
+    let (lat, lon, h) = map_3d::ecef2geodetic(ecef_m[0], ecef_m[1], ecef_m[2], Ellipsoid::WGS84);
+    (lat.to_degrees(), lon.to_degrees(), h)
+}
+
+/// The origin of the local ENU frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Datum {
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Longitude, degrees.
+    pub lon_deg: f64,
+    /// Ellipsoidal height, m.
+    pub height_m: f64,
+    ecef0_m: [f64; 3],
+    /// Rows: east, north, up unit vectors in ECEF.
+    rot: [[f64; 3]; 3],
+}
+
+impl Datum {
+    /// A datum at the given WGS-84 point.
+    pub fn new(lat_deg: f64, lon_deg: f64, height_m: f64) -> Self {
+        let (sp, cp) = lat_deg.to_radians().sin_cos();
+        let (sl, cl) = lon_deg.to_radians().sin_cos();
+        Self {
+            lat_deg,
+            lon_deg,
+            height_m,
+            ecef0_m: geodetic_to_ecef(lat_deg, lon_deg, height_m),
+            rot: [
+                [-sl, cl, 0.0],
+                [-sp * cl, -sp * sl, cp],
+                [cp * cl, cp * sl, sp],
+            ],
+        }
+    }
+
+    /// ECEF → ENU about this datum, m.
+    pub fn ecef_to_enu(&self, ecef_m: [f64; 3]) -> [f64; 3] {
+        let d = [
+            ecef_m[0] - self.ecef0_m[0],
+            ecef_m[1] - self.ecef0_m[1],
+            ecef_m[2] - self.ecef0_m[2],
+        ];
+        let r = &self.rot;
+        [
+            r[0][0] * d[0] + r[0][1] * d[1] + r[0][2] * d[2],
+            r[1][0] * d[0] + r[1][1] * d[1] + r[1][2] * d[2],
+            r[2][0] * d[0] + r[2][1] * d[1] + r[2][2] * d[2],
+        ]
+    }
+
+    /// ENU about this datum → ECEF, m.
+    pub fn enu_to_ecef(&self, enu_m: [f64; 3]) -> [f64; 3] {
+        let r = &self.rot;
+        let mut out = self.ecef0_m;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += r[0][i] * enu_m[0] + r[1][i] * enu_m[1] + r[2][i] * enu_m[2];
+        }
+        out
+    }
+
+    /// Geodetic (degrees, m) → ENU, m.
+    pub fn geodetic_to_enu(&self, lat_deg: f64, lon_deg: f64, height_m: f64) -> [f64; 3] {
+        self.ecef_to_enu(geodetic_to_ecef(lat_deg, lon_deg, height_m))
+    }
+
+    /// ENU, m → geodetic `(lat_deg, lon_deg, height_m)`.
+    pub fn enu_to_geodetic(&self, enu_m: [f64; 3]) -> (f64, f64, f64) {
+        ecef_to_geodetic(self.enu_to_ecef(enu_m))
+    }
+
+    /// Rotate an ECEF vector (e.g. a velocity) into ENU.
+    pub fn rotate_ecef_to_enu(&self, v: [f64; 3]) -> [f64; 3] {
+        let r = &self.rot;
+        [
+            r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
+            r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
+            r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+        ]
+    }
+}
+
+/// Wrap an angle to (−π, π].
+pub fn wrap_pi(a_rad: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let mut a = a_rad % TAU;
+    if a > PI {
+        a -= TAU;
+    } else if a <= -PI {
+        a += TAU;
+    }
+    a
+}
+
+/// ENU yaw (from East, CCW, rad) → heading from North, clockwise, degrees in [0, 360).
+pub fn yaw_to_heading_deg(yaw_rad: f64) -> f64 {
+    let h = (90.0 - yaw_rad.to_degrees()).rem_euclid(360.0);
+    if h >= 360.0 { 0.0 } else { h }
+}
+
+/// Heading from North, clockwise, degrees → ENU yaw (from East, CCW), rad in (−π, π].
+pub fn heading_deg_to_yaw(heading_deg: f64) -> f64 {
+    wrap_pi((90.0 - heading_deg).to_radians())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use proptest::prelude::*;
+
+    /// Published point: RTKLIB / NIMA convention check. The equator-prime meridian point is
+    /// (a, 0, 0); the north pole is (0, 0, b).
+    #[test]
+    fn published_points() {
+        let p = geodetic_to_ecef(0.0, 0.0, 0.0);
+        assert_abs_diff_eq!(p[0], 6_378_137.0, epsilon = 1e-6);
+        assert_abs_diff_eq!(p[1], 0.0, epsilon = 1e-6);
+        let p = geodetic_to_ecef(90.0, 0.0, 0.0);
+        assert_abs_diff_eq!(p[2], 6_356_752.314_245, epsilon = 1e-3);
+        // Vectors from protocols.md §5.4 (computed from the RTKLIB formulas; the second is
+        // cross-checked there against a NovAtel BESTXYZ of the same receiver).
+        let cases = [
+            (32.59535912622, -85.29567789741, 170.7777, [441_145.5888, -5_360_805.7472, 3_416_329.2888], 1e-3),
+            (51.11636418888, -114.03832502118, 1048.6808, [-1_634_531.288938, -3_664_618.438283, 4_942_497.547746], 1e-5),
+        ];
+        for (lat, lon, h, xyz, tol) in cases {
+            let p = geodetic_to_ecef(lat, lon, h);
+            for i in 0..3 {
+                assert_abs_diff_eq!(p[i], xyz[i], epsilon = tol);
+            }
+        }
+    }
+
+    #[test]
+    fn enu_axes() {
+        let d = Datum::new(48.0, 11.0, 500.0);
+        // 0.001° north is ≈ 111.2 m north and nothing east.
+        let enu = d.geodetic_to_enu(48.001, 11.0, 500.0);
+        assert_abs_diff_eq!(enu[0], 0.0, epsilon = 1e-6);
+        assert_abs_diff_eq!(enu[1], 111.2, epsilon = 0.2);
+        // 0.001° east at 48° is ≈ 74.6 m east.
+        let enu = d.geodetic_to_enu(48.0, 11.001, 500.0);
+        assert_abs_diff_eq!(enu[0], 74.6, epsilon = 0.2);
+        assert_abs_diff_eq!(enu[1], 0.0, epsilon = 1e-3);
+    }
+
+    #[test]
+    fn heading_conventions() {
+        assert_abs_diff_eq!(yaw_to_heading_deg(0.0), 90.0); // facing East
+        assert_abs_diff_eq!(yaw_to_heading_deg(std::f64::consts::FRAC_PI_2), 0.0); // North
+        assert_abs_diff_eq!(yaw_to_heading_deg(-std::f64::consts::FRAC_PI_2), 180.0); // South
+        assert_abs_diff_eq!(heading_deg_to_yaw(270.0), std::f64::consts::PI); // West
+        assert_abs_diff_eq!(wrap_pi(3.0 * std::f64::consts::PI), std::f64::consts::PI);
+        assert_abs_diff_eq!(wrap_pi(-std::f64::consts::PI), std::f64::consts::PI);
+    }
+
+    proptest! {
+        #[test]
+        fn geodetic_ecef_round_trip(lat in -89.9f64..89.9, lon in -180.0f64..180.0, h in -100.0f64..10_000.0) {
+            let (la, lo, hh) = ecef_to_geodetic(geodetic_to_ecef(lat, lon, h));
+            prop_assert!((la - lat).abs() < 1e-9);
+            prop_assert!((wrap_pi((lo - lon).to_radians())).abs() < 1e-9);
+            prop_assert!((hh - h).abs() < 1e-4);
+        }
+
+        #[test]
+        fn enu_round_trip(lat in -80.0f64..80.0, lon in -180.0f64..180.0,
+                          e in -5000.0f64..5000.0, n in -5000.0f64..5000.0, u in -50.0f64..50.0) {
+            let d = Datum::new(lat, lon, 100.0);
+            let (la, lo, h) = d.enu_to_geodetic([e, n, u]);
+            let back = d.geodetic_to_enu(la, lo, h);
+            prop_assert!((back[0] - e).abs() < 1e-4 && (back[1] - n).abs() < 1e-4 && (back[2] - u).abs() < 1e-4);
+        }
+
+        #[test]
+        fn heading_yaw_inverse(h in 0.0f64..359.999) {
+            let back = yaw_to_heading_deg(heading_deg_to_yaw(h));
+            prop_assert!((back - h).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,172 @@
+//! The fused output: one [`Solution`] per output epoch.
+//!
+//! Position is given twice: local ENU about the datum and WGS-84 geodetic. Heading is given in both
+//! conventions: `yaw_rad` (ENU, from East, counter-clockwise) and `heading_deg` (from true North,
+//! clockwise, 0..360).
+
+use serde::{Deserialize, Serialize};
+
+/// Solution status, in order of decreasing trust.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Position and heading are aided by a recent accepted GNSS fix.
+    GpsAided,
+    /// No accepted GNSS fix for `outage_s`; position comes from dead reckoning.
+    DeadReckoning,
+    /// A sensor the dead reckoning needs is missing (e.g. odometer silent: IMU-integrated speed),
+    /// or the heading is not yet observable; output is usable with care.
+    Degraded,
+    /// Not initialised, or dead reckoning is impossible.
+    #[default]
+    Invalid,
+}
+
+impl Status {
+    /// Wire code (UDP packet, CSV).
+    pub fn code(self) -> u8 {
+        match self {
+            Status::GpsAided => 0,
+            Status::DeadReckoning => 1,
+            Status::Degraded => 2,
+            Status::Invalid => 3,
+        }
+    }
+}
+
+/// Counters of measurements that were not fused, since start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct RejectCounts {
+    /// GNSS positions rejected by the chi-square gate or by staged re-acquisition.
+    pub gnss_position: u32,
+    /// GNSS courses rejected by the chi-square gate.
+    pub gnss_course: u32,
+    /// GNSS speeds rejected by the gate (odometer scale estimator).
+    pub gnss_speed: u32,
+    /// Samples with a non-finite number.
+    pub non_finite: u32,
+    /// Samples older than the reorder window / state history (too late to use).
+    pub too_late: u32,
+}
+
+/// One fused output epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Solution {
+    /// Epoch of this solution, s (measurement time axis).
+    pub t_s: f64,
+    /// East of the datum, m.
+    pub east_m: f64,
+    /// North of the datum, m.
+    pub north_m: f64,
+    /// Up of the datum, m (from the last GNSS height; dead reckoning is planar).
+    pub up_m: f64,
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Longitude, degrees.
+    pub lon_deg: f64,
+    /// Ellipsoidal height, m.
+    pub height_m: f64,
+    /// Forward speed, m/s.
+    pub speed_mps: f64,
+    /// Forward acceleration, m/s².
+    pub accel_mps2: f64,
+    /// ENU yaw, rad, from East counter-clockwise, wrapped to (−π, π].
+    pub yaw_rad: f64,
+    /// Heading from true North, clockwise, degrees in [0, 360).
+    pub heading_deg: f64,
+    /// Yaw rate, rad/s, counter-clockwise positive.
+    pub yaw_rate_radps: f64,
+    /// Pitch from the IMU, rad (0 when no IMU attitude).
+    pub pitch_rad: f64,
+    /// Roll from the IMU, rad (0 when no IMU attitude).
+    pub roll_rad: f64,
+    /// 1σ east, m.
+    pub sigma_east_m: f64,
+    /// 1σ north, m.
+    pub sigma_north_m: f64,
+    /// East-north covariance, m².
+    pub cov_en_m2: f64,
+    /// 1σ up, m.
+    pub sigma_up_m: f64,
+    /// 1σ speed, m/s.
+    pub sigma_speed_mps: f64,
+    /// 1σ acceleration, m/s².
+    pub sigma_accel_mps2: f64,
+    /// 1σ yaw, rad.
+    pub sigma_yaw_rad: f64,
+    /// 1σ yaw rate, rad/s.
+    pub sigma_yaw_rate_radps: f64,
+    /// Status.
+    pub status: Status,
+    /// Seconds since the last accepted GNSS fix (0 when aided).
+    pub outage_s: f64,
+    /// Bit per [`crate::SensorKind`]: 1 = healthy (seen within its timeout).
+    pub health_mask: u8,
+    /// Counters of unused measurements.
+    pub rejected: RejectCounts,
+    /// Size of the last re-acquisition reset (filter jump when GNSS came back), m.
+    pub last_reset_m: f64,
+    /// Current estimate of the online gyro bias, rad/s (extended mode; 0 in paper mode).
+    pub gyro_bias_radps: f64,
+    /// Current odometer scale factor applied.
+    pub odometer_scale: f64,
+}
+
+impl Solution {
+    /// CSV header matching [`Solution::write_csv_row`].
+    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,last_reset_m,gyro_bias_radps,odometer_scale";
+
+    /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting, so the
+    /// text is bit-exact and deterministic.
+    pub fn write_csv_row(&self, out: &mut String) {
+        use std::fmt::Write;
+        let r = &self.rejected;
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.t_s,
+            self.east_m,
+            self.north_m,
+            self.up_m,
+            self.lat_deg,
+            self.lon_deg,
+            self.height_m,
+            self.speed_mps,
+            self.accel_mps2,
+            self.yaw_rad,
+            self.heading_deg,
+            self.yaw_rate_radps,
+            self.pitch_rad,
+            self.roll_rad,
+            self.sigma_east_m,
+            self.sigma_north_m,
+            self.cov_en_m2,
+            self.sigma_up_m,
+            self.sigma_speed_mps,
+            self.sigma_accel_mps2,
+            self.sigma_yaw_rad,
+            self.sigma_yaw_rate_radps,
+            status_name(self.status),
+            self.outage_s,
+            self.health_mask,
+            r.gnss_position,
+            r.gnss_course,
+            r.gnss_speed,
+            r.non_finite,
+            r.too_late,
+            self.last_reset_m,
+            self.gyro_bias_radps,
+            self.odometer_scale,
+        );
+    }
+}
+
+/// Status as written in CSV.
+pub fn status_name(s: Status) -> &'static str {
+    match s {
+        Status::GpsAided => "gps_aided",
+        Status::DeadReckoning => "dead_reckoning",
+        Status::Degraded => "degraded",
+        Status::Invalid => "invalid",
+    }
+}
