@@ -1,0 +1,370 @@
+//! The daemon's configuration: which devices to read, where to send the pose, what to record.
+//!
+//! It is one TOML file. The estimator's own settings (the core [`landfix_core::config::Config`])
+//! sit in its `[estimator]` table, so one file describes the whole vehicle:
+//!
+//! ```toml
+//! [[serial]]                       # one table per RS-232 / USB-serial device
+//! name = "gps"
+//! path = "/dev/serial/by-id/usb-NovAtel-if00"
+//! baud = 115200
+//! format = "novatel_binary"        # a landfix-proto format name
+//! init = ["log bestposb ontime 0.05", "log bestvelb ontime 0.05"]
+//! latency_s = 0.0                  # transport latency subtracted from arrival time
+//! timeout_s = 0.5                  # silent longer than this => unhealthy
+//!
+//! [[can]]                          # vehicle speed over CAN
+//! name = "odo"
+//! source = "socketcan"             # or "slcan" (path + baud) or "candump_log" (file)
+//! interface = "can0"
+//! dbc = "/etc/landfix/vehicle.dbc"
+//! message = "SPEED"
+//! signal = "SPEED"
+//! latency_s = 0.02
+//!
+//! [udp]
+//! destinations = ["192.0.2.10:5600"]   # the command platform; loopback in tests
+//! rate_hz = 100.0
+//!
+//! [nmea]                            # optional
+//! destinations = ["127.0.0.1:10110"]
+//!
+//! [record]                          # optional; `landfix run --record FILE` overrides
+//! path = "/var/lib/landfix/drive.mcap"
+//!
+//! [estimator]                       # landfix-core Config, same keys as `landfix config`
+//! ```
+//!
+//! Nothing here opens a listening port: every network entry is a destination.
+
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+/// Whole daemon configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// Serial devices (GPS, FOG, IMU, …).
+    #[serde(default)]
+    pub serial: Vec<SerialDevice>,
+    /// CAN speed sources.
+    #[serde(default)]
+    pub can: Vec<CanDevice>,
+    /// Binary pose packet output.
+    #[serde(default)]
+    pub udp: UdpOutput,
+    /// Optional NMEA 0183 output (GGA, RMC, VTG, HDT).
+    #[serde(default)]
+    pub nmea: Option<TextOutput>,
+    /// Optional JSON Lines output (one solution per datagram), for debugging.
+    #[serde(default)]
+    pub jsonl: Option<TextOutput>,
+    /// Optional recording.
+    #[serde(default)]
+    pub record: Option<RecordConfig>,
+    /// Queue sizes.
+    #[serde(default)]
+    pub queues: QueueConfig,
+    /// The estimator configuration (landfix-core `Config` as a TOML table).
+    #[serde(default)]
+    pub estimator: Option<toml::Table>,
+}
+
+/// One serial device.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialDevice {
+    /// Name used in logs, health and the recording's channel topic (`/raw/NAME`).
+    pub name: String,
+    /// Device path (a stable `/dev/serial/by-id/...` symlink is best: it survives replugging).
+    pub path: PathBuf,
+    /// Baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Wire format name understood by landfix-proto.
+    pub format: String,
+    /// Lines written to the device after every (re)open, each followed by CR LF.
+    #[serde(default)]
+    pub init: Vec<String>,
+    /// Transport latency, s: subtracted from the arrival time to get the measurement epoch for
+    /// devices without their own time stamps, and the minimum latency of GPS messages.
+    #[serde(default)]
+    pub latency_s: f64,
+    /// Silence longer than this marks the device's sensors unhealthy, s.
+    #[serde(default = "default_timeout_s")]
+    pub timeout_s: f64,
+}
+
+/// Where CAN frames come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CanSource {
+    /// A Linux SocketCAN interface (`interface`).
+    Socketcan,
+    /// An slcan (Lawicel ASCII) adapter on a serial device (`path`, `baud`).
+    Slcan,
+    /// A candump `-L` log file (`file`), replayed at `log_rate` × real time (0 = as fast as
+    /// possible). For tests and bench runs.
+    CandumpLog,
+}
+
+/// One CAN speed source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanDevice {
+    /// Name (logs, health, recording topic).
+    pub name: String,
+    /// Source kind.
+    pub source: CanSource,
+    /// SocketCAN interface, e.g. `can0`.
+    #[serde(default)]
+    pub interface: Option<String>,
+    /// slcan serial device.
+    #[serde(default)]
+    pub path: Option<PathBuf>,
+    /// slcan baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// candump log file.
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// candump replay speed factor (1 = real time, 0 = as fast as possible).
+    #[serde(default = "one")]
+    pub log_rate: f64,
+    /// DBC file describing the speed signal.
+    pub dbc: PathBuf,
+    /// DBC message name carrying the speed.
+    pub message: String,
+    /// DBC signal name of the speed.
+    pub signal: String,
+    /// Transport latency subtracted from the arrival time, s.
+    #[serde(default)]
+    pub latency_s: f64,
+    /// Silence timeout, s.
+    #[serde(default = "default_timeout_s")]
+    pub timeout_s: f64,
+}
+
+/// Binary pose output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UdpOutput {
+    /// Destinations (one datagram each per solution).
+    #[serde(default)]
+    pub destinations: Vec<SocketAddr>,
+    /// Output rate, Hz (sets the estimator's output rate).
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// Local address to send from (default: any, ephemeral port; this is not a listening port).
+    #[serde(default)]
+    pub bind: Option<SocketAddr>,
+    /// Heartbeat: with no new solution for this long, resend the last one flagged stale with
+    /// status invalid, s (0 disables).
+    #[serde(default = "default_heartbeat_s")]
+    pub heartbeat_s: f64,
+}
+
+impl Default for UdpOutput {
+    fn default() -> Self {
+        Self {
+            destinations: Vec::new(),
+            rate_hz: default_rate_hz(),
+            bind: None,
+            heartbeat_s: default_heartbeat_s(),
+        }
+    }
+}
+
+/// A text output over UDP (NMEA or JSON Lines).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TextOutput {
+    /// Destinations.
+    pub destinations: Vec<SocketAddr>,
+    /// Send every n-th solution (1 = all).
+    #[serde(default = "one_u32")]
+    pub decimate: u32,
+}
+
+/// Recording settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordConfig {
+    /// Output MCAP file.
+    pub path: PathBuf,
+    /// Close a chunk (making it durable) at least this often, s.
+    #[serde(default = "default_flush_s")]
+    pub flush_s: f64,
+}
+
+/// Queue capacities (messages).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QueueConfig {
+    /// Readers → estimator. Overflow drops the newest chunk for the estimator (counted); the
+    /// recorder still gets it.
+    #[serde(default = "default_est_q")]
+    pub estimator: usize,
+    /// Readers and estimator → recorder. Overflow means the disk cannot keep up (logged as an
+    /// error, counted, flagged in the packet).
+    #[serde(default = "default_rec_q")]
+    pub recorder: usize,
+}
+
+impl Default for QueueConfig {
+    fn default() -> Self {
+        Self {
+            estimator: default_est_q(),
+            recorder: default_rec_q(),
+        }
+    }
+}
+
+/// True for a finite number > 0 (false for NaN).
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+fn default_baud() -> u32 {
+    115_200
+}
+fn default_timeout_s() -> f64 {
+    0.5
+}
+fn default_rate_hz() -> f64 {
+    100.0
+}
+fn default_heartbeat_s() -> f64 {
+    0.1
+}
+fn default_flush_s() -> f64 {
+    1.0
+}
+fn one() -> f64 {
+    1.0
+}
+fn one_u32() -> u32 {
+    1
+}
+// 4096 chunks ≈ 4 s of all sensors at the paper's rates (1000+50+20+10 Hz).
+fn default_est_q() -> usize {
+    4096
+}
+// 65536 chunks ≈ 60 s of input: a disk stall of a minute loses nothing.
+fn default_rec_q() -> usize {
+    65_536
+}
+
+/// A configuration error.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// TOML syntax or schema error.
+    #[error("daemon config: {0}")]
+    Toml(#[from] toml::de::Error),
+    /// A value that parses but cannot work.
+    #[error("daemon config: {0}")]
+    Invalid(String),
+}
+
+impl DaemonConfig {
+    /// Parse and validate.
+    pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
+        let c: DaemonConfig = toml::from_str(s)?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Check what serde cannot: unique names, required fields per CAN source, positive rates.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError::Invalid(m));
+        let mut names = std::collections::BTreeSet::new();
+        for n in self
+            .serial
+            .iter()
+            .map(|d| &d.name)
+            .chain(self.can.iter().map(|d| &d.name))
+        {
+            if n.is_empty() || !names.insert(n.clone()) {
+                return bad(format!("device name {n:?} empty or used twice"));
+            }
+        }
+        for d in &self.serial {
+            if d.baud == 0 || !positive(d.timeout_s) || !d.latency_s.is_finite() {
+                return bad(format!("serial {:?}: baud, timeout_s, latency_s", d.name));
+            }
+        }
+        for d in &self.can {
+            let ok = match d.source {
+                CanSource::Socketcan => d.interface.is_some(),
+                CanSource::Slcan => d.path.is_some(),
+                CanSource::CandumpLog => d.file.is_some() && d.log_rate >= 0.0,
+            };
+            if !ok || !positive(d.timeout_s) || !d.latency_s.is_finite() {
+                return bad(format!(
+                    "can {:?}: source {:?} needs interface/path/file; timeout_s > 0",
+                    d.name, d.source
+                ));
+            }
+        }
+        if !(self.udp.rate_hz > 0.0 && self.udp.rate_hz <= 1000.0) {
+            return bad(format!("udp.rate_hz {} not in (0, 1000]", self.udp.rate_hz));
+        }
+        if self.queues.estimator == 0 || self.queues.recorder == 0 {
+            return bad("queue sizes must be > 0".into());
+        }
+        Ok(())
+    }
+
+    /// Number of input sources (serial + CAN); source ids are serial first, then CAN.
+    pub fn n_sources(&self) -> usize {
+        self.serial.len() + self.can.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn doc_example_parses() {
+        let src = r#"
+[[serial]]
+name = "gps"
+path = "/dev/ttyUSB0"
+format = "novatel_binary"
+init = ["log bestposb ontime 0.05"]
+
+[[can]]
+name = "odo"
+source = "candump_log"
+file = "x.log"
+dbc = "v.dbc"
+message = "SPEED"
+signal = "SPEED"
+
+[udp]
+destinations = ["127.0.0.1:5600"]
+
+[estimator]
+mode = "paper"
+"#;
+        let c = DaemonConfig::from_toml_str(src).unwrap();
+        assert_eq!(c.serial[0].baud, 115_200);
+        assert_eq!(c.serial[0].init.len(), 1);
+        assert_eq!(c.can[0].source, CanSource::CandumpLog);
+        assert_eq!(c.udp.rate_hz, 100.0);
+        assert!(c.estimator.is_some());
+        assert!(c.record.is_none());
+    }
+
+    #[test]
+    fn rejects_bad_configs() {
+        assert!(DaemonConfig::from_toml_str("[udp]\nrate_hz = 0.0\n").is_err());
+        assert!(DaemonConfig::from_toml_str("bogus = 1\n").is_err());
+        let dup = "[[serial]]\nname='a'\npath='/x'\nformat='nmea'\n[[serial]]\nname='a'\npath='/y'\nformat='nmea'\n";
+        assert!(DaemonConfig::from_toml_str(dup).is_err());
+        let can = "[[can]]\nname='o'\nsource='socketcan'\ndbc='d'\nmessage='m'\nsignal='s'\n";
+        assert!(DaemonConfig::from_toml_str(can).is_err());
+    }
+}

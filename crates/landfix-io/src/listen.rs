@@ -1,0 +1,126 @@
+//! The receiving side of the pose packet, for `landfix listen ADDR` and for tests: bind, decode,
+//! verify CRCs, count sequence gaps.
+
+use crate::pose_packet::{PacketError, PosePacket, SequenceTracker};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+/// Totals of a listening session.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ListenStats {
+    /// Valid packets and their sequence accounting.
+    pub seq: SequenceTracker,
+    /// Datagrams that failed to decode (bad CRC, magic, length).
+    pub invalid: u64,
+    /// Of which CRC failures.
+    pub crc_errors: u64,
+}
+
+/// What one received datagram turned out to be.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Received {
+    /// A valid packet and how many were missing just before it.
+    Packet {
+        /// The packet.
+        packet: PosePacket,
+        /// Sequence gap before it.
+        gap: u32,
+        /// Receive time since listening started.
+        at: Duration,
+    },
+    /// A datagram that is not a valid packet.
+    Invalid(PacketError),
+}
+
+/// Listen on `addr` until `max_packets` valid packets arrived, `idle` passed without any datagram,
+/// or `on_datagram` returns false.
+pub fn listen(
+    addr: SocketAddr,
+    max_packets: Option<u64>,
+    idle: Option<Duration>,
+    mut on_datagram: impl FnMut(&Received) -> bool,
+) -> std::io::Result<ListenStats> {
+    let sock = UdpSocket::bind(addr)?;
+    listen_on(&sock, max_packets, idle, &mut on_datagram)
+}
+
+/// [`listen`] on an already bound socket.
+pub fn listen_on(
+    sock: &UdpSocket,
+    max_packets: Option<u64>,
+    idle: Option<Duration>,
+    on_datagram: &mut impl FnMut(&Received) -> bool,
+) -> std::io::Result<ListenStats> {
+    sock.set_read_timeout(idle)?;
+    let start = Instant::now();
+    let mut stats = ListenStats::default();
+    let mut buf = vec![0u8; 65_536];
+    while max_packets.is_none_or(|m| stats.seq.received < m) {
+        let n = match sock.recv(&mut buf) {
+            Ok(n) => n,
+            Err(e)
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut =>
+            {
+                break;
+            }
+            Err(e) => return Err(e),
+        };
+        let r = match PosePacket::decode(&buf[..n]) {
+            Ok(p) => {
+                let gap = stats.seq.observe(p.sequence);
+                Received::Packet {
+                    packet: p,
+                    gap,
+                    at: start.elapsed(),
+                }
+            }
+            Err(e) => {
+                stats.invalid += 1;
+                if matches!(e, PacketError::BadCrc { .. }) {
+                    stats.crc_errors += 1;
+                }
+                Received::Invalid(e)
+            }
+        };
+        if !on_datagram(&r) {
+            break;
+        }
+    }
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_gaps_and_crc_errors() {
+        let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let dest = rx.local_addr().unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for seq in [0u32, 1, 2, 5, 6] {
+            let p = PosePacket {
+                sequence: seq,
+                ..PosePacket::default()
+            };
+            let mut b = p.encode();
+            if seq == 2 {
+                b[20] ^= 1; // corrupt one
+            }
+            tx.send_to(&b, dest).unwrap();
+        }
+        tx.send_to(b"hello", dest).unwrap();
+        let mut seen = 0;
+        let st = listen_on(&rx, None, Some(Duration::from_millis(300)), &mut |_| {
+            seen += 1;
+            true
+        })
+        .unwrap();
+        assert_eq!(seen, 6);
+        assert_eq!(st.seq.received, 4);
+        assert_eq!(st.seq.missing, 3); // 2 (corrupt), 3, 4
+        assert_eq!(st.invalid, 2);
+        assert_eq!(st.crc_errors, 1);
+    }
+}

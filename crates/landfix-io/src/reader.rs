@@ -1,0 +1,354 @@
+//! Reader threads: one per input, stamping each read at once and never blocking.
+//!
+//! A reader does as little as possible: `read()` returns, the monotonic clock is read, the bytes
+//! get the next global read counter, and the [`Chunk`] is offered with `try_send` to the
+//! recorder queue and to the estimator queue. A full queue drops that one chunk *for that
+//! consumer only* and counts it ([`SourceCounters`]); the reader goes straight back to reading,
+//! so a stalled estimator or a slow disk can never make it miss bytes from the device.
+//!
+//! Serial devices vanish (USB unplug, cable, adapter reset): any read error other than a time-out
+//! closes the port, marks the source disconnected, and the reader retries `open` every
+//! `REOPEN_INTERVAL` until the path is back — a stable `/dev/serial/by-id/…` symlink makes that
+//! the same device. After each (re)open the init commands are sent again.
+
+use crate::health::SourceCounters;
+use crate::record::{Chunk, RecItem};
+use crate::time_map::MonoClock;
+use crossbeam_channel::{Sender, TrySendError};
+use std::io::{Read, Write};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::Duration;
+
+/// Time between attempts to reopen a vanished device.
+pub const REOPEN_INTERVAL: Duration = Duration::from_millis(100);
+/// Read time-out: bounds how long a reader takes to notice the stop flag.
+pub const READ_TIMEOUT: Duration = Duration::from_millis(50);
+
+/// What every reader shares with the daemon.
+#[derive(Clone)]
+pub struct ReaderContext {
+    /// Source index.
+    pub source: u16,
+    /// Source name (logs).
+    pub name: String,
+    /// Clock for arrival stamps.
+    pub clock: MonoClock,
+    /// Global read counter.
+    pub seq: Arc<AtomicU32>,
+    /// Queue to the estimator.
+    pub estimator_tx: Sender<Chunk>,
+    /// Queue to the recorder, when recording.
+    pub recorder_tx: Option<Sender<RecItem>>,
+    /// Counters.
+    pub counters: Arc<SourceCounters>,
+    /// Set to stop.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl ReaderContext {
+    /// Stamp and dispatch one read. Never blocks.
+    pub fn dispatch(&self, bytes: &[u8]) {
+        let t_arrival_ns = self.clock.now_ns();
+        self.dispatch_at(bytes, t_arrival_ns);
+    }
+
+    /// Dispatch one read with a given arrival stamp.
+    pub fn dispatch_at(&self, bytes: &[u8], t_arrival_ns: u64) {
+        let chunk = Chunk {
+            source: self.source,
+            seq: self.seq.fetch_add(1, Ordering::Relaxed),
+            t_arrival_ns,
+            bytes: Arc::from(bytes),
+        };
+        let c = &self.counters;
+        c.chunks.fetch_add(1, Ordering::Relaxed);
+        c.bytes.fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        // Recorder first: its copy is the one that must not be lost.
+        if let Some(tx) = &self.recorder_tx {
+            match tx.try_send(RecItem::Raw(chunk.clone())) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) => {
+                    let n = c.recorder_overflow.fetch_add(1, Ordering::Relaxed);
+                    if n.is_power_of_two() {
+                        tracing::error!(source = %self.name, dropped = n + 1,
+                            "recorder queue full: the disk cannot keep up, raw bytes lost from the recording");
+                    }
+                }
+                Err(TrySendError::Disconnected(_)) => {}
+            }
+        }
+        match self.estimator_tx.try_send(chunk) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => {
+                let n = c.estimator_overflow.fetch_add(1, Ordering::Relaxed);
+                if n.is_power_of_two() {
+                    tracing::warn!(source = %self.name, dropped = n + 1,
+                        "estimator queue full: the estimator is behind, reads skipped (still recorded)");
+                }
+            }
+            Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// Serial port settings for a reader.
+#[derive(Debug, Clone)]
+pub struct SerialSpec {
+    /// Device path.
+    pub path: PathBuf,
+    /// Baud rate.
+    pub baud: u32,
+    /// Init lines, each sent followed by CR LF after every open.
+    pub init: Vec<String>,
+}
+
+fn open_serial(spec: &SerialSpec) -> Result<serialport::TTYPort, serialport::Error> {
+    let path = spec.path.to_string_lossy();
+    serialport::new(path, spec.baud)
+        .timeout(READ_TIMEOUT)
+        .data_bits(serialport::DataBits::Eight)
+        .parity(serialport::Parity::None)
+        .stop_bits(serialport::StopBits::One)
+        .flow_control(serialport::FlowControl::None)
+        .open_native()
+}
+
+/// Thread body of a serial reader: read until `stop`, reopening whenever the device vanishes.
+pub fn serial_reader(ctx: ReaderContext, spec: SerialSpec) {
+    let mut buf = vec![0u8; 4096];
+    let mut logged_missing = false;
+    while !ctx.stopped() {
+        let mut port = match open_serial(&spec) {
+            Ok(p) => p,
+            Err(e) => {
+                if !logged_missing {
+                    tracing::warn!(source = %ctx.name, path = %spec.path.display(), error = %e,
+                        "cannot open serial device; retrying");
+                    logged_missing = true;
+                }
+                std::thread::sleep(REOPEN_INTERVAL);
+                continue;
+            }
+        };
+        logged_missing = false;
+        ctx.counters.opens.fetch_add(1, Ordering::Relaxed);
+        ctx.counters.connected.store(true, Ordering::Relaxed);
+        tracing::info!(source = %ctx.name, path = %spec.path.display(), baud = spec.baud, "serial device open");
+        for line in &spec.init {
+            let mut l = line.clone().into_bytes();
+            l.extend_from_slice(b"\r\n");
+            if let Err(e) = port.write_all(&l) {
+                tracing::warn!(source = %ctx.name, error = %e, "init command not written");
+            }
+        }
+        let mut zero_reads = 0u32;
+        while !ctx.stopped() {
+            match port.read(&mut buf) {
+                Ok(0) => {
+                    // A hung-up tty reads 0 forever; a few in a row mean the device is gone.
+                    zero_reads += 1;
+                    if zero_reads > 3 {
+                        break;
+                    }
+                }
+                Ok(n) => {
+                    zero_reads = 0;
+                    ctx.dispatch(&buf[..n]);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    tracing::warn!(source = %ctx.name, error = %e, "serial device vanished; will reopen");
+                    break;
+                }
+            }
+        }
+        ctx.counters.connected.store(false, Ordering::Relaxed);
+        if !ctx.stopped() {
+            ctx.counters.vanished.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(REOPEN_INTERVAL);
+        }
+    }
+}
+
+/// Thread body of a candump-log source: replays the file's lines at `rate` × the log's own
+/// timing (0 = as fast as possible), one line per read, like a CAN socket delivering frames.
+/// Lines are passed on verbatim (the pipeline parses them), so out-of-order or malformed lines
+/// reach the decoder exactly as they are in the file.
+pub fn candump_log_reader(ctx: ReaderContext, text: String, rate: f64) {
+    ctx.counters.opens.fetch_add(1, Ordering::Relaxed);
+    ctx.counters.connected.store(true, Ordering::Relaxed);
+    let start = std::time::Instant::now();
+    let mut t0_log: Option<f64> = None;
+    for line in text.lines() {
+        if ctx.stopped() {
+            break;
+        }
+        if rate > 0.0
+            && let Some(t) = candump_time_s(line)
+        {
+            let t0 = *t0_log.get_or_insert(t);
+            // Pace by the log's clock; an out-of-order (earlier) stamp is sent at once.
+            let due = Duration::from_secs_f64(((t - t0) / rate).max(0.0));
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let mut l = line.as_bytes().to_vec();
+        l.push(b'\n');
+        ctx.dispatch(&l);
+    }
+    ctx.counters.connected.store(false, Ordering::Relaxed);
+}
+
+/// The `(sec.frac)` time stamp at the start of a candump line.
+fn candump_time_s(line: &str) -> Option<f64> {
+    let rest = line.trim_start().strip_prefix('(')?;
+    let end = rest.find(')')?;
+    rest[..end].parse().ok()
+}
+
+/// Thread body of a SocketCAN source: each frame becomes one candump-format line (arrival time
+/// stamped at `read_frame` return), so live CAN, candump logs and recordings share one decoder.
+pub fn socketcan_reader(ctx: ReaderContext, interface: String) {
+    use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket};
+    let mut logged = false;
+    while !ctx.stopped() {
+        let sock = match CanSocket::open(&interface) {
+            Ok(s) => s,
+            Err(e) => {
+                if !logged {
+                    tracing::warn!(source = %ctx.name, interface = %interface, error = %e,
+                        "cannot open CAN interface; retrying");
+                    logged = true;
+                }
+                std::thread::sleep(REOPEN_INTERVAL);
+                continue;
+            }
+        };
+        logged = false;
+        if let Err(e) = sock.set_read_timeout(READ_TIMEOUT) {
+            tracing::warn!(source = %ctx.name, error = %e, "cannot set CAN read time-out");
+        }
+        ctx.counters.opens.fetch_add(1, Ordering::Relaxed);
+        ctx.counters.connected.store(true, Ordering::Relaxed);
+        let mut line = String::with_capacity(64);
+        while !ctx.stopped() {
+            match sock.read_frame() {
+                Ok(frame) => {
+                    let t = ctx.clock.now_ns();
+                    line.clear();
+                    let id = frame.raw_id();
+                    let ext = frame.is_extended();
+                    let data = frame.data();
+                    format_candump_line(&mut line, t, &interface, id, ext, data);
+                    ctx.dispatch_at(line.as_bytes(), t);
+                }
+                Err(e)
+                    if e.kind() == std::io::ErrorKind::WouldBlock
+                        || e.kind() == std::io::ErrorKind::TimedOut => {}
+                Err(e) => {
+                    tracing::warn!(source = %ctx.name, error = %e, "CAN interface error; reopening");
+                    break;
+                }
+            }
+        }
+        ctx.counters.connected.store(false, Ordering::Relaxed);
+        if !ctx.stopped() {
+            ctx.counters.vanished.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(REOPEN_INTERVAL);
+        }
+    }
+}
+
+/// `(sec.usec) iface ID#DATA\n` as candump `-L` writes it.
+pub fn format_candump_line(
+    out: &mut String,
+    t_ns: u64,
+    iface: &str,
+    id: u32,
+    extended: bool,
+    data: &[u8],
+) {
+    use std::fmt::Write as _;
+    let _ = write!(
+        out,
+        "({}.{:06}) {} ",
+        t_ns / 1_000_000_000,
+        (t_ns % 1_000_000_000) / 1000,
+        iface
+    );
+    let _ = if extended {
+        write!(out, "{id:08X}#")
+    } else {
+        write!(out, "{id:03X}#")
+    };
+    for b in data {
+        let _ = write!(out, "{b:02X}");
+    }
+    out.push('\n');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candump_line_format() {
+        let mut s = String::new();
+        format_candump_line(
+            &mut s,
+            46_408_584_954_000,
+            "can0",
+            0xB4,
+            false,
+            &[0, 0, 0, 0, 0x1D, 0x0B, 0x7A, 0x5E],
+        );
+        assert_eq!(s, "(46408.584954) can0 0B4#000000001D0B7A5E\n");
+        assert_eq!(candump_time_s(&s), Some(46408.584954));
+        s.clear();
+        format_candump_line(&mut s, 0, "vcan0", 0x1234_5678, true, &[]);
+        assert_eq!(s, "(0.000000) vcan0 12345678#\n");
+    }
+
+    #[test]
+    fn full_queues_count_and_never_block() {
+        let (etx, _erx) = crossbeam_channel::bounded(2);
+        let (rtx, rrx) = crossbeam_channel::bounded(3);
+        let ctx = ReaderContext {
+            source: 0,
+            name: "t".into(),
+            clock: MonoClock::new(),
+            seq: Arc::new(AtomicU32::new(0)),
+            estimator_tx: etx,
+            recorder_tx: Some(rtx),
+            counters: Arc::new(SourceCounters::default()),
+            stop: Arc::new(AtomicBool::new(false)),
+        };
+        for _ in 0..10 {
+            ctx.dispatch(b"abc");
+        }
+        let c = ctx.counters.snapshot();
+        assert_eq!(c.chunks, 10);
+        assert_eq!(c.bytes, 30);
+        assert_eq!(c.estimator_overflow, 8);
+        assert_eq!(c.recorder_overflow, 7);
+        // The recorder got the first three, with consecutive counters and non-decreasing times.
+        let got: Vec<_> = rrx.try_iter().collect();
+        assert_eq!(got.len(), 3);
+        let seqs: Vec<u32> = got
+            .iter()
+            .map(|i| match i {
+                RecItem::Raw(c) => c.seq,
+                _ => unreachable!(),
+            })
+            .collect();
+        assert_eq!(seqs, vec![0, 1, 2]);
+    }
+}

@@ -1,0 +1,362 @@
+//! Lossless MCAP recording on its own thread with its own queue.
+//!
+//! What goes into the file (all `log_time`s are daemon-monotonic nanoseconds):
+//!
+//! | topic | encoding | one message per | payload |
+//! |---|---|---|---|
+//! | `/landfix/config` | `json` | recording (first) | [`RecordingHeader`]: daemon config TOML, DBC texts, source list |
+//! | `/raw/NAME` | `landfix.raw.v1` | read from device NAME | the bytes exactly as read; `sequence` = global read counter |
+//! | `/landfix/order` | `landfix.order.v1` | batch the estimator consumed | u32 LE read counters, in processing order |
+//! | `/landfix/solution` | `json` | solution | [`landfix_core::Solution`] as JSON (shortest round-trip floats) |
+//!
+//! Why an order channel: readers send every read to two queues — the recorder's and the
+//! estimator's — so a stalled estimator cannot cost recorded bytes. The two queues interleave
+//! sources differently, so the estimator reports the order in which it consumed reads; replay
+//! feeds the same reads in the same order through the same code and gets the same solutions.
+//! Reads the estimator never saw (its queue was full) are in the file but not in the order.
+//!
+//! Durability: the writer closes its current chunk (compressed, CRC'd) and flushes it to the
+//! OS every `flush_s` (1 s by default) and `fdatasync`s it, so after a `kill -9` or a power cut
+//! [`crate::mcap_replay`] reads everything up to the last complete chunk. A full recorder queue
+//! means the disk cannot keep up: it is counted, logged at error level, and flagged in every
+//! pose packet.
+
+use crate::IoError;
+use landfix_core::Solution;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Raw-bytes message encoding.
+pub const RAW_ENCODING: &str = "landfix.raw.v1";
+/// Order message encoding.
+pub const ORDER_ENCODING: &str = "landfix.order.v1";
+/// Config topic.
+pub const CONFIG_TOPIC: &str = "/landfix/config";
+/// Order topic.
+pub const ORDER_TOPIC: &str = "/landfix/order";
+/// Solution topic.
+pub const SOLUTION_TOPIC: &str = "/landfix/solution";
+/// Prefix of the raw topics.
+pub const RAW_PREFIX: &str = "/raw/";
+
+/// One read from one source: the unit that flows from readers to estimator and recorder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Chunk {
+    /// Source index (serial devices first, then CAN, in config order).
+    pub source: u16,
+    /// Global read counter (all sources), assigned by the reader.
+    pub seq: u32,
+    /// Monotonic arrival time, ns since daemon start.
+    pub t_arrival_ns: u64,
+    /// The bytes exactly as read.
+    pub bytes: Arc<[u8]>,
+}
+
+/// What the recorder thread writes.
+#[derive(Debug, Clone)]
+pub enum RecItem {
+    /// Bytes from a device.
+    Raw(Chunk),
+    /// Reads the estimator consumed, in order.
+    Order {
+        /// Time of the batch, ns.
+        t_ns: u64,
+        /// Read counters.
+        seqs: Vec<u32>,
+    },
+    /// A solution.
+    Solution {
+        /// Time it was produced, ns.
+        t_ns: u64,
+        /// The solution.
+        solution: Box<Solution>,
+    },
+}
+
+/// Everything replay needs to rebuild the pipeline, stored as the first message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingHeader {
+    /// Format version of the recording layout.
+    pub layout_version: u32,
+    /// The daemon configuration (TOML text, including `[estimator]`).
+    pub config_toml: String,
+    /// DBC file contents by the path named in the config.
+    pub dbc_files: BTreeMap<String, String>,
+    /// Source names in source-index order.
+    pub sources: Vec<String>,
+    /// Wall-clock time at daemon start, ns since the Unix epoch (for humans only).
+    pub wall_start_unix_ns: u64,
+}
+
+/// Shared recorder status.
+#[derive(Debug, Default)]
+pub struct RecorderStatus {
+    /// Messages written.
+    pub written: AtomicU64,
+    /// Items dropped because the queue was full (disk too slow) or after a write error.
+    pub dropped: AtomicU64,
+    /// A write error happened (the file may be incomplete from there on).
+    pub fault: AtomicBool,
+}
+
+/// Final report of the recorder thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecorderReport {
+    /// Messages written.
+    pub written: u64,
+    /// Items dropped.
+    pub dropped: u64,
+    /// Chunks closed.
+    pub flushes: u64,
+}
+
+/// A file that makes a flush durable: `flush()` = write out the buffer + `fdatasync`.
+struct DurableFile(BufWriter<File>);
+
+impl Write for DurableFile {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.write(b)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()?;
+        self.0.get_ref().sync_data()
+    }
+}
+
+impl Seek for DurableFile {
+    fn seek(&mut self, p: SeekFrom) -> std::io::Result<u64> {
+        self.0.seek(p)
+    }
+}
+
+/// The MCAP writer with the channel ids of one recording.
+pub struct McapRecorder {
+    w: mcap::Writer<DurableFile>,
+    raw_channels: Vec<u16>,
+    order_channel: u16,
+    solution_channel: u16,
+    order_seq: u32,
+    solution_seq: u32,
+    written: u64,
+}
+
+fn mcap_err(e: mcap::McapError) -> IoError {
+    IoError::Recording(e.to_string())
+}
+
+impl McapRecorder {
+    /// Create the file and write the header message (and make it durable at once).
+    pub fn create(
+        path: &Path,
+        header: &RecordingHeader,
+        formats: &[String],
+    ) -> Result<Self, IoError> {
+        let f = File::create(path).map_err(|e| IoError::Open(path.display().to_string(), e))?;
+        let opts = mcap::WriteOptions::new()
+            .profile("landfix")
+            .library(concat!("landfix-io ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Lz4))
+            // Chunks are closed by time (`flush_s`) long before they reach this size.
+            .chunk_size(Some(4 << 20));
+        let mut w = opts
+            .create(DurableFile(BufWriter::with_capacity(256 << 10, f)))
+            .map_err(mcap_err)?;
+        let none = BTreeMap::new();
+        let cfg = w
+            .add_channel(0, CONFIG_TOPIC, "json", &none)
+            .map_err(mcap_err)?;
+        let mut raw_channels = Vec::new();
+        for (i, name) in header.sources.iter().enumerate() {
+            let mut meta = BTreeMap::new();
+            meta.insert("source_id".to_string(), i.to_string());
+            if let Some(f) = formats.get(i) {
+                meta.insert("format".to_string(), f.clone());
+            }
+            let topic = format!("{RAW_PREFIX}{name}");
+            raw_channels.push(
+                w.add_channel(0, &topic, RAW_ENCODING, &meta)
+                    .map_err(mcap_err)?,
+            );
+        }
+        let order_channel = w
+            .add_channel(0, ORDER_TOPIC, ORDER_ENCODING, &none)
+            .map_err(mcap_err)?;
+        let solution_channel = w
+            .add_channel(0, SOLUTION_TOPIC, "json", &none)
+            .map_err(mcap_err)?;
+        let data = serde_json::to_vec(header).map_err(|e| IoError::Recording(e.to_string()))?;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cfg,
+                sequence: 0,
+                log_time: 0,
+                publish_time: 0,
+            },
+            &data,
+        )
+        .map_err(mcap_err)?;
+        w.flush().map_err(mcap_err)?;
+        Ok(Self {
+            w,
+            raw_channels,
+            order_channel,
+            solution_channel,
+            order_seq: 0,
+            solution_seq: 0,
+            written: 1,
+        })
+    }
+
+    /// Write one item.
+    pub fn write(&mut self, item: &RecItem) -> Result<(), IoError> {
+        let (channel_id, sequence, log_time, data): (u16, u32, u64, std::borrow::Cow<[u8]>) =
+            match item {
+                RecItem::Raw(c) => {
+                    let ch = *self
+                        .raw_channels
+                        .get(usize::from(c.source))
+                        .ok_or_else(|| {
+                            IoError::Recording(format!("unknown source {}", c.source))
+                        })?;
+                    (
+                        ch,
+                        c.seq,
+                        c.t_arrival_ns,
+                        std::borrow::Cow::Borrowed(&c.bytes[..]),
+                    )
+                }
+                RecItem::Order { t_ns, seqs } => {
+                    self.order_seq = self.order_seq.wrapping_add(1);
+                    let mut b = Vec::with_capacity(seqs.len() * 4);
+                    for s in seqs {
+                        b.extend_from_slice(&s.to_le_bytes());
+                    }
+                    (self.order_channel, self.order_seq, *t_ns, b.into())
+                }
+                RecItem::Solution { t_ns, solution } => {
+                    self.solution_seq = self.solution_seq.wrapping_add(1);
+                    let b = serde_json::to_vec(solution)
+                        .map_err(|e| IoError::Recording(e.to_string()))?;
+                    (self.solution_channel, self.solution_seq, *t_ns, b.into())
+                }
+            };
+        self.w
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence,
+                    log_time,
+                    publish_time: log_time,
+                },
+                &data,
+            )
+            .map_err(mcap_err)?;
+        self.written += 1;
+        Ok(())
+    }
+
+    /// Close the current chunk and make it durable.
+    pub fn flush(&mut self) -> Result<(), IoError> {
+        self.w.flush().map_err(mcap_err)
+    }
+
+    /// Write the summary and close the file.
+    pub fn finish(mut self) -> Result<u64, IoError> {
+        self.w.finish().map_err(mcap_err)?;
+        let mut inner = self.w.into_inner();
+        inner
+            .flush()
+            .map_err(|e| IoError::Recording(e.to_string()))?;
+        Ok(self.written)
+    }
+}
+
+/// Run the recorder loop until every sender is gone; the thread body of [`spawn_recorder`].
+pub fn recorder_loop(
+    mut rec: McapRecorder,
+    rx: crossbeam_channel::Receiver<RecItem>,
+    status: Arc<RecorderStatus>,
+    flush_every: Duration,
+) -> Result<RecorderReport, IoError> {
+    let mut last_flush = Instant::now();
+    let mut flushes = 0u64;
+    let mut failed = false;
+    loop {
+        let deadline = last_flush + flush_every;
+        match rx.recv_deadline(deadline) {
+            Ok(item) => {
+                if failed {
+                    status.dropped.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                match rec.write(&item) {
+                    Ok(()) => {
+                        status.written.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(e) => {
+                        tracing::error!(error = %e, "recording write failed; dropping the rest");
+                        status.fault.store(true, Ordering::Relaxed);
+                        status.dropped.fetch_add(1, Ordering::Relaxed);
+                        failed = true;
+                    }
+                }
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
+        }
+        if !failed && last_flush.elapsed() >= flush_every {
+            if let Err(e) = rec.flush() {
+                tracing::error!(error = %e, "recording flush failed");
+                status.fault.store(true, Ordering::Relaxed);
+                failed = true;
+            }
+            flushes += 1;
+            last_flush = Instant::now();
+        }
+    }
+    let written = status.written.load(Ordering::Relaxed);
+    let dropped = status.dropped.load(Ordering::Relaxed);
+    if !failed {
+        rec.finish()?;
+    }
+    Ok(RecorderReport {
+        written,
+        dropped,
+        flushes,
+    })
+}
+
+/// Start the recorder thread with a bounded queue of `capacity` items.
+pub fn spawn_recorder(
+    rec: McapRecorder,
+    capacity: usize,
+    flush_every: Duration,
+) -> Result<RecorderThread, IoError> {
+    let (tx, rx) = crossbeam_channel::bounded(capacity);
+    let status = Arc::new(RecorderStatus::default());
+    let st = status.clone();
+    let h = std::thread::Builder::new()
+        .name("landfix-recorder".into())
+        .spawn(move || recorder_loop(rec, rx, st, flush_every))?;
+    Ok(RecorderThread {
+        tx,
+        status,
+        join: h,
+    })
+}
+
+/// A running recorder.
+pub struct RecorderThread {
+    /// Queue into the recorder (clone one per producer).
+    pub tx: crossbeam_channel::Sender<RecItem>,
+    /// Live status.
+    pub status: Arc<RecorderStatus>,
+    /// Joins to the final report once every sender is dropped.
+    pub join: std::thread::JoinHandle<Result<RecorderReport, IoError>>,
+}
