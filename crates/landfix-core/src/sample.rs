@@ -344,7 +344,12 @@ mod tests {
 
     #[test]
     fn non_finite_detected() {
-        let s = Sample::at(1.0, SensorData::Odometer(OdometerSpeed { speed_mps: f64::NAN }));
+        let s = Sample::at(
+            1.0,
+            SensorData::Odometer(OdometerSpeed {
+                speed_mps: f64::NAN,
+            }),
+        );
         assert!(!s.is_finite());
         let s = Sample::at(f64::INFINITY, SensorData::Fog(FogAngle { angle_rad: 0.0 }));
         assert!(!s.is_finite());

@@ -47,6 +47,8 @@ pub struct RejectCounts {
     pub non_finite: u32,
     /// Samples older than the reorder window / state history (too late to use).
     pub too_late: u32,
+    /// Samples stamped in the future of their own arrival (broken clock), never fused.
+    pub bad_time: u32,
 }
 
 /// One fused output epoch.

@@ -1,0 +1,658 @@
+//! Configuration: every tunable of the estimator, with the paper's values as defaults.
+//!
+//! TOML, `deny_unknown_fields` everywhere so a typo is an error, and [`Config::validate`] checks
+//! every number (positive rates, thresholds in range, covariances symmetric positive definite) and
+//! names the offending key. `landfix config print-default` prints [`DEFAULT_CONFIG_TOML`], the
+//! documented default file; it parses to exactly `Config::default()` (tested).
+
+use serde::{Deserialize, Serialize};
+
+/// The documented default configuration file.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
+
+/// Which estimator variant runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The paper's filters as printed: 1-state heading KF, fixed static FOG drift compensation,
+    /// PDOP-scaled GPS noise, no gating, fixes applied at arrival.
+    Paper,
+    /// The paper plus online gyro bias and odometer scale, chi-square gating, staged re-acquisition,
+    /// latency compensation, zero-velocity updates and consider-covariance dead reckoning.
+    #[default]
+    Extended,
+}
+
+/// A 2×2 symmetric matrix written as `[[a, b], [b, d]]`.
+pub type Matrix2 = [[f64; 2]; 2];
+
+/// Top-level configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// `"extended"` (default) or `"paper"`.
+    pub mode: Mode,
+    /// Multi-rate engine.
+    pub engine: EngineConfig,
+    /// Speed Kalman filter (paper §4.1).
+    pub speed: SpeedConfig,
+    /// Odometer calibration and online scale (paper §3.4).
+    pub odometer: OdometerConfig,
+    /// MEMS IMU (paper §3.3).
+    pub imu: ImuConfig,
+    /// Fiber-optic gyro (paper §3.2).
+    pub fog: FogConfig,
+    /// Heading indirect Kalman filter (paper §4.2).
+    pub heading: HeadingConfig,
+    /// GNSS receiver (paper §3.1).
+    pub gnss: GnssConfig,
+    /// Position Kalman filter (paper §4.3).
+    pub position: PositionConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Extended,
+            engine: EngineConfig::default(),
+            speed: SpeedConfig::default(),
+            odometer: OdometerConfig::default(),
+            imu: ImuConfig::default(),
+            fog: FogConfig::default(),
+            heading: HeadingConfig::default(),
+            gnss: GnssConfig::default(),
+            position: PositionConfig::default(),
+        }
+    }
+}
+
+/// Multi-rate engine settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EngineConfig {
+    /// Solution output rate, Hz (default 100; up to the FOG rate).
+    pub output_rate_hz: f64,
+    /// Samples are held this long (by arrival time) so that out-of-order arrivals are re-sorted by
+    /// measurement time, s.
+    pub reorder_window_s: f64,
+    /// State history kept for measurements that arrive after their epoch (GNSS latency), s.
+    pub history_s: f64,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        Self {
+            output_rate_hz: 100.0,
+            reorder_window_s: 0.05,
+            history_s: 1.0,
+        }
+    }
+}
+
+/// Speed KF (§4.1): state [v, a], constant-acceleration model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpeedConfig {
+    /// Δa, the maximum change of acceleration per update period, m/s² (paper: 0.5).
+    pub max_accel_change_mps2: f64,
+    /// Extended mode scales Q by T / this period so that it does not depend on the odometer rate;
+    /// at this period Q equals the paper's eq. 6, s.
+    pub q_reference_period_s: f64,
+    /// Upper bound of the low-speed interval, m/s (paper: 4).
+    pub low_speed_max_mps: f64,
+    /// Upper bound of the normal-speed interval, m/s (paper: 10).
+    pub normal_speed_max_mps: f64,
+    /// R in the low-speed interval, [[σv², σva],[σva, σa²]] in (m/s)², m²/s³, (m/s²)².
+    pub r_low: Matrix2,
+    /// R in the normal-speed interval.
+    pub r_normal: Matrix2,
+    /// R in the high-speed interval.
+    pub r_high: Matrix2,
+    /// Initial 1σ of speed, m/s.
+    pub initial_sigma_speed_mps: f64,
+    /// Initial 1σ of acceleration, m/s².
+    pub initial_sigma_accel_mps2: f64,
+    /// With the odometer silent, speed is IMU-integrated for at most this long, then invalid, s.
+    pub imu_only_max_s: f64,
+}
+
+impl Default for SpeedConfig {
+    fn default() -> Self {
+        Self {
+            max_accel_change_mps2: 0.5,
+            q_reference_period_s: 0.1,
+            low_speed_max_mps: 4.0,
+            normal_speed_max_mps: 10.0,
+            r_low: [[0.044_102_5, 0.010_990_1], [0.010_990_1, 0.002_739_7]],
+            r_normal: [[0.003_103_7, 0.002_896_1], [0.002_896_1, 0.002_704_2]],
+            r_high: [[0.070, 0.013], [0.013, 0.0027]],
+            initial_sigma_speed_mps: 1.0,
+            initial_sigma_accel_mps2: 1.0,
+            imu_only_max_s: 5.0,
+        }
+    }
+}
+
+/// Odometer (§3.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdometerConfig {
+    /// Calibration coefficient while accelerating (true speed = coefficient × raw speed).
+    pub scale_accelerating: f64,
+    /// Calibration coefficient while decelerating.
+    pub scale_decelerating: f64,
+    /// |acceleration| above which the vehicle counts as accelerating / decelerating, m/s²;
+    /// in between the mean of the two coefficients is used.
+    pub accel_threshold_mps2: f64,
+    /// Extended mode: estimate both coefficients online against GNSS speed.
+    pub online_scale: bool,
+    /// Initial 1σ of each coefficient (relative).
+    pub scale_initial_sigma: f64,
+    /// Random walk of the coefficients, 1/√s.
+    pub scale_random_walk_per_sqrt_s: f64,
+    /// GNSS speed is compared with the odometer only above this speed, m/s.
+    pub scale_min_speed_mps: f64,
+    /// Raw speed below this counts as stopped (zero-velocity detection), m/s.
+    pub stopped_speed_mps: f64,
+    /// The vehicle must be stopped this long before a zero-velocity update, s.
+    pub stopped_min_duration_s: f64,
+    /// Silent longer than this → unhealthy, s.
+    pub timeout_s: f64,
+}
+
+impl Default for OdometerConfig {
+    fn default() -> Self {
+        Self {
+            scale_accelerating: 1.0,
+            scale_decelerating: 1.0,
+            accel_threshold_mps2: 0.1,
+            online_scale: true,
+            scale_initial_sigma: 0.03,
+            scale_random_walk_per_sqrt_s: 1e-4,
+            scale_min_speed_mps: 3.0,
+            stopped_speed_mps: 0.02,
+            stopped_min_duration_s: 0.3,
+            timeout_s: 0.5,
+        }
+    }
+}
+
+/// MEMS IMU (§3.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    /// Remove gravity from the forward specific force with the IMU's pitch.
+    pub remove_gravity_with_pitch: bool,
+    /// Gyro angle random walk (heading source when no FOG), rad/√s.
+    pub gyro_arw_rad_per_sqrt_s: f64,
+    /// Silent longer than this → unhealthy, s.
+    pub timeout_s: f64,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self {
+            remove_gravity_with_pitch: true,
+            gyro_arw_rad_per_sqrt_s: 0.003,
+            timeout_s: 0.2,
+        }
+    }
+}
+
+/// Fiber-optic gyro (§3.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FogConfig {
+    /// Static drift of the integrated angle, deg/s, in the FOG sample's counter-clockwise sense
+    /// (Table 1 mean: −0.00497; the paper's text "−0.050" is a typo). Subtracted before fusion.
+    pub static_drift_degps: f64,
+    /// Angle random walk, rad/√s.
+    pub arw_rad_per_sqrt_s: f64,
+    /// Silent longer than this → unhealthy and heading falls back to the IMU gyro, s.
+    pub timeout_s: f64,
+}
+
+impl Default for FogConfig {
+    fn default() -> Self {
+        Self {
+            static_drift_degps: -0.00497,
+            arw_rad_per_sqrt_s: 1.0e-4,
+            timeout_s: 0.05,
+        }
+    }
+}
+
+/// Heading indirect KF (§4.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HeadingConfig {
+    /// GNSS course is used only above this ground speed, m/s.
+    pub min_speed_for_course_mps: f64,
+    /// The first course initialises the heading only above this ground speed, m/s.
+    pub init_min_speed_mps: f64,
+    /// 1σ of the GNSS speed when the receiver does not give it; course σ ≈ σv / v, m/s.
+    pub course_sigma_speed_mps: f64,
+    /// Floor of the course 1σ (antenna motion, multipath), deg.
+    pub course_sigma_floor_deg: f64,
+    /// Extended: random walk of the residual gyro bias, rad/s/√s.
+    pub bias_random_walk_radps_per_sqrt_s: f64,
+    /// Extended: initial 1σ of the residual gyro bias, rad/s.
+    pub bias_initial_sigma_radps: f64,
+    /// Paper mode: random walk of the heading error (ε_drift + ε_noise of eq. 8), rad/√s.
+    pub paper_error_random_walk_rad_per_sqrt_s: f64,
+    /// Extended: chi-square gate on the course innovation (1 dof; 10.83 = 99.9 %).
+    pub gate_chi2: f64,
+    /// Extended: after this many consecutive rejected courses the heading is re-initialised.
+    pub max_consecutive_rejections: u32,
+    /// Fuse `heading` samples (AHRS / dual-antenna yaw) and initialise from them.
+    pub use_absolute_heading: bool,
+    /// 1σ of an absolute heading sample without its own σ, deg.
+    pub absolute_heading_sigma_deg: f64,
+    /// Silent longer than this → the absolute-heading sensor is unhealthy, s.
+    pub absolute_heading_timeout_s: f64,
+}
+
+impl Default for HeadingConfig {
+    fn default() -> Self {
+        Self {
+            min_speed_for_course_mps: 2.0,
+            init_min_speed_mps: 3.0,
+            course_sigma_speed_mps: 0.1,
+            course_sigma_floor_deg: 0.3,
+            bias_random_walk_radps_per_sqrt_s: 2.0e-6,
+            bias_initial_sigma_radps: 1.0e-3,
+            paper_error_random_walk_rad_per_sqrt_s: 2.0e-4,
+            gate_chi2: 10.83,
+            max_consecutive_rejections: 40,
+            use_absolute_heading: false,
+            absolute_heading_sigma_deg: 2.0,
+            absolute_heading_timeout_s: 1.0,
+        }
+    }
+}
+
+/// GNSS receiver (§3.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GnssConfig {
+    /// User-equivalent range error, 1σ: R = (PDOP·σ_UERE)²·I, m.
+    pub sigma_uere_m: f64,
+    /// PDOP assumed before any DOP has been received.
+    pub default_pdop: f64,
+    /// Extended: use the receiver's own position σ when it gives them.
+    pub use_receiver_sigma: bool,
+    /// No accepted fix for longer than this → dead reckoning, s.
+    pub outage_after_s: f64,
+    /// Silent longer than this → unhealthy, s.
+    pub timeout_s: f64,
+}
+
+impl Default for GnssConfig {
+    fn default() -> Self {
+        Self {
+            sigma_uere_m: 1.0,
+            default_pdop: 2.0,
+            use_receiver_sigma: true,
+            outage_after_s: 1.0,
+            timeout_s: 1.0,
+        }
+    }
+}
+
+/// A configured datum (origin of the local ENU frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatumConfig {
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Longitude, degrees.
+    pub lon_deg: f64,
+    /// Ellipsoidal height, m.
+    pub height_m: f64,
+}
+
+/// Position KF (§4.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PositionConfig {
+    /// ENU datum; when absent, the first usable GNSS fix.
+    pub datum: Option<DatumConfig>,
+    /// Start at the datum origin without waiting for GNSS (needs `datum`; indoor / odom-frame start).
+    pub start_at_datum: bool,
+    /// 1σ of the start position when `start_at_datum`, m.
+    pub start_sigma_m: f64,
+    /// Extended: chi-square gate on the position innovation (2 dof; 13.82 = 99.9 %).
+    pub gate_chi2: f64,
+    /// Extended: an outage longer than this makes the next fixes go through staged re-acquisition, s.
+    pub reacquire_after_s: f64,
+    /// Extended: number of mutually consistent fixes needed to re-acquire.
+    pub reacquire_fixes: u32,
+    /// Extended: consecutive gate rejections that also start re-acquisition (the filter may be lost).
+    pub reacquire_after_rejections: u32,
+    /// Extended: consistency tolerance between candidate fixes (after removing the dead-reckoned
+    /// motion), in units of the fixes' combined σ.
+    pub reacquire_tolerance_sigma: f64,
+    /// Extended: after a re-acquisition jump, the output moves to the new estimate at most this fast, m/s.
+    pub blend_rate_mps: f64,
+    /// Dead reckoning longer than this is invalid, s.
+    pub max_dead_reckoning_s: f64,
+    /// Extended: 1σ of the relative odometer scale error when the scale is not estimated online.
+    pub fixed_scale_sigma: f64,
+}
+
+impl Default for PositionConfig {
+    fn default() -> Self {
+        Self {
+            datum: None,
+            start_at_datum: false,
+            start_sigma_m: 0.1,
+            gate_chi2: 13.82,
+            reacquire_after_s: 2.0,
+            reacquire_fixes: 3,
+            reacquire_after_rejections: 20,
+            reacquire_tolerance_sigma: 4.0,
+            blend_rate_mps: 1.0,
+            max_dead_reckoning_s: 900.0,
+            fixed_scale_sigma: 0.005,
+        }
+    }
+}
+
+/// A configuration problem, naming the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML did not parse or had an unknown key / wrong type.
+    #[error("config: {0}")]
+    Parse(String),
+    /// A value is out of range.
+    #[error("config key `{key}`: {why}")]
+    Invalid {
+        /// Dotted key, e.g. `speed.r_normal`.
+        key: &'static str,
+        /// What is wrong.
+        why: String,
+    },
+}
+
+fn invalid(key: &'static str, why: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        key,
+        why: why.into(),
+    }
+}
+
+/// Check that `m` is a symmetric positive definite covariance.
+pub fn check_spd(key: &'static str, m: &Matrix2) -> Result<(), ConfigError> {
+    let [[a, b], [c, d]] = *m;
+    if ![a, b, c, d].iter().all(|v| v.is_finite()) {
+        return Err(invalid(key, "has a non-finite entry"));
+    }
+    if (b - c).abs() > 1e-12 * (1.0 + b.abs().max(c.abs())) {
+        return Err(invalid(key, format!("is not symmetric ({b} ≠ {c})")));
+    }
+    let det = a * d - b * c;
+    if a <= 0.0 || det <= 0.0 {
+        return Err(invalid(
+            key,
+            format!(
+                "is not positive definite (diagonal {a}, {d}; determinant {det:.3e}): \
+                 |off-diagonal| must be below √(a·d) = {:.6}",
+                (a.max(0.0) * d.max(0.0)).sqrt()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn positive(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be a positive number, got {v}")))
+    }
+}
+
+fn non_negative(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be ≥ 0, got {v}")))
+    }
+}
+
+fn in_range(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must lie in [{lo}, {hi}], got {v}")))
+    }
+}
+
+impl Config {
+    /// Parse and validate a TOML configuration.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Check every value; the error names the first offending key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let e = &self.engine;
+        in_range("engine.output_rate_hz", e.output_rate_hz, 0.1, 1000.0)?;
+        in_range("engine.reorder_window_s", e.reorder_window_s, 0.0, 5.0)?;
+        in_range("engine.history_s", e.history_s, 0.0, 30.0)?;
+
+        let s = &self.speed;
+        positive("speed.max_accel_change_mps2", s.max_accel_change_mps2)?;
+        positive("speed.q_reference_period_s", s.q_reference_period_s)?;
+        positive("speed.low_speed_max_mps", s.low_speed_max_mps)?;
+        if !(s.normal_speed_max_mps.is_finite() && s.normal_speed_max_mps > s.low_speed_max_mps) {
+            return Err(invalid(
+                "speed.normal_speed_max_mps",
+                format!(
+                    "must exceed speed.low_speed_max_mps ({}), got {}",
+                    s.low_speed_max_mps, s.normal_speed_max_mps
+                ),
+            ));
+        }
+        check_spd("speed.r_low", &s.r_low)?;
+        check_spd("speed.r_normal", &s.r_normal)?;
+        check_spd("speed.r_high", &s.r_high)?;
+        positive("speed.initial_sigma_speed_mps", s.initial_sigma_speed_mps)?;
+        positive("speed.initial_sigma_accel_mps2", s.initial_sigma_accel_mps2)?;
+        non_negative("speed.imu_only_max_s", s.imu_only_max_s)?;
+
+        let o = &self.odometer;
+        in_range(
+            "odometer.scale_accelerating",
+            o.scale_accelerating,
+            0.5,
+            1.5,
+        )?;
+        in_range(
+            "odometer.scale_decelerating",
+            o.scale_decelerating,
+            0.5,
+            1.5,
+        )?;
+        non_negative("odometer.accel_threshold_mps2", o.accel_threshold_mps2)?;
+        positive("odometer.scale_initial_sigma", o.scale_initial_sigma)?;
+        non_negative(
+            "odometer.scale_random_walk_per_sqrt_s",
+            o.scale_random_walk_per_sqrt_s,
+        )?;
+        non_negative("odometer.scale_min_speed_mps", o.scale_min_speed_mps)?;
+        non_negative("odometer.stopped_speed_mps", o.stopped_speed_mps)?;
+        non_negative("odometer.stopped_min_duration_s", o.stopped_min_duration_s)?;
+        positive("odometer.timeout_s", o.timeout_s)?;
+
+        positive(
+            "imu.gyro_arw_rad_per_sqrt_s",
+            self.imu.gyro_arw_rad_per_sqrt_s,
+        )?;
+        positive("imu.timeout_s", self.imu.timeout_s)?;
+
+        in_range(
+            "fog.static_drift_degps",
+            self.fog.static_drift_degps,
+            -1.0,
+            1.0,
+        )?;
+        positive("fog.arw_rad_per_sqrt_s", self.fog.arw_rad_per_sqrt_s)?;
+        positive("fog.timeout_s", self.fog.timeout_s)?;
+
+        let h = &self.heading;
+        non_negative(
+            "heading.min_speed_for_course_mps",
+            h.min_speed_for_course_mps,
+        )?;
+        non_negative("heading.init_min_speed_mps", h.init_min_speed_mps)?;
+        positive("heading.course_sigma_speed_mps", h.course_sigma_speed_mps)?;
+        positive("heading.course_sigma_floor_deg", h.course_sigma_floor_deg)?;
+        non_negative(
+            "heading.bias_random_walk_radps_per_sqrt_s",
+            h.bias_random_walk_radps_per_sqrt_s,
+        )?;
+        positive(
+            "heading.bias_initial_sigma_radps",
+            h.bias_initial_sigma_radps,
+        )?;
+        positive(
+            "heading.paper_error_random_walk_rad_per_sqrt_s",
+            h.paper_error_random_walk_rad_per_sqrt_s,
+        )?;
+        in_range("heading.gate_chi2", h.gate_chi2, 1.0, 1000.0)?;
+        positive(
+            "heading.absolute_heading_sigma_deg",
+            h.absolute_heading_sigma_deg,
+        )?;
+        positive(
+            "heading.absolute_heading_timeout_s",
+            h.absolute_heading_timeout_s,
+        )?;
+
+        let g = &self.gnss;
+        positive("gnss.sigma_uere_m", g.sigma_uere_m)?;
+        in_range("gnss.default_pdop", g.default_pdop, 0.5, 100.0)?;
+        positive("gnss.outage_after_s", g.outage_after_s)?;
+        positive("gnss.timeout_s", g.timeout_s)?;
+
+        let p = &self.position;
+        if let Some(d) = p.datum {
+            in_range("position.datum.lat_deg", d.lat_deg, -90.0, 90.0)?;
+            in_range("position.datum.lon_deg", d.lon_deg, -180.0, 360.0)?;
+            in_range("position.datum.height_m", d.height_m, -1000.0, 100_000.0)?;
+        } else if p.start_at_datum {
+            return Err(invalid(
+                "position.start_at_datum",
+                "needs position.datum to be set",
+            ));
+        }
+        positive("position.start_sigma_m", p.start_sigma_m)?;
+        in_range("position.gate_chi2", p.gate_chi2, 1.0, 1000.0)?;
+        non_negative("position.reacquire_after_s", p.reacquire_after_s)?;
+        if p.reacquire_fixes == 0 {
+            return Err(invalid("position.reacquire_fixes", "must be at least 1"));
+        }
+        if p.reacquire_after_rejections == 0 {
+            return Err(invalid(
+                "position.reacquire_after_rejections",
+                "must be at least 1",
+            ));
+        }
+        positive(
+            "position.reacquire_tolerance_sigma",
+            p.reacquire_tolerance_sigma,
+        )?;
+        positive("position.blend_rate_mps", p.blend_rate_mps)?;
+        positive("position.max_dead_reckoning_s", p.max_dead_reckoning_s)?;
+        non_negative("position.fixed_scale_sigma", p.fixed_scale_sigma)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_file_is_the_default_config() {
+        let parsed = Config::from_toml_str(DEFAULT_CONFIG_TOML).unwrap();
+        assert_eq!(parsed, Config::default());
+    }
+
+    #[test]
+    fn default_validates() {
+        Config::default().validate().unwrap();
+    }
+
+    #[test]
+    fn paper_raw_r_normal_is_rejected_naming_the_key() {
+        let text = "[speed]\nr_normal = [[0.0031, 0.0029], [0.0029, 0.0027]]\n";
+        let err = Config::from_toml_str(text).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("speed.r_normal"), "{msg}");
+        assert!(msg.contains("not positive definite"), "{msg}");
+    }
+
+    #[test]
+    fn paper_raw_r_low_is_rejected_too() {
+        // The printed R_l has det = 0.0441·0.0027 − 0.011² = −2.1e-6 < 0 as well.
+        let text = "[speed]\nr_low = [[0.0441, 0.011], [0.011, 0.0027]]\n";
+        let msg = Config::from_toml_str(text).unwrap_err().to_string();
+        assert!(msg.contains("speed.r_low"), "{msg}");
+    }
+
+    #[test]
+    fn paper_r_high_is_valid() {
+        check_spd("speed.r_high", &[[0.070, 0.013], [0.013, 0.0027]]).unwrap();
+    }
+
+    #[test]
+    fn asymmetric_rejected() {
+        let text = "[speed]\nr_high = [[0.07, 0.013], [0.012, 0.0027]]\n";
+        let msg = Config::from_toml_str(text).unwrap_err().to_string();
+        assert!(
+            msg.contains("speed.r_high") && msg.contains("symmetric"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn unknown_key_rejected() {
+        let msg = Config::from_toml_str("[speed]\nmax_acel = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("max_acel"), "{msg}");
+    }
+
+    #[test]
+    fn bad_numbers_name_the_key() {
+        for (text, key) in [
+            ("[engine]\noutput_rate_hz = 0.0\n", "engine.output_rate_hz"),
+            ("[gnss]\nsigma_uere_m = -1.0\n", "gnss.sigma_uere_m"),
+            (
+                "[speed]\nlow_speed_max_mps = 5.0\nnormal_speed_max_mps = 4.0\n",
+                "speed.normal_speed_max_mps",
+            ),
+            (
+                "[position]\nstart_at_datum = true\n",
+                "position.start_at_datum",
+            ),
+            (
+                "[position]\nreacquire_fixes = 0\n",
+                "position.reacquire_fixes",
+            ),
+        ] {
+            let msg = Config::from_toml_str(text).unwrap_err().to_string();
+            assert!(msg.contains(key), "{text}: {msg}");
+        }
+    }
+
+    #[test]
+    fn mode_parses() {
+        let c = Config::from_toml_str("mode = \"paper\"\n").unwrap();
+        assert_eq!(c.mode, Mode::Paper);
+    }
+}

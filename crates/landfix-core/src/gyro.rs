@@ -1,0 +1,277 @@
+//! Raw heading from the gyros: the FOG's integrated angle (paper §3.2) or an integrated MEMS yaw
+//! rate, unwrapped into one continuous angle ψ_raw that the heading filter corrects.
+//!
+//! - FOG: the integrated angle may wrap at any period; successive differences are wrapped to ±π
+//!   (the vehicle cannot turn π in one FOG period), and the static drift of Table 1 is removed:
+//!   ψ_raw += Δθ − drift·Δt.
+//! - Rate gyro: the yaw rate about the vertical is ω_v = (ω_left·sin φ + ω_up·cos φ) / cos θ (FLU
+//!   body, roll φ, pitch θ), integrated with the trapezoid rule.
+//!
+//! The FOG is the source while it is fresh; when it falls silent the IMU gyro takes over, and back.
+//! A short history of (t, ψ_raw) lets GNSS courses be compared at their own epoch.
+
+use std::collections::VecDeque;
+
+use crate::geodesy::wrap_pi;
+
+/// Which gyro drives ψ_raw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeadingSource {
+    /// No gyro seen yet.
+    None,
+    /// Fiber-optic gyro integrated angle.
+    Fog,
+    /// MEMS IMU yaw rate.
+    ImuGyro,
+}
+
+/// The unwrapped raw heading.
+#[derive(Debug, Clone)]
+pub struct RawHeading {
+    /// Current raw heading, rad (continuous, not wrapped).
+    pub raw_rad: f64,
+    /// Time of `raw_rad`, s.
+    pub t_s: f64,
+    /// Current source.
+    pub source: HeadingSource,
+    /// Smoothed raw yaw rate, rad/s.
+    pub rate_radps: f64,
+    fog_drift_radps: f64,
+    fog_timeout_s: f64,
+    last_fog: Option<(f64, f64)>,
+    last_imu: Option<(f64, f64)>,
+    history: VecDeque<(f64, f64)>,
+    history_s: f64,
+    /// Number of source switches (each resets the bias estimate).
+    pub switches: u32,
+}
+
+/// Smoothing time constant of the rate estimate, s.
+const RATE_TAU_S: f64 = 0.05;
+
+impl RawHeading {
+    /// A new integrator.
+    pub fn new(fog_drift_degps: f64, fog_timeout_s: f64, history_s: f64) -> Self {
+        Self {
+            raw_rad: 0.0,
+            t_s: f64::NEG_INFINITY,
+            source: HeadingSource::None,
+            rate_radps: 0.0,
+            fog_drift_radps: fog_drift_degps.to_radians(),
+            fog_timeout_s,
+            last_fog: None,
+            last_imu: None,
+            history: VecDeque::with_capacity(1024),
+            history_s,
+            switches: 0,
+        }
+    }
+
+    fn advance(&mut self, t_s: f64, d_rad: f64) {
+        let dt = t_s - self.t_s;
+        if dt > 0.0 && dt.is_finite() {
+            let inst = d_rad / dt;
+            let alpha = (dt / RATE_TAU_S).min(1.0);
+            self.rate_radps += alpha * (inst - self.rate_radps);
+        }
+        self.raw_rad += d_rad;
+        self.t_s = t_s;
+        self.history.push_back((t_s, self.raw_rad));
+        while let Some(&(t0, _)) = self.history.front() {
+            if t_s - t0 > self.history_s && self.history.len() > 2 {
+                self.history.pop_front();
+            } else {
+                break;
+            }
+        }
+    }
+
+    /// A FOG integrated angle. Returns true when the source switched to the FOG.
+    pub fn on_fog(&mut self, t_s: f64, angle_rad: f64) -> bool {
+        let switched = self.source != HeadingSource::Fog;
+        match self.last_fog {
+            Some((t0, a0)) if !switched && t_s > t0 => {
+                let d = wrap_pi(angle_rad - a0) - self.fog_drift_radps * (t_s - t0);
+                self.advance(t_s, d);
+            }
+            Some((t0, _)) if t_s <= t0 => return false,
+            _ => {
+                // First FOG sample, or taking over from the IMU gyro: continue ψ_raw from here.
+                if self.t_s < t_s {
+                    let d = self.rate_radps * (t_s - self.t_s).max(0.0);
+                    let d = if self.t_s.is_finite() { d } else { 0.0 };
+                    self.advance(t_s, d);
+                }
+            }
+        }
+        self.last_fog = Some((t_s, angle_rad));
+        if switched {
+            if self.source != HeadingSource::None {
+                self.switches += 1;
+            }
+            self.source = HeadingSource::Fog;
+        }
+        switched && self.switches > 0
+    }
+
+    /// True when the FOG has been silent past its timeout at time `t_s`.
+    pub fn fog_stale(&self, t_s: f64) -> bool {
+        self.last_fog
+            .is_none_or(|(t0, _)| t_s - t0 > self.fog_timeout_s)
+    }
+
+    /// An IMU yaw rate about the vertical. Integrated only when the FOG is absent or stale.
+    /// Returns true when the source switched to the IMU gyro.
+    pub fn on_imu_rate(&mut self, t_s: f64, rate_radps: f64) -> bool {
+        let mut switched = false;
+        if self.source != HeadingSource::ImuGyro && self.fog_stale(t_s) {
+            if self.source != HeadingSource::None {
+                self.switches += 1;
+                switched = true;
+            }
+            self.source = HeadingSource::ImuGyro;
+            self.last_fog = None;
+        }
+        if self.source == HeadingSource::ImuGyro {
+            match self.last_imu {
+                _ if switched && self.t_s.is_finite() && t_s > self.t_s => {
+                    // Hand-over from the FOG: bridge the gap since its last sample.
+                    let dt = t_s - self.t_s;
+                    let d = if dt < 1.0 {
+                        0.5 * (self.rate_radps + rate_radps) * dt
+                    } else {
+                        0.0
+                    };
+                    self.advance(t_s, d);
+                }
+                Some((t0, w0)) if t_s > t0 && self.t_s.is_finite() => {
+                    let dt = t_s - t0;
+                    // Trapezoid; cap a long gap so a stalled IMU does not inject a big step.
+                    let d = if dt < 1.0 {
+                        0.5 * (w0 + rate_radps) * dt
+                    } else {
+                        0.0
+                    };
+                    self.advance(t_s, d);
+                }
+                Some((t0, _)) if t_s <= t0 => return switched,
+                _ => self.advance(t_s, 0.0),
+            }
+        }
+        self.last_imu = Some((t_s, rate_radps));
+        switched
+    }
+
+    /// ψ_raw at time t: interpolated in the history, extrapolated with the rate beyond it.
+    pub fn at(&self, t_s: f64) -> f64 {
+        if t_s >= self.t_s || self.history.is_empty() {
+            let dt = t_s - self.t_s;
+            return if dt.is_finite() {
+                self.raw_rad + self.rate_radps * dt
+            } else {
+                self.raw_rad
+            };
+        }
+        let i = self.history.partition_point(|&(t, _)| t <= t_s);
+        if i == 0 {
+            let (t0, r0) = self.history[0];
+            return r0 + self.rate_radps * (t_s - t0);
+        }
+        let (ta, ra) = self.history[i - 1];
+        if i >= self.history.len() {
+            return ra;
+        }
+        let (tb, rb) = self.history[i];
+        if tb > ta {
+            ra + (rb - ra) * (t_s - ta) / (tb - ta)
+        } else {
+            ra
+        }
+    }
+
+    /// True when a gyro has produced at least one sample.
+    pub fn is_running(&self) -> bool {
+        self.source != HeadingSource::None && self.t_s.is_finite()
+    }
+}
+
+/// Yaw rate about the vertical from FLU body rates, roll φ and pitch θ.
+pub fn vertical_rate_radps(gyro_left: f64, gyro_up: f64, roll_rad: f64, pitch_rad: f64) -> f64 {
+    let c = pitch_rad.cos();
+    if c.abs() < 0.2 {
+        return gyro_up;
+    }
+    (gyro_left * roll_rad.sin() + gyro_up * roll_rad.cos()) / c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn fog_unwraps_across_pi() {
+        let mut g = RawHeading::new(0.0, 0.05, 1.0);
+        // Turning CCW at 1 rad/s from 3.0 rad: the FOG output wraps from +π to −π.
+        for k in 0..=500 {
+            let t = k as f64 * 0.001;
+            g.on_fog(t, wrap_pi(3.0 + t));
+        }
+        assert_abs_diff_eq!(g.raw_rad, 0.5, epsilon = 1e-9);
+        // The rate estimate starts at 0 and converges as exp(−t/τ): e^(−0.5/0.05) = 4.5e-5.
+        assert_abs_diff_eq!(g.rate_radps, 1.0, epsilon = 1e-4);
+    }
+
+    #[test]
+    fn static_drift_is_removed() {
+        let drift = -0.00497;
+        let mut g = RawHeading::new(drift, 0.05, 1.0);
+        for k in 0..=10_000 {
+            let t = k as f64 * 0.001;
+            g.on_fog(t, (drift * t).to_radians());
+        }
+        assert_abs_diff_eq!(g.raw_rad, 0.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn falls_back_to_imu_when_fog_silent() {
+        let mut g = RawHeading::new(0.0, 0.05, 1.0);
+        for k in 0..100 {
+            let t = k as f64 * 0.001;
+            g.on_fog(t, 0.1 * t);
+        }
+        assert_eq!(g.source, HeadingSource::Fog);
+        // FOG stops; IMU at 50 Hz with the same rate.
+        let mut switched = false;
+        for k in 0..100 {
+            let t = 0.1 + k as f64 * 0.02;
+            switched |= g.on_imu_rate(t, 0.1);
+        }
+        assert!(switched);
+        assert_eq!(g.source, HeadingSource::ImuGyro);
+        // ψ_raw keeps tracking 0.1 rad/s across the hand-over (the rate estimate is converged to
+        // 1 − e^(−0.1/0.05) = 86 %, so the bridged 60 ms gap loses < 1e-3 rad).
+        assert_abs_diff_eq!(g.raw_rad, 0.1 * (0.1 + 99.0 * 0.02), epsilon = 1e-3);
+    }
+
+    #[test]
+    fn history_interpolates() {
+        let mut g = RawHeading::new(0.0, 0.05, 1.0);
+        for k in 0..=100 {
+            let t = k as f64 * 0.01;
+            g.on_fog(t, 0.5 * t);
+        }
+        assert_abs_diff_eq!(g.at(0.505), 0.2525, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn vertical_rate_level_and_banked() {
+        assert_abs_diff_eq!(vertical_rate_radps(0.0, 0.3, 0.0, 0.0), 0.3);
+        // Pitched up 30°, pure body-up rate: vertical rate is larger by 1/cos θ.
+        assert_abs_diff_eq!(
+            vertical_rate_radps(0.0, 0.3, 0.0, 30f64.to_radians()),
+            0.3 / 30f64.to_radians().cos(),
+            epsilon = 1e-12
+        );
+    }
+}

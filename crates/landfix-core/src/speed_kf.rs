@@ -1,0 +1,276 @@
+//! Speed Kalman filter, paper §4.1, eqs. (1)–(7).
+//!
+//! State x = [v, a] (forward speed m/s, forward acceleration m/s²), constant-acceleration model
+//! x⁺ = A x with A = [[1, T], [0, 1]] (eq. 2). The process noise is W = [T, 1]ᵀ·Δa, Δa being the
+//! maximum change of acceleration, so Q = Δa²·[[T², T], [T, 1]] (eq. 6 gives the 10 Hz value).
+//! Measurement z = [v_odometer, a_imu], H = I₂ (eq. 5), R switched by speed interval (eq. 7).
+//!
+//! The filter runs at its measurement rate (the paper's "update frequency"): `predict(T)` is called
+//! with the time since the previous update, never in many small steps — the paper's Q is a
+//! per-update quantity, not a continuous-time density.
+
+use nalgebra::{Matrix2, Vector2};
+
+use crate::config::{Mode, SpeedConfig};
+
+/// The 2-state speed filter.
+#[derive(Debug, Clone)]
+pub struct SpeedKf {
+    /// State [v, a].
+    pub x: Vector2<f64>,
+    /// Covariance.
+    pub p: Matrix2<f64>,
+    delta_a_mps2: f64,
+    q_ref_s: f64,
+    rate_invariant_q: bool,
+    low_max_mps: f64,
+    normal_max_mps: f64,
+    r_low: Matrix2<f64>,
+    r_normal: Matrix2<f64>,
+    r_high: Matrix2<f64>,
+}
+
+fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
+    Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+}
+
+impl SpeedKf {
+    /// A filter at rest with the configured initial uncertainty.
+    pub fn new(cfg: &SpeedConfig, mode: Mode) -> Self {
+        Self {
+            x: Vector2::zeros(),
+            p: Matrix2::from_diagonal(&Vector2::new(
+                cfg.initial_sigma_speed_mps.powi(2),
+                cfg.initial_sigma_accel_mps2.powi(2),
+            )),
+            delta_a_mps2: cfg.max_accel_change_mps2,
+            q_ref_s: cfg.q_reference_period_s,
+            rate_invariant_q: mode == Mode::Extended,
+            low_max_mps: cfg.low_speed_max_mps,
+            normal_max_mps: cfg.normal_speed_max_mps,
+            r_low: m2(&cfg.r_low),
+            r_normal: m2(&cfg.r_normal),
+            r_high: m2(&cfg.r_high),
+        }
+    }
+
+    /// Transition matrix A(T) (eq. 2).
+    pub fn transition(t_s: f64) -> Matrix2<f64> {
+        Matrix2::new(1.0, t_s, 0.0, 1.0)
+    }
+
+    /// Process noise Q(T) = Δa²·[[T², T], [T, 1]] (eq. 6); extended mode scales it by T/T_ref so
+    /// the accumulated noise per second does not depend on the odometer rate.
+    pub fn process_noise(&self, t_s: f64) -> Matrix2<f64> {
+        let scale = if self.rate_invariant_q {
+            t_s / self.q_ref_s
+        } else {
+            1.0
+        };
+        let d2 = self.delta_a_mps2 * self.delta_a_mps2 * scale;
+        Matrix2::new(d2 * t_s * t_s, d2 * t_s, d2 * t_s, d2)
+    }
+
+    /// Measurement covariance for the current speed interval (eq. 7).
+    pub fn measurement_noise(&self, speed_mps: f64) -> Matrix2<f64> {
+        let v = speed_mps.abs();
+        if v <= self.low_max_mps {
+            self.r_low
+        } else if v <= self.normal_max_mps {
+            self.r_normal
+        } else {
+            self.r_high
+        }
+    }
+
+    /// Propagate by T seconds.
+    pub fn predict(&mut self, t_s: f64) {
+        if t_s <= 0.0 {
+            return;
+        }
+        let a = Self::transition(t_s);
+        self.x = a * self.x;
+        self.p = a * self.p * a.transpose() + self.process_noise(t_s);
+        symmetrize(&mut self.p);
+    }
+
+    /// Joint update with z = [v_odometer, a_imu] (eq. 5, H = I).
+    pub fn update_joint(&mut self, v_odo_mps: f64, a_imu_mps2: f64) {
+        let r = self.measurement_noise(v_odo_mps);
+        let z = Vector2::new(v_odo_mps, a_imu_mps2);
+        let s = self.p + r;
+        let Some(s_inv) = s.try_inverse() else { return };
+        let k = self.p * s_inv;
+        self.x += k * (z - self.x);
+        // Joseph form keeps P symmetric positive definite with the near-singular paper R.
+        let i_k = Matrix2::identity() - k;
+        self.p = i_k * self.p * i_k.transpose() + k * r * k.transpose();
+        symmetrize(&mut self.p);
+    }
+
+    /// Update with the odometer only (no IMU): H = [1, 0], R = R_vv of the interval.
+    pub fn update_speed(&mut self, v_mps: f64, r_vv: Option<f64>) {
+        let r = r_vv.unwrap_or_else(|| self.measurement_noise(v_mps)[(0, 0)]);
+        self.scalar_update(0, v_mps, r);
+    }
+
+    /// Update with the IMU acceleration only (odometer silent): H = [0, 1], R = R_aa.
+    pub fn update_accel(&mut self, a_mps2: f64) {
+        let r = self.measurement_noise(self.x[0])[(1, 1)];
+        self.scalar_update(1, a_mps2, r);
+    }
+
+    fn scalar_update(&mut self, i: usize, z: f64, r: f64) {
+        let s = self.p[(i, i)] + r;
+        if s <= 0.0 || !s.is_finite() {
+            return;
+        }
+        let k = self.p.column(i) / s;
+        self.x += k * (z - self.x[i]);
+        let pi = self.p.row(i).into_owned();
+        self.p -= k * pi;
+        symmetrize(&mut self.p);
+    }
+}
+
+/// Force exact symmetry (rounding would otherwise slowly break it).
+pub(crate) fn symmetrize(p: &mut Matrix2<f64>) {
+    let off = 0.5 * (p[(0, 1)] + p[(1, 0)]);
+    p[(0, 1)] = off;
+    p[(1, 0)] = off;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn q_at_ten_hz_is_eq6() {
+        let kf = SpeedKf::new(&SpeedConfig::default(), Mode::Paper);
+        let q = kf.process_noise(0.1);
+        assert_relative_eq!(q[(0, 0)], 0.0025, epsilon = 1e-12);
+        assert_relative_eq!(q[(0, 1)], 0.025, epsilon = 1e-12);
+        assert_relative_eq!(q[(1, 1)], 0.25, epsilon = 1e-12);
+        // Extended mode equals it at the reference period.
+        let kf = SpeedKf::new(&SpeedConfig::default(), Mode::Extended);
+        assert_relative_eq!(kf.process_noise(0.1), q, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn r_switches_by_interval() {
+        let c = SpeedConfig::default();
+        let kf = SpeedKf::new(&c, Mode::Paper);
+        assert_eq!(kf.measurement_noise(2.0), m2(&c.r_low));
+        assert_eq!(kf.measurement_noise(7.0), m2(&c.r_normal));
+        assert_eq!(kf.measurement_noise(15.0), m2(&c.r_high));
+        assert_eq!(kf.measurement_noise(-2.0), m2(&c.r_low));
+    }
+
+    /// Steady-state gain against the discrete algebraic Riccati equation, solved independently by
+    /// doubling iteration on the information form.
+    #[test]
+    fn steady_state_gain_matches_riccati() {
+        let kf0 = SpeedKf::new(&SpeedConfig::default(), Mode::Paper);
+        let a = SpeedKf::transition(0.1);
+        let q = kf0.process_noise(0.1);
+        let r = kf0.measurement_noise(15.0);
+        // Filter iterations.
+        let mut kf = kf0.clone();
+        for _ in 0..2000 {
+            kf.predict(0.1);
+            kf.update_joint(15.0, 0.0);
+        }
+        // Riccati fixed point of the prior covariance: P = A (P − P (P+R)⁻¹ P) Aᵀ + Q, iterated with
+        // the standard (non-Joseph) form as an independent computation.
+        let mut p = Matrix2::identity();
+        for _ in 0..5000 {
+            let post = p - p * (p + r).try_inverse().unwrap() * p;
+            p = a * post * a.transpose() + q;
+        }
+        let k_riccati = p * (p + r).try_inverse().unwrap();
+        let prior = a * kf.p * a.transpose() + q;
+        let k_filter = prior * (prior + r).try_inverse().unwrap();
+        assert_relative_eq!(k_filter, k_riccati, epsilon = 1e-9);
+        // And the posterior P from the DARE.
+        let post = p - p * (p + r).try_inverse().unwrap() * p;
+        assert_relative_eq!(kf.p, post, epsilon = 1e-10);
+    }
+
+    #[test]
+    fn perfect_constant_acceleration_is_tracked() {
+        let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Extended);
+        let a_true = 0.8;
+        for k in 1..=300 {
+            let t = k as f64 * 0.1;
+            kf.predict(0.1);
+            kf.update_joint(a_true * t, a_true);
+        }
+        assert_relative_eq!(kf.x[0], a_true * 30.0, epsilon = 1e-3);
+        assert_relative_eq!(kf.x[1], a_true, epsilon = 1e-4);
+    }
+
+    /// Oracle: adskalman with the same A, Q, H, R gives the same x and P (eqs. 2, 5 are linear).
+    #[test]
+    fn matches_adskalman() {
+        use adskalman::{
+            KalmanFilterNoControl, ObservationModel, StateAndCovariance,
+            TransitionModelLinearNoControl,
+        };
+        use nalgebra::{OMatrix, OVector, U2};
+
+        struct Motion {
+            a: Matrix2<f64>,
+            at: Matrix2<f64>,
+            q: Matrix2<f64>,
+        }
+        impl TransitionModelLinearNoControl<f64, U2> for Motion {
+            fn F(&self) -> &OMatrix<f64, U2, U2> {
+                &self.a
+            }
+            fn FT(&self) -> &OMatrix<f64, U2, U2> {
+                &self.at
+            }
+            fn Q(&self) -> &OMatrix<f64, U2, U2> {
+                &self.q
+            }
+        }
+        struct Obs {
+            h: Matrix2<f64>,
+            r: Matrix2<f64>,
+        }
+        impl ObservationModel<f64, U2, U2> for Obs {
+            fn H(&self) -> &OMatrix<f64, U2, U2> {
+                &self.h
+            }
+            fn HT(&self) -> &OMatrix<f64, U2, U2> {
+                &self.h
+            }
+            fn R(&self) -> &OMatrix<f64, U2, U2> {
+                &self.r
+            }
+        }
+
+        let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Paper);
+        let a = SpeedKf::transition(0.1);
+        let motion = Motion {
+            a,
+            at: a.transpose(),
+            q: kf.process_noise(0.1),
+        };
+        let obs = Obs {
+            h: Matrix2::identity(),
+            r: kf.measurement_noise(12.0),
+        };
+        let oracle = KalmanFilterNoControl::new(&motion, &obs);
+        let mut est = StateAndCovariance::new(OVector::<f64, U2>::zeros(), kf.p);
+        for k in 0..50 {
+            let z = Vector2::new(12.0 + 0.1 * (k as f64).sin(), 0.05 * (k as f64).cos());
+            est = oracle.step(&est, &z).unwrap();
+            kf.predict(0.1);
+            kf.update_joint(z[0], z[1]);
+            assert_relative_eq!(kf.x, *est.state(), epsilon = 1e-9);
+            assert_relative_eq!(kf.p, *est.covariance(), epsilon = 1e-9);
+        }
+    }
+}
