@@ -1,0 +1,1 @@
+//! Calibration procedures (paper §3.2, §3.4, §4.1.2).

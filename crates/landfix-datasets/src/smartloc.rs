@@ -1,0 +1,263 @@
+//! smartLoc, Berlin Potsdamer Platz (TU Chemnitz, via libRSF): odometry + raw pseudoranges.
+//!
+//! Data license: CC BY-SA 4.0 (the files stay in `shared/data`; nothing derived is stored here).
+//!
+//! ## Time base
+//! One axis for everything: **seconds from the start of the sequence** (not GPS time). Odometry,
+//! pseudorange epochs and GT share it. There is no latency information, so every sample's
+//! arrival time equals its measurement time; `t0_native_s = 0`.
+//!
+//! ## Frames and conversion
+//! - `odom3`: `vx` is the forward speed (m/s, quantised to 1/360 m/s: CAN) → [`SensorData::Odometer`];
+//!   `wz` is the yaw rate about body up (counter-clockwise positive, checked against the GT heading
+//!   by the data's curator) → [`ImuSample::gyro_up_radps`]. It has a bias and scale error (its
+//!   integral turns −173.7° where the GT turns −190.3°); the filters have to learn them.
+//! - There is no accelerometer. The core's speed KF expects `accel_fwd_mps2`; we give it the
+//!   **causal** backward difference of consecutive odometer speeds (what a live system could
+//!   compute), which carries no new information but keeps the speed KF's acceleration state honest
+//!   instead of pinning it to zero. Pitch/roll are unknown and left `None`.
+//! - `pseudorange3`: pseudorange (satellite clock and atmosphere removed by the provider), its
+//!   variance, the satellite ECEF position, system (1 GPS, 4 GLONASS), elevation, C/N0. There are
+//!   no receiver fixes: [`crate::spp`] computes one per epoch, which becomes a
+//!   [`SensorData::Gnss`] sample with PDOP and σ east/north/up.
+//! - GT `point3`: ECEF position → the [`ReferenceTrack`].
+
+use crate::spp::{self, Constellation, Pseudorange, SppConfig, SppFix};
+use crate::table::parse_record;
+use crate::{Dataset, DatasetError, RefPoint, ReferenceTrack, sort_by_arrival};
+use landfix_core::{FixQuality, GnssFix, ImuSample, OdometerSpeed, Sample, SensorData};
+use std::path::Path;
+
+/// Input file name in the dataset folder.
+pub const INPUT_FILE: &str = "Berlin_Potsdamer_Platz_Input.txt";
+/// Ground-truth file name.
+pub const GT_FILE: &str = "Berlin_Potsdamer_Platz_GT.txt";
+
+/// One odometry record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Odom {
+    /// Time, s.
+    pub t_s: f64,
+    /// Forward speed, m/s.
+    pub speed_mps: f64,
+    /// Yaw rate, rad/s, CCW positive.
+    pub yaw_rate_radps: f64,
+    /// Provider's speed variance, (m/s)².
+    pub var_speed: f64,
+    /// Provider's yaw-rate variance, (rad/s)².
+    pub var_yaw_rate: f64,
+}
+
+/// All pseudoranges of one epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Epoch {
+    /// Time, s.
+    pub t_s: f64,
+    /// Observations.
+    pub obs: Vec<Pseudorange>,
+}
+
+/// The parsed recording.
+#[derive(Debug, Clone, Default)]
+pub struct SmartLocRaw {
+    /// Odometry, time order.
+    pub odom: Vec<Odom>,
+    /// Pseudorange epochs, time order.
+    pub epochs: Vec<Epoch>,
+    /// Ground truth: (t_s, ECEF m).
+    pub gt: Vec<(f64, [f64; 3])>,
+}
+
+impl SmartLocRaw {
+    /// Parse the input and GT texts.
+    pub fn parse(input: &str, gt: &str) -> Result<Self, DatasetError> {
+        let mut raw = SmartLocRaw::default();
+        for (ln, line) in input.lines().enumerate() {
+            let Some(rec) = parse_record(line) else {
+                continue;
+            };
+            let (tag, v) =
+                rec.map_err(|e| DatasetError::Format(format!("input line {}: {e}", ln + 1)))?;
+            let short = |n: usize| {
+                DatasetError::Format(format!(
+                    "input line {}: {tag} needs {n} numbers, has {}",
+                    ln + 1,
+                    v.len()
+                ))
+            };
+            match tag {
+                "odom3" => {
+                    if v.len() < 13 {
+                        return Err(short(13));
+                    }
+                    raw.odom.push(Odom {
+                        t_s: v[0],
+                        speed_mps: v[1],
+                        yaw_rate_radps: v[6],
+                        var_speed: v[7],
+                        var_yaw_rate: v[12],
+                    });
+                }
+                "pseudorange3" => {
+                    if v.len() < 10 {
+                        return Err(short(10));
+                    }
+                    let Some(system) = Constellation::from_librsf_code(v[7] as i64) else {
+                        return Err(DatasetError::Format(format!(
+                            "input line {}: unknown system {}",
+                            ln + 1,
+                            v[7]
+                        )));
+                    };
+                    let t = v[0];
+                    let obs = Pseudorange {
+                        pr_m: v[1],
+                        var_m2: Some(v[2]),
+                        sat_ecef_m: [v[3], v[4], v[5]],
+                        sat_id: v[6] as u32,
+                        system,
+                        elevation_deg: Some(v[8]),
+                        cn0_dbhz: Some(v[9]),
+                    };
+                    match raw.epochs.last_mut() {
+                        Some(e) if e.t_s == t => e.obs.push(obs),
+                        _ => raw.epochs.push(Epoch {
+                            t_s: t,
+                            obs: vec![obs],
+                        }),
+                    }
+                }
+                // Unknown record types are skipped: the libRSF format has more (e.g. IMU) that this
+                // sequence does not use.
+                _ => {}
+            }
+        }
+        for (ln, line) in gt.lines().enumerate() {
+            let Some(rec) = parse_record(line) else {
+                continue;
+            };
+            let (tag, v) =
+                rec.map_err(|e| DatasetError::Format(format!("GT line {}: {e}", ln + 1)))?;
+            if tag == "point3" {
+                if v.len() < 4 {
+                    return Err(DatasetError::Format(format!(
+                        "GT line {}: point3 needs 4 numbers",
+                        ln + 1
+                    )));
+                }
+                raw.gt.push((v[0], [v[1], v[2], v[3]]));
+            }
+        }
+        raw.odom.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        raw.epochs.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        raw.gt.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if raw.odom.is_empty() || raw.epochs.is_empty() || raw.gt.is_empty() {
+            return Err(DatasetError::Insufficient(
+                "smartLoc: odometry, pseudoranges or GT missing".into(),
+            ));
+        }
+        Ok(raw)
+    }
+
+    /// Read `DIR/Berlin_Potsdamer_Platz_{Input,GT}.txt`.
+    pub fn read(dir: &Path) -> Result<Self, DatasetError> {
+        let rd = |f: &str| {
+            let p = dir.join(f);
+            std::fs::read_to_string(&p).map_err(|e| DatasetError::io(&p, e))
+        };
+        Self::parse(&rd(INPUT_FILE)?, &rd(GT_FILE)?)
+    }
+
+    /// The GT as a reference track.
+    pub fn reference(&self) -> ReferenceTrack {
+        ReferenceTrack::new(
+            "smartLoc GT point3 (ECEF; provenance and accuracy undocumented)",
+            self.gt.iter().map(|&(t, p)| RefPoint::new(t, p)).collect(),
+        )
+    }
+
+    /// Single-point fixes for every epoch that solves, seeded by the previous fix.
+    pub fn spp_fixes(&self, cfg: &SppConfig) -> Vec<(f64, SppFix)> {
+        let mut prior = None;
+        let mut out = Vec::with_capacity(self.epochs.len());
+        for e in &self.epochs {
+            if let Ok(f) = spp::solve(&e.obs, cfg, prior) {
+                prior = Some(f.ecef_m);
+                out.push((e.t_s, f));
+            }
+        }
+        out
+    }
+}
+
+/// An SPP fix as an engine GNSS sample.
+pub fn fix_to_sample(t_s: f64, f: &SppFix) -> Sample {
+    let mut g = GnssFix::position(f.lat_deg, f.lon_deg, f.height_m);
+    g.quality = FixQuality::Single;
+    g.num_sats = f.used.min(255) as u8;
+    g.pdop = f.pdop.is_finite().then_some(f.pdop);
+    g.sigma_e_m = Some(f.sigma_enu_m[0]);
+    g.sigma_n_m = Some(f.sigma_enu_m[1]);
+    g.sigma_u_m = Some(f.sigma_enu_m[2]);
+    Sample::at(t_s, SensorData::Gnss(g))
+}
+
+/// Engine samples from odometry alone (speed, yaw rate, causal speed difference as accel).
+pub fn odometry_samples(raw: &SmartLocRaw) -> Vec<Sample> {
+    let mut out = Vec::with_capacity(2 * raw.odom.len());
+    let mut prev: Option<Odom> = None;
+    for o in &raw.odom {
+        out.push(Sample::at(
+            o.t_s,
+            SensorData::Odometer(OdometerSpeed {
+                speed_mps: o.speed_mps,
+            }),
+        ));
+        let accel = match prev {
+            Some(p) if o.t_s > p.t_s => (o.speed_mps - p.speed_mps) / (o.t_s - p.t_s),
+            _ => 0.0,
+        };
+        out.push(Sample::at(
+            o.t_s,
+            SensorData::Imu(ImuSample {
+                accel_fwd_mps2: accel,
+                accel_left_mps2: 0.0,
+                accel_up_mps2: landfix_core::geodesy::GRAVITY_MPS2,
+                gyro_fwd_radps: 0.0,
+                gyro_left_radps: 0.0,
+                gyro_up_radps: o.yaw_rate_radps,
+                pitch_rad: None,
+                roll_rad: None,
+            }),
+        ));
+        prev = Some(*o);
+    }
+    out
+}
+
+/// Convert: odometry samples + SPP GNSS samples, and the GT reference.
+pub fn load(dir: &Path, spp_cfg: &SppConfig) -> Result<(Dataset, SmartLocRaw), DatasetError> {
+    let raw = SmartLocRaw::read(dir)?;
+    let ds = dataset_from_raw(&raw, spp_cfg);
+    Ok((ds, raw))
+}
+
+/// Build the dataset from parsed data.
+pub fn dataset_from_raw(raw: &SmartLocRaw, spp_cfg: &SppConfig) -> Dataset {
+    let mut samples = odometry_samples(raw);
+    let fixes = raw.spp_fixes(spp_cfg);
+    let n_fix = fixes.len();
+    samples.extend(fixes.iter().map(|(t, f)| fix_to_sample(*t, f)));
+    sort_by_arrival(&mut samples);
+    Dataset {
+        name: "smartloc".into(),
+        samples,
+        reference: raw.reference(),
+        t0_native_s: 0.0,
+        notes: vec![
+            "time axis: seconds from the start of the sequence (shared by odometry, pseudoranges, GT); arrival = measurement".into(),
+            format!("GNSS: {n_fix} of {} epochs solved by WLS SPP (Sagnac, per-constellation clocks, fault exclusion)", raw.epochs.len()),
+            "IMU accel_fwd synthesised as the causal odometer speed difference (no accelerometer in the data)".into(),
+        ],
+    }
+}

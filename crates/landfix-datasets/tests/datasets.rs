@@ -1,0 +1,163 @@
+//! Adapter tests on the real recordings in `../shared/data` (they fail loudly when it is missing).
+//! Each runs in well under a second in release.
+
+use landfix_core::SensorData;
+use landfix_datasets::{
+    comma2k19, husky, nearest_error_stats, shared_data_dir, smartloc, spp, tight,
+};
+
+fn count(ds: &landfix_datasets::Dataset, f: impl Fn(&SensorData) -> bool) -> usize {
+    ds.samples.iter().filter(|s| f(&s.data)).count()
+}
+
+#[test]
+fn comma2k19_streams_time_base_and_reference() {
+    let dir = shared_data_dir("comma2k19-rav4-seg40");
+    let ds = comma2k19::load(&dir).expect("comma2k19 data must be present in ../shared/data");
+    // Counts from SOURCE.md.
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Odometer(_))), 4974);
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Imu(_))), 6256);
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Gnss(_))), 579);
+    assert_eq!(ds.reference.points.len(), 1200);
+    // Samples are in arrival order.
+    assert!(
+        ds.samples
+            .windows(2)
+            .all(|w| w[0].t_arrival_s <= w[1].t_arrival_s)
+    );
+    // Fix latency: arrival − epoch, SOURCE.md says median ≈ 0.204 s.
+    let mut lat: Vec<f64> = ds
+        .samples
+        .iter()
+        .filter(|s| matches!(s.data, SensorData::Gnss(_)))
+        .map(|s| s.t_arrival_s - s.t_meas_s)
+        .collect();
+    lat.sort_by(f64::total_cmp);
+    let med = lat[lat.len() / 2];
+    assert!((med - 0.204).abs() < 0.01, "median latency {med}");
+    // Path ≈ 1012 m (SOURCE.md); measured 1011.3 m.
+    let len = ds.reference.path_length_m();
+    assert!((len - 1012.0).abs() < 5.0, "path {len}");
+    // IMU axes: gravity must read +9.7 on body up after the down→up flip.
+    let up: Vec<f64> = ds
+        .samples
+        .iter()
+        .filter_map(|s| {
+            if let SensorData::Imu(i) = s.data {
+                Some(i.accel_up_mps2)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let mean_up = up.iter().sum::<f64>() / up.len() as f64;
+    assert!(
+        (mean_up - 9.66).abs() < 0.05,
+        "mean up specific force {mean_up}"
+    );
+    // The u-blox fixes, at their utc_ms epochs, lie within a few metres of global_pose
+    // (measured: ≈ 2.2 m, mostly along-track = the ~0.1 s reference lag at 17 m/s).
+    let d = ds.reference.first_datum().unwrap();
+    let mut errs = Vec::new();
+    for s in &ds.samples {
+        if let SensorData::Gnss(g) = s.data
+            && let Some(r) = ds.reference.interpolate(s.t_meas_s, 0.2)
+        {
+            let a = d.geodetic_to_enu(g.lat_deg, g.lon_deg, g.height_m);
+            let b = d.ecef_to_enu(r);
+            errs.push((a[0] - b[0]).hypot(a[1] - b[1]));
+        }
+    }
+    let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+    assert!(
+        mean < 3.0,
+        "mean horizontal fix-to-reference distance {mean}"
+    );
+}
+
+#[test]
+fn husky_frames_reproduce_robot_localization_end_point() {
+    let dir = shared_data_dir("rl-husky-test1");
+    let ds = husky::load(
+        &dir,
+        husky::HuskyOptions {
+            gps: false,
+            imu_heading: true,
+        },
+    )
+    .expect("husky data must be present");
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Imu(_))), 11865);
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Heading(_))), 11865);
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Odometer(_))), 3952);
+    assert_eq!(count(&ds, |d| matches!(d, SensorData::Gnss(_))), 0);
+    assert_eq!(ds.reference.points.len(), 989);
+    // Plain dead reckoning (odometer speed along the IMU-orientation heading, origin at the start)
+    // checks the mounting rotation and the yaw extraction: robot_localization's own EKF ends at
+    // (−40.05, −77.00) ± 1.05 m; this integration ends at (−39.86, −77.02).
+    let mut s = ds.samples.clone();
+    s.sort_by(|a, b| a.t_meas_s.total_cmp(&b.t_meas_s));
+    let (mut x, mut y, mut yaw, mut v, mut t) = (0.0f64, 0.0f64, f64::NAN, 0.0f64, f64::NAN);
+    for q in &s {
+        if t.is_finite() && yaw.is_finite() {
+            let dt = q.t_meas_s - t;
+            x += v * yaw.cos() * dt;
+            y += v * yaw.sin() * dt;
+        }
+        t = q.t_meas_s;
+        match q.data {
+            SensorData::Heading(h) => yaw = h.yaw_rad,
+            SensorData::Odometer(o) => v = o.speed_mps,
+            _ => {}
+        }
+    }
+    let e = [
+        x - husky::RL_EXPECTED_FINAL_XY_M[0],
+        y - husky::RL_EXPECTED_FINAL_XY_M[1],
+    ];
+    assert!(
+        e[0].hypot(e[1]) < husky::RL_EXPECTED_TOLERANCE_M,
+        "DR end ({x:.2}, {y:.2})"
+    );
+}
+
+#[test]
+fn smartloc_spp_and_tight_filter_figures() {
+    let dir = shared_data_dir("smartloc-berlin-potsdamer");
+    let raw = smartloc::SmartLocRaw::read(&dir).expect("smartLoc data must be present");
+    assert_eq!(raw.odom.len(), 1372);
+    assert_eq!(raw.epochs.len(), 1372);
+    assert_eq!(raw.gt.len(), 1372);
+    let gt = raw.reference();
+    // Plain weighted SPP (provider variances only): the issue reports ~74 m 3D / ~35 m horizontal;
+    // measured 72.0 / 37.2 m.
+    let plain = spp::SppConfig {
+        weights: spp::WeightModel {
+            elevation: false,
+            cn0_ref_dbhz: None,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let fixes = raw.spp_fixes(&plain);
+    assert_eq!(fixes.len(), 1372);
+    let est: Vec<_> = fixes.iter().map(|(t, f)| (*t, f.ecef_m)).collect();
+    let st = nearest_error_stats(&est, &gt).unwrap();
+    assert!(st.rmse_3d_m > 60.0 && st.rmse_3d_m < 85.0, "{st:?}");
+    assert!(st.mean_up_m > 30.0, "NLOS pushes heights up: {st:?}");
+    // Elevation + C/N0 weighting: measured 44.6 m 3D, 21.4 m horizontal.
+    let fixes = raw.spp_fixes(&spp::SppConfig::default());
+    let est: Vec<_> = fixes.iter().map(|(t, f)| (*t, f.ecef_m)).collect();
+    let st_w = nearest_error_stats(&est, &gt).unwrap();
+    assert!(
+        st_w.rmse_3d_m < 50.0 && st_w.rmse_3d_m < st.rmse_3d_m,
+        "{st_w:?}"
+    );
+    // Tightly coupled robust filter: the issue's target is ≤ 25 m 3D RMSE (libRSF best batch
+    // result 19 m). Measured 13.1 m 3D, 8.1 m horizontal.
+    let tc = tight::run(&raw.odom, &raw.epochs, &tight::TightConfig::default());
+    assert_eq!(tc.len(), 1372, "one live estimate per epoch");
+    let est: Vec<_> = tc.iter().map(|e| (e.t_s, e.ecef_m)).collect();
+    let st_tc = nearest_error_stats(&est, &gt).unwrap();
+    assert!(st_tc.rmse_3d_m <= 19.0, "{st_tc:?}");
+    assert!(st_tc.rmse_h_m < 12.0, "{st_tc:?}");
+}
