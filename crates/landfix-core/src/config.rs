@@ -114,6 +114,10 @@ pub struct SpeedConfig {
     pub initial_sigma_accel_mps2: f64,
     /// With the odometer silent, speed is IMU-integrated for at most this long, then invalid, s.
     pub imu_only_max_s: f64,
+    /// Extended mode drops the off-diagonal of R. The paper's v–a correlation (ρ ≈ 0.95 to 0.999)
+    /// makes the filter treat v − (σva/σa²)·a as nearly exact, which biases the speed for seconds
+    /// after every change of acceleration (0.17 m/s after a 2 → 0 m/s² step, perfect sensors).
+    pub extended_decorrelate_r: bool,
 }
 
 impl Default for SpeedConfig {
@@ -129,6 +133,7 @@ impl Default for SpeedConfig {
             initial_sigma_speed_mps: 1.0,
             initial_sigma_accel_mps2: 1.0,
             imu_only_max_s: 5.0,
+            extended_decorrelate_r: true,
         }
     }
 }

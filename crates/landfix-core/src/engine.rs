@@ -33,6 +33,9 @@ const SPEED_GATE_CHI2: f64 = 10.83;
 const ZUPT_WINDOW_S: f64 = 1.0;
 /// DR error allowed between two re-acquisition candidates besides their own noise, m (1σ).
 const REACQ_DR_SIGMA_M: f64 = 0.5;
+/// Correlation time of the speed filter's error, s. Its position effect grows like a random walk
+/// with density 2·σv²·τ, not σv²·dt (which would assume a new, independent error every step).
+const SPEED_ERROR_CORRELATION_S: f64 = 1.0;
 
 /// A GNSS fix waiting for staged re-acquisition.
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +72,7 @@ pub struct Engine {
     stationary: bool,
     zupt_start: Option<(f64, f64)>,
     imu_only_since_s: Option<f64>,
+    pending_speed: Option<(f64, f64, f64)>,
 
     raw: RawHeading,
     heading: HeadingKf,
@@ -80,6 +84,7 @@ pub struct Engine {
     up_m: f64,
     sigma_up_m: f64,
     yaw_prev_rad: f64,
+    raw_prev_rad: f64,
     pdop_held: Option<f64>,
     last_fix_s: Option<f64>,
     first_t_s: f64,
@@ -154,6 +159,7 @@ impl Engine {
             stationary: false,
             zupt_start: None,
             imu_only_since_s: None,
+            pending_speed: None,
             raw: RawHeading::new(
                 cfg.fog.static_drift_degps,
                 cfg.fog.timeout_s,
@@ -167,6 +173,7 @@ impl Engine {
             up_m: 0.0,
             sigma_up_m: 0.0,
             yaw_prev_rad: 0.0,
+            raw_prev_rad: 0.0,
             pdop_held: None,
             last_fix_s: None,
             first_t_s: f64::NAN,
@@ -207,17 +214,22 @@ impl Engine {
             self.rejected.non_finite += 1;
             return;
         }
+        if !sample.is_plausible() {
+            self.rejected.implausible += 1;
+            return;
+        }
         if sample.t_meas_s > sample.t_arrival_s + MAX_FUTURE_S {
             self.rejected.bad_time += 1;
             return;
         }
         self.clock_s = self.clock_s.max(sample.t_arrival_s);
-        // Sorted insert; in-order streams append in O(1).
-        let t = sample.t_meas_s;
-        if self.buffer.back().is_none_or(|b| b.t_meas_s <= t) {
+        // Sorted insert by (measurement time, sensor), so that equal epochs are processed in one
+        // order whatever their arrival order; in-order streams append in O(1).
+        let key = order_key(&sample);
+        if self.buffer.back().is_none_or(|b| order_key(b) <= key) {
             self.buffer.push_back(sample);
         } else {
-            let i = self.buffer.partition_point(|b| b.t_meas_s <= t);
+            let i = self.buffer.partition_point(|b| order_key(b) <= key);
             self.buffer.insert(i, sample);
         }
         let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
@@ -317,8 +329,11 @@ impl Engine {
         if dt <= 0.0 || !dt.is_finite() {
             return;
         }
-        let raw_start = self.raw.at(self.t_s);
+        // Telescoping: the raw heading used at the previous step, not a re-evaluation of it
+        // (samples that arrived since may have replaced that extrapolation).
+        let raw_start = self.raw_prev_rad;
         let raw_end = self.raw.at(t);
+        self.raw_prev_rad = raw_end;
         let p_heading_before = self.heading.p;
         let f_heading = if self.stationary && self.extended {
             self.heading.hold(raw_end - raw_start);
@@ -347,11 +362,16 @@ impl Engine {
                 };
                 let mut f_c = Matrix3::identity();
                 f_c.fixed_view_mut::<2, 2>(0, 0).copy_from(&f_heading);
+                let var_speed = if self.extended {
+                    2.0 * var_v * SPEED_ERROR_CORRELATION_S / dt
+                } else {
+                    var_v
+                };
                 let step = DrStep {
                     dt_s: dt,
                     speed_mps: v,
                     yaw_rad: yaw_mid,
-                    var_speed: var_v,
+                    var_speed,
                     var_yaw: self.heading.p[(0, 0)],
                     p_cc,
                     f_c,
@@ -445,6 +465,12 @@ impl Engine {
         self.odo_history.push_back((t, v_raw_mps));
         while self.odo_history.len() > 2 && t - self.odo_history[0].0 > self.cfg.engine.history_s {
             self.odo_history.pop_front();
+        }
+        if let Some((t_fix, v_along, sv)) = self.pending_speed
+            && t >= t_fix
+        {
+            self.pending_speed = None;
+            self.scale_update(t_fix, v_along, sv);
         }
         // Zero-velocity detection (extended).
         if v_raw_mps.abs() < self.cfg.odometer.stopped_speed_mps {
@@ -563,7 +589,8 @@ impl Engine {
         let r = self.gnss_r(fix);
         let t_fix = if self.extended { t_meas } else { self.t_s };
 
-        if !self.pos.initialised {
+        if !self.pos.initialised || !self.heading.initialised {
+            // No heading yet, so no dead reckoning: the position is the latest fix.
             self.pos.initialise(self.t_s, z, r);
             self.last_fix_s = Some(t_meas);
             self.up_m = enu[2];
@@ -595,26 +622,42 @@ impl Engine {
             }
         }
 
-        // GNSS speed → odometer scale (extended).
+        // GNSS speed → odometer scale (extended), once an odometer sample after the fix epoch
+        // brackets it (comparing with a stale odometer reading biases the scale when accelerating).
         if self.extended
             && self.cfg.odometer.online_scale
             && let Some(v_gnss) = fix.speed_mps
             && v_gnss >= self.cfg.odometer.scale_min_speed_mps
-            && let Some(v_raw) = self.odo_raw_at(t_meas)
-            && v_raw.abs() > 0.5
         {
             let sv = fix
                 .sigma_speed_mps
                 .unwrap_or(self.cfg.heading.course_sigma_speed_mps);
             // GNSS speed is horizontal; the wheels measure along the slope.
             let v_along = v_gnss / self.pitch_rad.cos().max(0.5);
-            match self
-                .odo_scale
-                .update(v_raw, v_along, sv, self.current_motion(), SPEED_GATE_CHI2)
-            {
-                Some((_, factor)) => self.pos.scale_updated(factor),
-                None => self.rejected.gnss_speed += 1,
+            if self.odo_history.back().is_some_and(|&(t, _)| t >= t_meas) {
+                self.scale_update(t_meas, v_along, sv);
+            } else {
+                self.pending_speed = Some((t_meas, v_along, sv));
             }
+        }
+    }
+
+    fn scale_update(&mut self, t_fix: f64, v_along: f64, sigma_mps: f64) {
+        let Some(v_raw) = self.odo_raw_at(t_fix) else {
+            return;
+        };
+        if v_raw.abs() < 0.5 {
+            return;
+        }
+        match self.odo_scale.update(
+            v_raw,
+            v_along,
+            sigma_mps,
+            self.current_motion(),
+            SPEED_GATE_CHI2,
+        ) {
+            Some((_, factor)) => self.pos.scale_updated(factor),
+            None => self.rejected.gnss_speed += 1,
         }
     }
 
@@ -638,8 +681,13 @@ impl Engine {
         let staging =
             outage > p.reacquire_after_s || self.pos_rejects >= p.reacquire_after_rejections;
         if !staging {
+            let before = self.pos.x;
             match self.pos.update(t_meas, &z, &r, Some(p.gate_chi2)) {
-                FixOutcome::Accepted { .. } => self.accept_fix(t_meas, up_m, fix, &r),
+                FixOutcome::Accepted { .. } => {
+                    // The output absorbs every correction and follows it at a bounded rate.
+                    self.blend_offset -= self.pos.x - before;
+                    self.accept_fix(t_meas, up_m, fix, &r);
+                }
                 FixOutcome::Rejected { .. } => {
                     self.rejected.gnss_position += 1;
                     self.pos_rejects += 1;
@@ -681,10 +729,10 @@ impl Engine {
                 _ => self.accept_fix(c.t_meas_s, up_m, fix, &c.r),
             }
         }
-        let jump = self.pos.x - before;
+        let jump = self.pos.x + self.blend_offset - before;
         self.last_reset_m = jump.norm();
         // Keep the output continuous; it then moves to the new estimate at a bounded rate.
-        self.blend_offset = -jump;
+        self.blend_offset -= jump;
         self.last_fix_s = Some(t_meas);
     }
 
@@ -799,6 +847,19 @@ impl Engine {
             },
         }
     }
+}
+
+/// Processing order: measurement time, then sensor (gyro before IMU before odometer before GNSS).
+fn order_key(s: &Sample) -> (f64, u8) {
+    let rank = match s.data {
+        SensorData::Fog(_) => 0,
+        SensorData::Imu(_) => 1,
+        SensorData::Heading(_) => 2,
+        SensorData::Odometer(_) => 3,
+        SensorData::Dop(_) => 4,
+        SensorData::Gnss(_) => 5,
+    };
+    (s.t_meas_s, rank)
 }
 
 /// Run a whole log through a fresh engine.

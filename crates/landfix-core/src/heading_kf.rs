@@ -136,13 +136,25 @@ impl HeadingKf {
     }
 
     /// Bias measurement (stationary: the raw heading rate is the bias), rad/s.
+    ///
+    /// Only the bias is corrected (gain [0, k_b], Joseph form keeps P valid for this sub-optimal
+    /// gain): while the vehicle stands still its heading is held exactly.
     pub fn update_bias(&mut self, rate_radps: f64, var: f64) -> (Update, Matrix2<f64>) {
         if !self.estimate_bias {
             return (Update::Rejected { nis: 0.0 }, Matrix2::identity());
         }
         let h = RowVector2::new(0.0, 1.0);
         let nu = rate_radps - self.x[1];
-        self.scalar_update(h, nu, var, None)
+        let s = self.p[(1, 1)] + var;
+        if !(s > 0.0 && s.is_finite() && nu.is_finite()) {
+            return (Update::Rejected { nis: f64::INFINITY }, Matrix2::identity());
+        }
+        let k = Vector2::new(0.0, self.p[(1, 1)] / s);
+        self.x += k * nu;
+        let i_kh = Matrix2::identity() - k * h;
+        self.p = i_kh * self.p * i_kh.transpose() + k * var * k.transpose();
+        crate::speed_kf::symmetrize(&mut self.p);
+        (Update::Accepted { nis: nu * nu / s }, i_kh)
     }
 
     fn scalar_update(

@@ -49,6 +49,50 @@ impl Sample {
     pub fn is_finite(&self) -> bool {
         self.t_meas_s.is_finite() && self.t_arrival_s.is_finite() && self.data.is_finite()
     }
+
+    /// True when every value lies within what a ground vehicle's sensors can report: |speed| ≤
+    /// 150 m/s, |acceleration| ≤ 200 m/s², |rate| ≤ 50 rad/s, |angle| ≤ 1e6 rad, latitude
+    /// within ±90°, longitude within ±360°, height within −1 km…100 km, DOP and σ positive and
+    /// ≤ 1e4. Anything else is a decoding fault and is rejected, never fused.
+    pub fn is_plausible(&self) -> bool {
+        fn within(v: f64, lim: f64) -> bool {
+            v.abs() <= lim
+        }
+        fn pos_opt(v: Option<f64>) -> bool {
+            v.is_none_or(|x| x > 0.0 && x <= 1e4)
+        }
+        match &self.data {
+            SensorData::Gnss(g) => {
+                within(g.lat_deg, 90.0)
+                    && within(g.lon_deg, 360.0)
+                    && (-1000.0..=100_000.0).contains(&g.height_m)
+                    && pos_opt(g.pdop)
+                    && pos_opt(g.sigma_e_m)
+                    && pos_opt(g.sigma_n_m)
+                    && pos_opt(g.sigma_u_m)
+                    && pos_opt(g.sigma_speed_mps)
+                    && g.speed_mps.is_none_or(|v| (0.0..=150.0).contains(&v))
+                    && g.course_deg.is_none_or(|c| within(c, 720.0))
+                    && g.vel_up_mps.is_none_or(|v| within(v, 150.0))
+            }
+            SensorData::Dop(d) => d.pdop > 0.0 && d.pdop <= 1e4 && pos_opt(d.hdop),
+            SensorData::Fog(f) => within(f.angle_rad, 1e6),
+            SensorData::Imu(i) => {
+                within(i.accel_fwd_mps2, 200.0)
+                    && within(i.accel_left_mps2, 200.0)
+                    && within(i.accel_up_mps2, 200.0)
+                    && within(i.gyro_fwd_radps, 50.0)
+                    && within(i.gyro_left_radps, 50.0)
+                    && within(i.gyro_up_radps, 50.0)
+                    && i.pitch_rad.is_none_or(|p| within(p, 1.5))
+                    && i.roll_rad.is_none_or(|r| within(r, 3.2))
+            }
+            SensorData::Odometer(o) => within(o.speed_mps, 150.0),
+            SensorData::Heading(h) => {
+                within(h.yaw_rad, 1e6) && h.sigma_rad.is_none_or(|s| s > 0.0 && s <= 10.0)
+            }
+        }
+    }
 }
 
 /// The measured quantity, one variant per sensor kind.

@@ -49,6 +49,8 @@ pub struct RejectCounts {
     pub too_late: u32,
     /// Samples stamped in the future of their own arrival (broken clock), never fused.
     pub bad_time: u32,
+    /// Finite but physically impossible samples (see [`crate::Sample::is_plausible`]).
+    pub implausible: u32,
 }
 
 /// One fused output epoch.
@@ -116,7 +118,7 @@ pub struct Solution {
 
 impl Solution {
     /// CSV header matching [`Solution::write_csv_row`].
-    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,last_reset_m,gyro_bias_radps,odometer_scale";
+    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale";
 
     /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting, so the
     /// text is bit-exact and deterministic.
@@ -125,7 +127,7 @@ impl Solution {
         let r = &self.rejected;
         let _ = write!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.t_s,
             self.east_m,
             self.north_m,
@@ -156,6 +158,8 @@ impl Solution {
             r.gnss_speed,
             r.non_finite,
             r.too_late,
+            r.bad_time,
+            r.implausible,
             self.last_reset_m,
             self.gyro_bias_radps,
             self.odometer_scale,

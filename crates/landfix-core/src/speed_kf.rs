@@ -37,6 +37,15 @@ fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
 impl SpeedKf {
     /// A filter at rest with the configured initial uncertainty.
     pub fn new(cfg: &SpeedConfig, mode: Mode) -> Self {
+        let decorrelate = mode == Mode::Extended && cfg.extended_decorrelate_r;
+        let r = |m: &crate::config::Matrix2| {
+            let mut r = m2(m);
+            if decorrelate {
+                r[(0, 1)] = 0.0;
+                r[(1, 0)] = 0.0;
+            }
+            r
+        };
         Self {
             x: Vector2::zeros(),
             p: Matrix2::from_diagonal(&Vector2::new(
@@ -48,9 +57,9 @@ impl SpeedKf {
             rate_invariant_q: mode == Mode::Extended,
             low_max_mps: cfg.low_speed_max_mps,
             normal_max_mps: cfg.normal_speed_max_mps,
-            r_low: m2(&cfg.r_low),
-            r_normal: m2(&cfg.r_normal),
-            r_high: m2(&cfg.r_high),
+            r_low: r(&cfg.r_low),
+            r_normal: r(&cfg.r_normal),
+            r_high: r(&cfg.r_high),
         }
     }
 

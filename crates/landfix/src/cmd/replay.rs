@@ -1,11 +1,142 @@
-use anyhow::Result;
+//! `landfix replay INPUT [--config FILE] [-o OUT] [--format csv|jsonl]`: fuse a sample log.
+//!
+//! Streaming: one line in, solutions out as they become due, so memory stays flat whatever the log
+//! length. Lines that do not parse are counted and reported (with their line numbers), never fatal
+//! unless `--strict`.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use landfix_core::engine::Engine;
+use landfix_core::{Sample, Solution};
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutFormat {
+    /// One header line, one row per solution.
+    Csv,
+    /// One JSON object per solution.
+    Jsonl,
+}
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
-    /// Input sample log.
-    pub input: std::path::PathBuf,
+    /// Input: JSON Lines samples (see README "Sample input format").
+    pub input: PathBuf,
+    /// Configuration file (default: built-in defaults, extended mode).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = OutFormat::Csv)]
+    pub format: OutFormat,
+    /// Fail on the first line that does not parse.
+    #[arg(long)]
+    pub strict: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
-pub fn run(_a: ReplayArgs) -> Result<()> {
-    anyhow::bail!("not yet implemented")
+pub fn run(a: ReplayArgs) -> Result<()> {
+    let cfg = super::config::load_or_default(a.config.as_deref())?;
+    let file = File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
+    let total = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut reader = BufReader::with_capacity(1 << 16, file);
+    let mut out: Box<dyn Write> = match &a.output {
+        Some(p) => Box::new(BufWriter::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => Box::new(BufWriter::new(std::io::stdout().lock())),
+    };
+    let bar = progress_bar(total, a.quiet || a.output.is_none());
+    let mut engine = Engine::new(&cfg)?;
+    let mut sols: Vec<Solution> = Vec::with_capacity(64);
+    let mut row = String::with_capacity(512);
+    if a.format == OutFormat::Csv {
+        writeln!(out, "{}", Solution::CSV_HEADER)?;
+    }
+    let (mut line_no, mut bad, mut bytes) = (0u64, Vec::<u64>::new(), 0u64);
+    let mut bad_count = 0u64;
+    let mut line = String::new();
+    loop {
+        line.clear();
+        let n = reader.read_line(&mut line)?;
+        if n == 0 {
+            break;
+        }
+        line_no += 1;
+        bytes += n as u64;
+        if line_no % 4096 == 0 {
+            bar.set_position(bytes);
+        }
+        let text = line.trim();
+        if text.is_empty() || text.starts_with('#') {
+            continue;
+        }
+        match serde_json::from_str::<Sample>(text) {
+            Ok(s) => engine.push(s, &mut sols),
+            Err(e) => {
+                if a.strict {
+                    bail!("{}:{line_no}: {e}", a.input.display());
+                }
+                bad_count += 1;
+                if bad.len() < 5 {
+                    bad.push(line_no);
+                    eprintln!("{}:{line_no}: skipped: {e}", a.input.display());
+                }
+            }
+        }
+        write_solutions(&mut out, &mut sols, a.format, &mut row)?;
+    }
+    engine.finish(&mut sols);
+    write_solutions(&mut out, &mut sols, a.format, &mut row)?;
+    out.flush()?;
+    bar.finish_and_clear();
+    let r = engine.rejected();
+    eprintln!(
+        "replay: {line_no} lines, {bad_count} unparsable, rejected: {} GNSS positions, {} courses, {} speeds, {} non-finite, {} too late, {} bad time",
+        r.gnss_position, r.gnss_course, r.gnss_speed, r.non_finite, r.too_late, r.bad_time
+    );
+    Ok(())
+}
+
+fn write_solutions(
+    out: &mut dyn Write,
+    sols: &mut Vec<Solution>,
+    format: OutFormat,
+    row: &mut String,
+) -> Result<()> {
+    for s in sols.drain(..) {
+        match format {
+            OutFormat::Csv => {
+                row.clear();
+                s.write_csv_row(row);
+                row.push('\n');
+                out.write_all(row.as_bytes())?;
+            }
+            OutFormat::Jsonl => {
+                serde_json::to_writer(&mut *out, &s)?;
+                out.write_all(b"\n")?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn progress_bar(total: u64, hidden: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if hidden || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{bar:40} {bytes}/{total_bytes} {eta}")
+    {
+        bar.set_style(style);
+    }
+    bar
 }
