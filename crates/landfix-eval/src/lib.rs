@@ -24,10 +24,15 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod baselines;
+pub mod cpu;
+pub mod full_ekf;
 pub mod metrics;
 pub mod outage;
+pub mod plots;
 pub mod reference;
 pub mod report;
+pub mod run;
 
 pub use metrics::{EpochError, EvalOptions, OutageMetrics, RunMetrics, epoch_errors, evaluate};
 pub use outage::{
@@ -36,6 +41,7 @@ pub use outage::{
 };
 pub use reference::{Reference, ReferenceEnu, ReferencePoint};
 pub use report::Report;
+pub use run::{Evaluation, RunAllOptions, RunSeries, run_all};
 
 /// Errors of the evaluation harness.
 #[derive(Debug, thiserror::Error)]

@@ -169,23 +169,23 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimOutput, SimError> {
         let mut k = *driver.state();
         k.t_s = t;
         max_speed = max_speed.max(k.v_mps);
-        if step % n_gnss == 0 {
+        if step.is_multiple_of(n_gnss) {
             let (s, st, pdop) = gnss.epoch(&k, &datum);
             samples.extend(s);
             gnss_epochs.push((t, st));
             last_state = st;
             last_pdop = pdop;
         }
-        if step % n_fog == 0 {
+        if step.is_multiple_of(n_fog) {
             samples.push(fog.sample(t));
         }
-        if step % n_imu == 0 {
+        if step.is_multiple_of(n_imu) {
             samples.push(imu.sample(&k));
         }
-        if step % n_odo == 0 {
+        if step.is_multiple_of(n_odo) {
             samples.push(odo.sample(&k));
         }
-        if step % n_truth == 0 {
+        if step.is_multiple_of(n_truth) {
             let (lat, lon, h) = datum.enu_to_geodetic(k.enu_m);
             let yaw = wrap_pi(k.yaw_unwrapped_rad);
             truth.push(TruthPoint {

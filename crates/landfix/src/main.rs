@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 mod cmd;
 
 #[derive(Parser)]
-#[command(name = "landfix", version, about = "GPS / odometer / gyro / IMU positioning for ground vehicles")]
+#[command(
+    name = "landfix",
+    version,
+    about = "GPS / odometer / gyro / IMU positioning for ground vehicles"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -20,6 +24,12 @@ enum Command {
     Config(cmd::config::ConfigCmd),
     /// Fuse a recorded sample log (JSON Lines) and write solutions.
     Replay(cmd::replay::ReplayArgs),
+    /// Simulate the paper's test drive (or a scenario file): samples + ground truth.
+    Sim(cmd::sim::SimArgs),
+    /// Evaluate every estimator and baseline on a sample log against a reference trajectory.
+    Eval(cmd::eval::EvalArgs),
+    /// Simulate the paper's test drive, fuse, evaluate and plot (the main demo).
+    Demo(cmd::demo::DemoArgs),
     // SUBCOMMANDS: add one variant per subcommand above this line (one line each, keep sorted by issue).
 }
 
@@ -28,6 +38,9 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Config(c) => cmd::config::run(c),
         Command::Replay(a) => cmd::replay::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
         // DISPATCH: add one arm per subcommand above this line.
     }
 }

@@ -1,4 +1,7 @@
 //! One module per subcommand.
 pub mod config;
+pub mod demo;
+pub mod eval;
 pub mod replay;
+pub mod sim;
 // MODULES: add `pub mod NAME;` lines above this line.

@@ -1,0 +1,452 @@
+//! Full-state EKF baseline: the "high-dimensional EKF" the paper's cascade is meant to replace.
+//!
+//! One extended Kalman filter estimates, jointly,
+//! `x = [x_e, x_n, ψ, v, a, b_gyro, k_odo]` (ENU position m, ENU yaw rad, forward speed m/s,
+//! forward acceleration m/s², FOG bias rad/s, odometer scale) from the same sensors and with the
+//! same gating ideas as the extended cascade:
+//!
+//! - **prediction** on a 100 Hz grid driven by the FOG's angle increments (`ψ̇ = ω_FOG − b`),
+//!   `ẋ_e = v cos ψ`, `ẋ_n = v sin ψ`, `v̇ = a`, constant `a` (jerk noise), random-walk `b`, `k`;
+//!   the 7×7 covariance is propagated at every step — that is the cost the paper avoids;
+//! - **IMU** (50 Hz): `z = f_fwd − g sin θ_IMU = a` (gravity removed with the IMU's pitch);
+//! - **odometer** (10 Hz): `z = k·v`;
+//! - **GNSS** (20 Hz): position with `R = σ²` (receiver σ, else PDOP × σ_UERE), course when faster
+//!   than 3 m/s (`R = (σ_v / speed)²`), speed; each gated by its normalised innovation (χ², 99.9 %).
+//!   A fix measured in the past (latency) is compared with the state *at its epoch* from a 2 s
+//!   history and the innovation applied now (the usual delayed-measurement approximation);
+//! - **re-acquisition**: when every fix has been rejected for `reset_after_s` (longer than
+//!   multipath persists), the position is reset to the fix.
+//!
+//! The initial FOG bias is the paper's static drift (−0.005 deg/s); heading is initialised from
+//! the first course above 3 m/s; before that the solutions are `Invalid`.
+
+use std::collections::VecDeque;
+
+use landfix_core::geodesy::{Datum, GRAVITY_MPS2, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg};
+use landfix_core::{Sample, SensorData, Solution, Status};
+use nalgebra::{SMatrix, SVector};
+
+type V7 = SVector<f64, 7>;
+type M7 = SMatrix<f64, 7, 7>;
+
+const E: usize = 0;
+const N: usize = 1;
+const PSI: usize = 2;
+const V: usize = 3;
+const A: usize = 4;
+const BG: usize = 5;
+const K: usize = 6;
+
+/// Tuning of the full EKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FullEkfConfig {
+    /// Prediction and output rate, Hz.
+    pub rate_hz: f64,
+    /// Position process noise (lateral slip, model error), m²/s.
+    pub q_pos_m2ps: f64,
+    /// Heading process noise (FOG angle random walk and model error), rad²/s.
+    pub q_psi_rad2ps: f64,
+    /// Acceleration process noise (jerk), (m/s²)²/s.
+    pub q_accel: f64,
+    /// Gyro bias random walk, (rad/s)²/s.
+    pub q_bias: f64,
+    /// Odometer scale random walk, 1/s.
+    pub q_scale: f64,
+    /// Accelerometer measurement 1σ (noise + pitch error × g + bias), m/s².
+    pub sigma_accel_mps2: f64,
+    /// Odometer 1σ: constant part, m/s.
+    pub sigma_odo_mps: f64,
+    /// Odometer 1σ: part proportional to speed (accel/decel scale changes).
+    pub sigma_odo_rel: f64,
+    /// GNSS 1σ per unit PDOP when the fix has no σ, m.
+    pub sigma_uere_m: f64,
+    /// Initial FOG bias, rad/s.
+    pub initial_bias_radps: f64,
+    /// Initial bias 1σ, rad/s.
+    pub sigma_bias_radps: f64,
+    /// Initial odometer scale 1σ.
+    pub sigma_scale: f64,
+    /// Gate for 2-dof innovations (χ² 99.9 %).
+    pub gate_2dof: f64,
+    /// Gate for 1-dof innovations (χ² 99.9 %).
+    pub gate_1dof: f64,
+    /// Course is used above this speed, m/s.
+    pub course_min_speed_mps: f64,
+    /// Position is reset to the fix after this long with every fix rejected, s.
+    pub reset_after_s: f64,
+}
+
+impl Default for FullEkfConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100.0,
+            q_pos_m2ps: 0.002,
+            q_psi_rad2ps: 1e-8,
+            q_accel: 1.0,
+            q_bias: 1e-13,
+            q_scale: 1e-8,
+            sigma_accel_mps2: 0.09,
+            sigma_odo_mps: 0.04,
+            sigma_odo_rel: 0.012,
+            sigma_uere_m: 0.5,
+            initial_bias_radps: (-0.005f64).to_radians(),
+            sigma_bias_radps: (0.0005f64).to_radians(),
+            sigma_scale: 0.03,
+            gate_2dof: 13.82,
+            gate_1dof: 10.83,
+            course_min_speed_mps: 3.0,
+            reset_after_s: 3.0,
+        }
+    }
+}
+
+/// The full-state EKF.
+pub struct FullEkf {
+    c: FullEkfConfig,
+    x: V7,
+    p: M7,
+    datum: Option<Datum>,
+    /// State epoch, s.
+    t_s: f64,
+    heading_ok: bool,
+    fog_prev: Option<f64>,
+    fog_unwrapped: f64,
+    /// Unwrapped FOG angle at the last prediction.
+    fog_at_state: f64,
+    next_out_s: f64,
+    hist: VecDeque<(f64, f64, f64, f64)>,
+    last_fix_s: f64,
+    rejects: u32,
+    pitch_rad: f64,
+    up_m: f64,
+    rejected: landfix_core::RejectCounts,
+    last_reset_m: f64,
+    yaw_rate_radps: f64,
+}
+
+impl FullEkf {
+    /// A filter with this tuning.
+    pub fn new(c: FullEkfConfig) -> Self {
+        let mut x = V7::zeros();
+        x[K] = 1.0;
+        x[BG] = c.initial_bias_radps;
+        Self {
+            c,
+            x,
+            p: M7::identity(),
+            datum: None,
+            t_s: f64::NAN,
+            heading_ok: false,
+            fog_prev: None,
+            fog_unwrapped: 0.0,
+            fog_at_state: 0.0,
+            next_out_s: f64::NAN,
+            hist: VecDeque::new(),
+            last_fix_s: f64::NEG_INFINITY,
+            rejects: 0,
+            pitch_rad: 0.0,
+            up_m: 0.0,
+            rejected: Default::default(),
+            last_reset_m: 0.0,
+            yaw_rate_radps: 0.0,
+        }
+    }
+
+    /// Push one sample (in arrival order); appends the solutions that became due.
+    pub fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        if !s.is_finite() {
+            self.rejected.non_finite += 1;
+            return;
+        }
+        match s.data {
+            SensorData::Fog(f) => self.fog(s.t_meas_s, f.angle_rad, out),
+            SensorData::Imu(i) => {
+                if let Some(p) = i.pitch_rad {
+                    self.pitch_rad = p;
+                }
+                if self.datum.is_some() {
+                    let z = i.accel_fwd_mps2 - GRAVITY_MPS2 * self.pitch_rad.sin();
+                    let mut h = SMatrix::<f64, 1, 7>::zeros();
+                    h[A] = 1.0;
+                    self.update1(z - self.x[A], h, self.c.sigma_accel_mps2.powi(2), None);
+                }
+            }
+            SensorData::Odometer(o) if self.datum.is_some() => {
+                let mut h = SMatrix::<f64, 1, 7>::zeros();
+                h[V] = self.x[K];
+                h[K] = self.x[V];
+                let r = self.c.sigma_odo_mps.powi(2) + (self.c.sigma_odo_rel * o.speed_mps).powi(2);
+                self.update1(o.speed_mps - self.x[K] * self.x[V], h, r, None);
+            }
+            SensorData::Gnss(g) if g.quality.is_usable() => self.gnss(s.t_meas_s, &g),
+            _ => {}
+        }
+    }
+
+    fn fog(&mut self, t: f64, angle_rad: f64, out: &mut Vec<Solution>) {
+        if let Some(p) = self.fog_prev {
+            self.fog_unwrapped += wrap_pi(angle_rad - p);
+        }
+        self.fog_prev = Some(angle_rad);
+        if self.datum.is_none() {
+            self.fog_at_state = self.fog_unwrapped;
+            self.t_s = t;
+            return;
+        }
+        if t + 1e-9 < self.next_out_s {
+            return;
+        }
+        let dt = t - self.t_s;
+        if dt > 0.0 {
+            self.predict(dt, self.fog_unwrapped - self.fog_at_state);
+        }
+        self.fog_at_state = self.fog_unwrapped;
+        self.t_s = t;
+        let step = 1.0 / self.c.rate_hz;
+        self.next_out_s = ((t + 1e-9) / step).floor() * step + step;
+        self.hist.push_back((t, self.x[E], self.x[N], self.x[PSI]));
+        while self.hist.front().is_some_and(|h| h.0 < t - 2.0) {
+            self.hist.pop_front();
+        }
+        out.push(self.solution());
+    }
+
+    fn predict(&mut self, dt: f64, dtheta: f64) {
+        let c = self.c;
+        let x = self.x;
+        let (sp, cp) = x[PSI].sin_cos();
+        let v = x[V];
+        let mut xn = x;
+        xn[E] += v * cp * dt;
+        xn[N] += v * sp * dt;
+        xn[PSI] = if self.heading_ok {
+            wrap_pi(x[PSI] + dtheta - x[BG] * dt)
+        } else {
+            x[PSI]
+        };
+        xn[V] = (v + x[A] * dt).max(-1.0);
+        self.x = xn;
+        self.yaw_rate_radps = dtheta / dt - x[BG];
+        let mut f = M7::identity();
+        f[(E, PSI)] = -v * sp * dt;
+        f[(E, V)] = cp * dt;
+        f[(N, PSI)] = v * cp * dt;
+        f[(N, V)] = sp * dt;
+        f[(PSI, BG)] = -dt;
+        f[(V, A)] = dt;
+        let mut q = M7::zeros();
+        q[(E, E)] = c.q_pos_m2ps * dt;
+        q[(N, N)] = c.q_pos_m2ps * dt;
+        q[(PSI, PSI)] = c.q_psi_rad2ps * dt;
+        q[(A, A)] = c.q_accel * dt;
+        q[(BG, BG)] = c.q_bias * dt;
+        q[(K, K)] = c.q_scale * dt;
+        self.p = f * self.p * f.transpose() + q;
+    }
+
+    /// Scalar update with innovation `y`; returns whether it was accepted.
+    fn update1(&mut self, y: f64, h: SMatrix<f64, 1, 7>, r: f64, gate: Option<f64>) -> bool {
+        let ph = self.p * h.transpose();
+        let s = (h * ph)[(0, 0)] + r;
+        if s.is_nan() || s <= 0.0 {
+            return false;
+        }
+        if let Some(g) = gate
+            && y * y / s > g
+        {
+            return false;
+        }
+        let k = ph / s;
+        self.x += k * y;
+        self.x[PSI] = wrap_pi(self.x[PSI]);
+        let ikh = M7::identity() - k * h;
+        self.p = ikh * self.p * ikh.transpose() + k * k.transpose() * r;
+        true
+    }
+
+    fn state_at(&self, t: f64) -> (f64, f64, f64) {
+        // Latest history entry at or before t (else the oldest / the current state).
+        match self.hist.iter().rev().find(|h| h.0 <= t + 1e-9) {
+            Some(h) => (h.1, h.2, h.3),
+            None => self
+                .hist
+                .front()
+                .map_or((self.x[E], self.x[N], self.x[PSI]), |h| (h.1, h.2, h.3)),
+        }
+    }
+
+    fn gnss(&mut self, t_meas: f64, g: &landfix_core::GnssFix) {
+        let c = self.c;
+        let pd = g.pdop.unwrap_or(2.0);
+        let se = g.sigma_e_m.unwrap_or(pd * c.sigma_uere_m);
+        let sn = g.sigma_n_m.unwrap_or(pd * c.sigma_uere_m);
+        let Some(datum) = self.datum else {
+            let d = Datum::new(g.lat_deg, g.lon_deg, g.height_m);
+            self.datum = Some(d);
+            self.x[E] = 0.0;
+            self.x[N] = 0.0;
+            self.p = M7::zeros();
+            self.p[(E, E)] = se * se;
+            self.p[(N, N)] = sn * sn;
+            self.p[(PSI, PSI)] = 1.0;
+            self.p[(V, V)] = 0.25;
+            self.p[(A, A)] = 0.25;
+            self.p[(BG, BG)] = c.sigma_bias_radps.powi(2);
+            self.p[(K, K)] = c.sigma_scale.powi(2);
+            self.next_out_s = self.t_s;
+            self.last_fix_s = t_meas;
+            return;
+        };
+        let [ze, zn, zu] = datum.geodetic_to_enu(g.lat_deg, g.lon_deg, g.height_m);
+        self.up_m = zu;
+        // Heading initialisation from the first fast-enough course.
+        if !self.heading_ok
+            && let (Some(sp), Some(cd)) = (g.speed_mps, g.course_deg)
+            && sp >= c.course_min_speed_mps
+        {
+            self.x[PSI] = heading_deg_to_yaw(cd);
+            let sv = g.sigma_speed_mps.unwrap_or(0.05);
+            for i in 0..7 {
+                self.p[(PSI, i)] = 0.0;
+                self.p[(i, PSI)] = 0.0;
+            }
+            self.p[(PSI, PSI)] = (sv / sp).powi(2) + 1e-6;
+            self.heading_ok = true;
+        }
+        // Position, gated jointly (2 dof).
+        let (he, hn, hpsi) = self.state_at(t_meas);
+        let y = nalgebra::Vector2::new(ze - he, zn - hn);
+        let mut h = SMatrix::<f64, 2, 7>::zeros();
+        h[(0, E)] = 1.0;
+        h[(1, N)] = 1.0;
+        let r = nalgebra::Matrix2::new(se * se, 0.0, 0.0, sn * sn);
+        let s = h * self.p * h.transpose() + r;
+        let accepted = match s.try_inverse() {
+            Some(si) => {
+                let nis = (y.transpose() * si * y)[(0, 0)];
+                if nis <= c.gate_2dof || !self.heading_ok {
+                    let k = self.p * h.transpose() * si;
+                    self.x += k * y;
+                    let ikh = M7::identity() - k * h;
+                    self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
+                    true
+                } else {
+                    false
+                }
+            }
+            None => false,
+        };
+        if accepted {
+            self.rejects = 0;
+            self.last_fix_s = t_meas;
+        } else {
+            self.rejected.gnss_position += 1;
+            self.rejects += 1;
+            if self.rejects >= 2 && t_meas - self.last_fix_s >= c.reset_after_s {
+                // Re-acquisition: trust the (consistent) fixes again.
+                let (ce, cn) = (self.x[E], self.x[N]);
+                self.x[E] += ze - he;
+                self.x[N] += zn - hn;
+                self.last_reset_m = (self.x[E] - ce).hypot(self.x[N] - cn);
+                for i in 0..7 {
+                    for j in [E, N] {
+                        self.p[(i, j)] = 0.0;
+                        self.p[(j, i)] = 0.0;
+                    }
+                }
+                self.p[(E, E)] = se * se;
+                self.p[(N, N)] = sn * sn;
+                self.rejects = 0;
+                self.last_fix_s = t_meas;
+            }
+        }
+        if !self.heading_ok {
+            return;
+        }
+        if let (Some(sp), Some(cd)) = (g.speed_mps, g.course_deg)
+            && sp >= c.course_min_speed_mps
+        {
+            let sv = g.sigma_speed_mps.unwrap_or(0.05);
+            let y = wrap_pi(heading_deg_to_yaw(cd) - hpsi);
+            let mut h = SMatrix::<f64, 1, 7>::zeros();
+            h[PSI] = 1.0;
+            if !self.update1(y, h, (sv / sp).powi(2) + 1e-6, Some(c.gate_1dof)) {
+                self.rejected.gnss_course += 1;
+            }
+        }
+        if let Some(sp) = g.speed_mps {
+            let sv = g.sigma_speed_mps.unwrap_or(0.05);
+            let mut h = SMatrix::<f64, 1, 7>::zeros();
+            h[V] = self.pitch_rad.cos();
+            if !self.update1(
+                sp - self.x[V] * self.pitch_rad.cos(),
+                h,
+                sv * sv,
+                Some(c.gate_1dof),
+            ) {
+                self.rejected.gnss_speed += 1;
+            }
+        }
+    }
+
+    fn solution(&self) -> Solution {
+        let x = &self.x;
+        let p = &self.p;
+        let outage = (self.t_s - self.last_fix_s).max(0.0);
+        let status = if !self.heading_ok {
+            Status::Invalid
+        } else if outage <= 1.0 {
+            Status::GpsAided
+        } else {
+            Status::DeadReckoning
+        };
+        let (lat, lon, h) = self.datum.map_or((0.0, 0.0, 0.0), |d| {
+            d.enu_to_geodetic([x[E], x[N], self.up_m])
+        });
+        Solution {
+            t_s: self.t_s,
+            east_m: x[E],
+            north_m: x[N],
+            up_m: self.up_m,
+            lat_deg: lat,
+            lon_deg: lon,
+            height_m: h,
+            speed_mps: x[V],
+            accel_mps2: x[A],
+            yaw_rad: wrap_pi(x[PSI]),
+            heading_deg: yaw_to_heading_deg(x[PSI]),
+            yaw_rate_radps: self.yaw_rate_radps,
+            pitch_rad: self.pitch_rad,
+            roll_rad: 0.0,
+            sigma_east_m: p[(E, E)].max(0.0).sqrt(),
+            sigma_north_m: p[(N, N)].max(0.0).sqrt(),
+            cov_en_m2: p[(E, N)],
+            sigma_up_m: 0.0,
+            sigma_speed_mps: p[(V, V)].max(0.0).sqrt(),
+            sigma_accel_mps2: p[(A, A)].max(0.0).sqrt(),
+            sigma_yaw_rad: p[(PSI, PSI)].max(0.0).sqrt(),
+            sigma_yaw_rate_radps: p[(BG, BG)].max(0.0).sqrt(),
+            status,
+            outage_s: if status == Status::GpsAided {
+                0.0
+            } else {
+                outage
+            },
+            health_mask: 0,
+            rejected: self.rejected,
+            last_reset_m: self.last_reset_m,
+            gyro_bias_radps: x[BG],
+            odometer_scale: x[K],
+        }
+    }
+}
+
+/// Run the full EKF over samples (fed in arrival order).
+pub fn run(samples: &[Sample], c: FullEkfConfig) -> Vec<Solution> {
+    let mut f = FullEkf::new(c);
+    let mut out = Vec::with_capacity(samples.len() / 8);
+    for s in samples {
+        f.push(s, &mut out);
+    }
+    out
+}

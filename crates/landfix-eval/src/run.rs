@@ -1,0 +1,165 @@
+//! Run every estimator and baseline on the same samples and evaluate them together.
+//!
+//! [`run_all`] feeds the samples (in arrival order, as a live system sees them) to
+//! - `gps_only` and `dead_reckoning` ([`crate::baselines`]),
+//! - `paper` and `extended`: the core [`Engine`](landfix_core::engine::Engine) in
+//!   `Mode::Paper` / `Mode::Extended` with the given base configuration,
+//! - `full_ekf`: the 7-state EKF ([`crate::full_ekf`]),
+//!
+//! times each one's fusion with the thread's CPU clock ([`crate::cpu`]), and evaluates all of them
+//! against the reference with the same outage windows.
+
+use landfix_core::config::{Config, Mode};
+use landfix_core::{Sample, Solution};
+
+use crate::EvalError;
+use crate::baselines::{DrOptions, dead_reckoning, gps_only};
+use crate::cpu::timed;
+use crate::full_ekf::{self, FullEkfConfig};
+use crate::metrics::{EvalOptions, evaluate};
+use crate::outage::OutageWindow;
+use crate::reference::Reference;
+use crate::report::Report;
+
+/// One run's output.
+#[derive(Debug, Clone)]
+pub struct RunSeries {
+    /// Name (`gps_only`, `dead_reckoning`, `paper`, `extended`, `full_ekf`).
+    pub name: String,
+    /// Its solutions.
+    pub solutions: Vec<Solution>,
+    /// CPU seconds its fusion took.
+    pub cpu_s: f64,
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunAllOptions {
+    /// Base estimator configuration (its `mode` is overridden per run).
+    pub config: Config,
+    /// Run the GPS-only and dead-reckoning baselines.
+    pub simple_baselines: bool,
+    /// Run the full-state EKF baseline.
+    pub full_ekf: Option<FullEkfConfig>,
+    /// Metric options.
+    pub eval: EvalOptions,
+    /// Time each fusion this many times and keep the smallest CPU figure (≥ 1; more repetitions
+    /// give steadier CPU figures on a shared machine, the solutions are identical).
+    pub timing_repetitions: usize,
+}
+
+impl Default for RunAllOptions {
+    fn default() -> Self {
+        Self {
+            config: Config::default(),
+            simple_baselines: true,
+            full_ekf: Some(FullEkfConfig::default()),
+            eval: EvalOptions::default(),
+            timing_repetitions: 1,
+        }
+    }
+}
+
+/// Everything an evaluation produced.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// The report (JSON / Markdown / table).
+    pub report: Report,
+    /// Each run's solutions.
+    pub runs: Vec<RunSeries>,
+    /// The outage windows used.
+    pub outages: Vec<OutageWindow>,
+}
+
+impl Evaluation {
+    /// The run with this name.
+    pub fn run(&self, name: &str) -> Option<&RunSeries> {
+        self.runs.iter().find(|r| r.name == name)
+    }
+}
+
+fn repeat<T>(n: usize, mut f: impl FnMut() -> T) -> (T, f64) {
+    let (mut out, mut best) = timed(&mut f);
+    for _ in 1..n.max(1) {
+        let (o, c) = timed(&mut f);
+        out = o;
+        best = best.min(c);
+    }
+    (out, best)
+}
+
+/// Run the engine in one mode over samples in arrival order.
+pub fn run_engine(
+    cfg: &Config,
+    mode: Mode,
+    samples: &[Sample],
+) -> Result<Vec<Solution>, EvalError> {
+    let mut c = cfg.clone();
+    c.mode = mode;
+    landfix_core::engine::run(&c, samples.iter().copied())
+        .map_err(|e| EvalError::Config(e.to_string()))
+}
+
+/// Run everything and evaluate it. `samples` may be in any order; they are fed in arrival order.
+pub fn run_all(
+    samples: &[Sample],
+    reference: &Reference,
+    outages: &[OutageWindow],
+    notes: Vec<String>,
+    opt: &RunAllOptions,
+) -> Result<Evaluation, EvalError> {
+    let mut arrival = samples.to_vec();
+    arrival.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
+    let reps = opt.timing_repetitions;
+    let mut runs = Vec::new();
+    if opt.simple_baselines {
+        let uere = opt.config.gnss.sigma_uere_m;
+        let (s, c) = repeat(reps, || gps_only(&arrival, uere));
+        runs.push(RunSeries {
+            name: "gps_only".into(),
+            solutions: s,
+            cpu_s: c,
+        });
+        let (s, c) = repeat(reps, || dead_reckoning(&arrival, &DrOptions::default()));
+        runs.push(RunSeries {
+            name: "dead_reckoning".into(),
+            solutions: s,
+            cpu_s: c,
+        });
+    }
+    for (name, mode) in [("paper", Mode::Paper), ("extended", Mode::Extended)] {
+        let (s, c) = repeat(reps, || run_engine(&opt.config, mode, &arrival));
+        runs.push(RunSeries {
+            name: name.into(),
+            solutions: s?,
+            cpu_s: c,
+        });
+    }
+    if let Some(fc) = opt.full_ekf {
+        let (s, c) = repeat(reps, || full_ekf::run(&arrival, fc));
+        runs.push(RunSeries {
+            name: "full_ekf".into(),
+            solutions: s,
+            cpu_s: c,
+        });
+    }
+    let metrics = runs
+        .iter()
+        .map(|r| {
+            evaluate(
+                &r.name,
+                &r.solutions,
+                reference,
+                &arrival,
+                outages,
+                Some(r.cpu_s),
+                &opt.eval,
+            )
+        })
+        .collect();
+    Ok(Evaluation {
+        report: Report::new(metrics, notes),
+        runs,
+        outages: outages.to_vec(),
+    })
+}

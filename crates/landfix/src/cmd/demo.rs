@@ -1,0 +1,77 @@
+//! `landfix demo`: simulate the paper's test drive, fuse it with every estimator, evaluate, plot.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Random seed of the simulation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "landfix-out")]
+    pub out: PathBuf,
+    /// Scenario TOML file (default: the built-in paper scenario).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Estimator configuration TOML (default: the built-in defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Also write the simulated samples.jsonl / truth.csv and every run's solutions CSV.
+    #[arg(long)]
+    pub write_data: bool,
+}
+
+pub fn run(a: DemoArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let sc = super::sim::load_scenario(a.scenario.as_deref())?;
+    let sim = landfix_sim::simulate(&sc, a.seed)?;
+    let cfg = super::eval::load_config(a.config.as_deref())?;
+    let notes = vec![
+        format!(
+            "scenario `{}`, seed {}: {:.1} s, {:.0} m, {} GNSS fixes, {} outages (longest {:.1} s)",
+            sim.scenario.name,
+            a.seed,
+            sim.stats.duration_s,
+            sim.stats.distance_m,
+            sim.stats.gnss_fixes,
+            sim.outages.len(),
+            sim.stats.longest_outage_s
+        ),
+        format!("command: landfix demo --seed {}", a.seed),
+    ];
+    let (ev, reference) = super::eval::evaluate_sim(&sim, cfg, notes)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    if a.write_data {
+        landfix_sim::output::write_all(&sim, &a.out)?;
+    }
+    let files =
+        super::eval::write_outputs(&ev, &reference, &sim.samples, &a.out, true, a.write_data)?;
+    print!("{}", ev.report.table());
+    if let Some(g) = ev
+        .report
+        .run("extended")
+        .and_then(|r| r.outages.iter().find(|o| o.label == "garage"))
+    {
+        println!(
+            "garage outage (extended): {:.1} s, {:.0} m driven, end error {} ({} of distance), longest output gap {:.3} s",
+            g.duration_s,
+            g.distance_m,
+            g.end_error_m.map_or("-".into(), |e| format!("{e:.2} m")),
+            g.end_error_pct.map_or("-".into(), |e| format!("{e:.2} %")),
+            g.max_output_gap_s
+        );
+    }
+    println!(
+        "wrote {} files to {}/ ({:.1} s):",
+        files.len(),
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    for f in files {
+        println!("  {}", f.display());
+    }
+    Ok(())
+}

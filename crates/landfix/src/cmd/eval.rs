@@ -1,0 +1,200 @@
+//! `landfix eval`: evaluate every estimator and baseline on a sample log against a reference.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use landfix_core::config::Config;
+use landfix_eval::{OutageWindow, Reference, RunAllOptions};
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Sample log (JSON Lines, the replay input format).
+    #[arg(long)]
+    pub samples: PathBuf,
+    /// Reference trajectory CSV (t_s,lat_deg,lon_deg,height_m[,yaw_rad,speed_mps]), e.g. truth.csv.
+    #[arg(long)]
+    pub reference: PathBuf,
+    /// Estimator configuration TOML (default: built-in defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Remove GNSS in these windows: START:DUR,... (seconds from the first sample).
+    #[arg(long)]
+    pub outages: Option<String>,
+    /// Generated outages: length, s (with --outage-every).
+    #[arg(long, requires = "outage_every")]
+    pub outage_len: Option<f64>,
+    /// Generated outages: period, s (with --outage-len).
+    #[arg(long, requires = "outage_len")]
+    pub outage_every: Option<f64>,
+    /// Report natural GNSS gaps at least this long as outages too, s (0 = off).
+    #[arg(long, default_value_t = 1.0)]
+    pub min_gap_s: f64,
+    /// Count heading error only where the reference speed is at least this, m/s.
+    #[arg(long, default_value_t = 0.0)]
+    pub heading_min_speed: f64,
+    /// Output directory for report.json, report.md and plots.
+    #[arg(long, default_value = "landfix-eval-out")]
+    pub out: PathBuf,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Also write every run's solutions as CSV.
+    #[arg(long)]
+    pub write_solutions: bool,
+}
+
+/// Load an estimator configuration, or the defaults.
+pub fn load_config(path: Option<&Path>) -> Result<Config> {
+    match path {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Config::from_toml_str(&text).with_context(|| format!("in {}", p.display()))
+        }
+        None => Ok(Config::default()),
+    }
+}
+
+/// Evaluate a simulation: reference = its truth, outages = its true GNSS outages.
+pub fn evaluate_sim(
+    sim: &landfix_sim::SimOutput,
+    cfg: Config,
+    notes: Vec<String>,
+) -> Result<(landfix_eval::Evaluation, Reference)> {
+    let reference = Reference::new(
+        sim.truth
+            .iter()
+            .map(|p| landfix_eval::ReferencePoint {
+                t_s: p.t_s,
+                lat_deg: p.lat_deg,
+                lon_deg: p.lon_deg,
+                height_m: p.height_m,
+                yaw_rad: Some(p.yaw_rad),
+                speed_mps: Some(p.speed_mps),
+            })
+            .collect(),
+    )?;
+    let outages: Vec<OutageWindow> = sim
+        .outages
+        .iter()
+        .map(|o| OutageWindow::new(o.start_s, o.duration_s, o.label.clone()))
+        .collect();
+    let opt = RunAllOptions {
+        config: cfg,
+        ..Default::default()
+    };
+    let ev = landfix_eval::run_all(&sim.samples, &reference, &outages, notes, &opt)?;
+    Ok((ev, reference))
+}
+
+/// Write report.json, report.md, the plots (unless `plots` is false) and optionally every run's
+/// solutions as CSV; returns the files written.
+pub fn write_outputs(
+    ev: &landfix_eval::Evaluation,
+    reference: &Reference,
+    samples: &[landfix_core::Sample],
+    dir: &Path,
+    plots: bool,
+    solutions_csv: bool,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut files = Vec::new();
+    let p = dir.join("report.json");
+    std::fs::write(&p, ev.report.to_json()).with_context(|| format!("writing {}", p.display()))?;
+    files.push(p);
+    let p = dir.join("report.md");
+    std::fs::write(&p, ev.report.to_markdown())
+        .with_context(|| format!("writing {}", p.display()))?;
+    files.push(p);
+    if plots {
+        let fused = if ev.run("extended").is_some() {
+            "extended"
+        } else {
+            "paper"
+        };
+        files.extend(landfix_eval::plots::write_plots(
+            ev, reference, samples, fused, dir,
+        )?);
+    }
+    if solutions_csv {
+        for r in &ev.runs {
+            let p = dir.join(format!("solutions_{}.csv", r.name));
+            let mut s = String::from(landfix_core::Solution::CSV_HEADER);
+            s.push('\n');
+            for sol in &r.solutions {
+                sol.write_csv_row(&mut s);
+                s.push('\n');
+            }
+            std::fs::write(&p, s).with_context(|| format!("writing {}", p.display()))?;
+            files.push(p);
+        }
+    }
+    Ok(files)
+}
+
+pub fn run(a: EvalArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&a.samples)
+        .with_context(|| format!("reading {}", a.samples.display()))?;
+    let samples = landfix_sim::output::read_samples_jsonl(&text)
+        .with_context(|| format!("in {}", a.samples.display()))?;
+    if samples.is_empty() {
+        bail!("{}: no samples", a.samples.display());
+    }
+    let rtext = std::fs::read_to_string(&a.reference)
+        .with_context(|| format!("reading {}", a.reference.display()))?;
+    let reference =
+        Reference::from_csv_str(&rtext).with_context(|| format!("in {}", a.reference.display()))?;
+    let cfg = load_config(a.config.as_deref())?;
+    let t0 = samples
+        .iter()
+        .map(|s| s.t_meas_s)
+        .fold(f64::INFINITY, f64::min);
+    let t1 = samples
+        .iter()
+        .map(|s| s.t_meas_s)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut injected = Vec::new();
+    if let Some(spec) = &a.outages {
+        injected.extend(landfix_eval::parse_outage_spec(spec, t0)?);
+    }
+    if let (Some(len), Some(every)) = (a.outage_len, a.outage_every) {
+        injected.extend(landfix_eval::generate_outages(t0, t1, len, every)?);
+    }
+    let samples = landfix_eval::inject_outages(&samples, &injected);
+    let natural = if a.min_gap_s > 0.0 {
+        landfix_eval::detect_gnss_gaps(&samples, a.min_gap_s)
+    } else {
+        Vec::new()
+    };
+    let outages = landfix_eval::merge_outages(natural, injected.clone());
+    let mut notes = vec![format!(
+        "samples {}, reference {}",
+        a.samples.display(),
+        a.reference.display()
+    )];
+    if !injected.is_empty() {
+        notes.push(format!("{} injected GNSS outages", injected.len()));
+    }
+    let opt = RunAllOptions {
+        config: cfg,
+        eval: landfix_eval::EvalOptions {
+            heading_min_speed_mps: a.heading_min_speed,
+        },
+        ..Default::default()
+    };
+    let ev = landfix_eval::run_all(&samples, &reference, &outages, notes, &opt)?;
+    let files = write_outputs(
+        &ev,
+        &reference,
+        &samples,
+        &a.out,
+        !a.no_plots,
+        a.write_solutions,
+    )?;
+    print!("{}", ev.report.table());
+    println!("wrote {} files to {}/", files.len(), a.out.display());
+    for f in files {
+        println!("  {}", f.display());
+    }
+    Ok(())
+}
