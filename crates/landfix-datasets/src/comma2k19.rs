@@ -215,6 +215,41 @@ impl Comma2k19Raw {
     }
 }
 
+/// Inputs for `landfix calibrate odometer` on this segment, on the dataset time axis
+/// (boot − t0): raw CAN speed, reference speed |v| from `global_pose`, and the gyro yaw rate
+/// (body up = −down) for the straight-segment selection.
+pub fn odometer_calibration_series(
+    raw: &Comma2k19Raw,
+) -> (
+    crate::calib::Series,
+    crate::calib::Series,
+    crate::calib::Series,
+) {
+    let t0 = raw.t0_boot_s();
+    let odo = raw.can_speed.iter().map(|&(t, v)| (t - t0, v)).collect();
+    let reference = raw
+        .reference_speed()
+        .into_iter()
+        .map(|(t, v)| (t - t0, v))
+        .collect();
+    let yaw = raw.imu.iter().map(|&(t, _, g)| (t - t0, -g[2])).collect();
+    (odo, reference, yaw)
+}
+
+/// The u-blox fixes as `(t_epoch, ECEF)` on the dataset axis (for reference-offset estimation).
+pub fn fixes_ecef(raw: &Comma2k19Raw) -> Vec<(f64, [f64; 3])> {
+    let t0 = raw.t0_boot_s();
+    raw.ublox
+        .iter()
+        .map(|f| {
+            (
+                f.t_epoch_boot_s - t0,
+                landfix_core::geodesy::geodetic_to_ecef(f.lat_deg, f.lon_deg, f.alt_m),
+            )
+        })
+        .collect()
+}
+
 /// Convert a segment into engine samples and the reference track.
 pub fn load(dir: &Path) -> Result<Dataset, DatasetError> {
     let raw = Comma2k19Raw::read(dir)?;

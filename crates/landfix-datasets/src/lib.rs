@@ -36,7 +36,9 @@ pub mod spp;
 pub mod table;
 pub mod tight;
 
-pub use reference::{NearestErrorStats, RefPoint, ReferenceTrack, nearest_error_stats};
+pub use reference::{
+    NearestErrorStats, RefPoint, ReferenceTrack, estimate_time_offset, nearest_error_stats,
+};
 
 use landfix_core::Sample;
 

@@ -243,3 +243,37 @@ pub fn nearest_error_stats(
         mean_up_m: up / n as f64,
     })
 }
+
+/// Estimate a constant time offset δ of a reference track against position fixes: the δ that
+/// minimises the mean squared horizontal distance between each fix at `t` and the reference at
+/// `t + δ` (grid search, `step_s` resolution within ±`max_s`). A positive δ means the reference's
+/// time stamps are late (a position is stamped δ after it was true). Used **only in evaluation**.
+pub fn estimate_time_offset(
+    fixes: &[(f64, [f64; 3])],
+    reference: &ReferenceTrack,
+    max_s: f64,
+    step_s: f64,
+) -> Option<(f64, f64)> {
+    let d = reference.first_datum()?;
+    let steps = (max_s / step_s).round() as i64;
+    let mut best: Option<(f64, f64)> = None;
+    for i in -steps..=steps {
+        let dt = i as f64 * step_s;
+        let (mut ss, mut n) = (0.0, 0usize);
+        for (t, p) in fixes {
+            if let Some(r) = reference.interpolate(t + dt, 1.0) {
+                let a = d.ecef_to_enu(*p);
+                let b = d.ecef_to_enu(r);
+                ss += (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+                n += 1;
+            }
+        }
+        if n > 0 {
+            let rms = (ss / n as f64).sqrt();
+            if best.is_none_or(|b| rms < b.1) {
+                best = Some((dt, rms));
+            }
+        }
+    }
+    best
+}

@@ -161,3 +161,47 @@ fn smartloc_spp_and_tight_filter_figures() {
     assert!(st_tc.rmse_3d_m <= 19.0, "{st_tc:?}");
     assert!(st_tc.rmse_h_m < 12.0, "{st_tc:?}");
 }
+
+#[test]
+fn comma2k19_reference_offset_and_odometer_scale() {
+    use landfix_datasets::calib::odometer::{OdometerCalibConfig, calibrate};
+    let raw = comma2k19::Comma2k19Raw::read(&shared_data_dir("comma2k19-rav4-seg40"))
+        .expect("comma2k19 data");
+    let ds = comma2k19::from_raw(&raw);
+    // Reference time offset against the u-blox epochs: the issue reports ~0.1 s late.
+    let (dt, rms) = landfix_datasets::estimate_time_offset(
+        &comma2k19::fixes_ecef(&raw),
+        &ds.reference,
+        0.5,
+        0.005,
+    )
+    .unwrap();
+    eprintln!("reference offset {dt:+.3} s, rms {rms:.2} m");
+    assert!(dt > 0.05 && dt < 0.2, "offset {dt}");
+    // Odometer scale. The issue expects CAN to read ~2 % high; against global_pose it reads
+    // ~0.9 % LOW: integrated CAN distance 1002.8 m vs 1011.8 m of pose path (ratio 1.0090).
+    // The calibration must agree with that independent distance ratio (measured 1.00895 ± 0.0005
+    // over all straight epochs; accelerating 1.0122, decelerating 1.0067).
+    let (odo, reference, yaw) = comma2k19::odometer_calibration_series(&raw);
+    let cfg = OdometerCalibConfig {
+        reference_lag_s: dt,
+        ..Default::default()
+    };
+    let c = calibrate(&odo, &reference, Some(&yaw), &cfg).unwrap();
+    eprintln!("{}", c.to_toml());
+    let (t0, t1) = (
+        ds.reference.points[0].t_s,
+        ds.reference.points.last().unwrap().t_s,
+    );
+    let can_dist: f64 = odo
+        .windows(2)
+        .filter(|w| w[0].0 >= t0 && w[1].0 <= t1)
+        .map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0))
+        .sum();
+    let ratio = ds.reference.path_length_m() / can_dist;
+    let all = c.all.unwrap();
+    assert!(
+        (all.k - ratio).abs() < 0.003,
+        "{all:?} vs distance ratio {ratio}"
+    );
+}
