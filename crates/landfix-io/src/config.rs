@@ -94,6 +94,19 @@ pub struct SerialDevice {
     /// Silence longer than this marks the device's sensors unhealthy, s.
     #[serde(default = "default_timeout_s")]
     pub timeout_s: f64,
+    /// Sign applied to a fiber-optic gyro's angle or rate to make it counter-clockwise positive
+    /// (seen from above). The KVH DSP-3000 reports clockwise positive when mounted upright (the
+    /// only public statement, unconfirmed), hence −1 by default.
+    #[serde(default = "minus_one")]
+    pub gyro_sign: f64,
+    /// KVH ASCII variant only: what the value means (`rate`, `incremental_angle`,
+    /// `integrated_angle`); the record does not say. Default `rate` (the power-up mode).
+    #[serde(default)]
+    pub kvh_mode: Option<String>,
+    /// Nominal sample period, s, used to integrate a gyro that reports rate (default 1 ms for
+    /// the KVH binary variant, 10 ms for ASCII).
+    #[serde(default)]
+    pub sample_period_s: Option<f64>,
 }
 
 /// Where CAN frames come from.
@@ -144,6 +157,14 @@ pub struct CanDevice {
     /// Silence timeout, s.
     #[serde(default = "default_timeout_s")]
     pub timeout_s: f64,
+    /// Checksum the frame carries when the DBC does not declare it: `toyota` or `xor8`.
+    #[serde(default)]
+    pub checksum: Option<String>,
+    /// Use the candump log's own time stamps as measurement epochs (through the time mapper)
+    /// instead of arrival − latency: frames that are out of order in the log are then re-sorted
+    /// by the estimator. Default true for `candump_log`, ignored for the other sources.
+    #[serde(default = "yes")]
+    pub use_log_time: bool,
 }
 
 /// Binary pose output.
@@ -240,6 +261,12 @@ fn default_heartbeat_s() -> f64 {
 }
 fn default_flush_s() -> f64 {
     1.0
+}
+fn minus_one() -> f64 {
+    -1.0
+}
+fn yes() -> bool {
+    true
 }
 fn one() -> f64 {
     1.0

@@ -88,13 +88,9 @@ impl TimeMapper {
         if !d.is_finite() {
             return arrival_s - self.latency_s;
         }
-        // A device clock that jumped (receiver reset, week roll handled upstream) shows up as a
-        // difference far from the window: restart the window rather than mix two clocks.
-        if let Some(&(_, front)) = self.window.front()
-            && (d - front).abs() > 1.0
-        {
-            self.window.clear();
-        }
+        // A late or out-of-order stamp has a larger difference and leaves the minimum alone; a
+        // device clock that jumped ahead gives a smaller one and becomes the minimum at once.
+        // A clock that jumped back is adopted when the old minimum leaves the window.
         while let Some(&(_, back)) = self.window.back() {
             if back >= d {
                 self.window.pop_back();
@@ -165,14 +161,18 @@ mod tests {
     }
 
     #[test]
-    fn window_forgets_old_minimum_and_clock_jumps() {
+    fn window_forgets_old_minimum_and_follows_jumps_ahead() {
         let mut m = TimeMapper::new(1.0, 0.0);
         m.observe(0.0, -5.0); // d = 5.0
         m.observe(0.5, -5.2); // d = 5.7
         m.observe(2.0, -3.5); // d = 5.5; first one has left the 1 s window
         assert!((m.offset_s().unwrap() - 5.5).abs() < 1e-12);
-        m.observe(2.1, 100.0); // device clock jumped: window restarts
-        assert!((m.offset_s().unwrap() - (2.1 - 100.0)).abs() < 1e-12);
+        m.observe(2.2, -3.0); // a faster message: d = 5.2 < 5.5 becomes the minimum
+        assert!((m.offset_s().unwrap() - 5.2).abs() < 1e-12);
+        m.observe(2.25, -4.0); // a late (out-of-order) stamp: d = 6.25, minimum unchanged
+        assert!((m.offset_s().unwrap() - 5.2).abs() < 1e-12);
+        m.observe(2.3, -1.0); // device clock jumped ahead: d = 3.3 is the minimum at once
+        assert!((m.offset_s().unwrap() - 3.3).abs() < 1e-12);
     }
 
     #[test]

@@ -1,0 +1,448 @@
+//! Decoded wire messages → estimator samples: units, frames, and the two time rules.
+//!
+//! One [`SourceConverter`] per input turns landfix-proto [`Message`]s into core [`Sample`]s:
+//!
+//! | message | sample | measurement epoch |
+//! |---|---|---|
+//! | NovAtel BESTPOS | `Gnss` (ellipsoidal height = MSL + undulation; σ from the log; speed and course from a BESTVEL of the same epoch if it came first) | GPS week + TOW of the header, through the [`TimeMapper`] |
+//! | NovAtel PSRDOP | `Dop` | header time |
+//! | NMEA GGA (+ RMC/VTG speed and course of the same second) | `Gnss` | UTC of day + the last RMC date → GPS time, through the mapper; arrival − latency until a date is known |
+//! | NMEA HDT | `Heading` | arrival − latency |
+//! | UBX NAV-PVT | `Gnss` with velocity | UTC date/time (when valid) → GPS time, through the mapper |
+//! | UBX NAV-DOP | `Dop` | arrival − latency |
+//! | KVH DSP-3000 | `Fog` (integrated angle; rate and increments are integrated here) | arrival − latency |
+//! | Xsens MTData2 | `Imu` (body FLU; pitch/roll from the Euler angles) | arrival − latency |
+//! | CAN frame with the configured DBC signal | `Odometer` (km/h, mph → m/s) | candump log time through the mapper, else arrival − latency |
+//!
+//! Everything else (receiver INS solutions, ESF, unknown or malformed frames) is counted as
+//! unusable, never fused. The conversion is deterministic: the same messages with the same
+//! arrival times give the same samples, which is what makes replay exact.
+
+use crate::IoError;
+use crate::time_map::{SECONDS_PER_WEEK, TimeMapper};
+use landfix_core::geodesy::heading_deg_to_yaw;
+use landfix_core::{
+    FixQuality, FogAngle, GnssDop, GnssFix, HeadingSample, ImuSample, OdometerSpeed, Sample,
+    SensorData,
+};
+use landfix_proto::{FixQuality as WireQuality, Format, Message};
+
+/// GPS − UTC, s.
+const LEAP_S: f64 = crate::output::GPS_UTC_LEAP_S;
+/// Days from 1970-01-01 to the GPS epoch 1980-01-06.
+const GPS_EPOCH_DAYS: i64 = 3657;
+/// Window of the GPS time mapper, s.
+const MAPPER_WINDOW_S: f64 = 30.0;
+
+/// What the converter needs to know about its source.
+#[derive(Debug, Clone)]
+pub struct ConverterSpec {
+    /// Wire format.
+    pub format: Format,
+    /// Transport latency, s.
+    pub latency_s: f64,
+    /// FOG sign to counter-clockwise positive.
+    pub gyro_sign: f64,
+    /// FOG nominal sample period (rate and incremental modes), s.
+    pub gyro_period_s: f64,
+    /// CAN speed signal, when this source carries CAN.
+    pub can_signal: Option<landfix_proto::can::dbc::SignalDecoder>,
+    /// Use candump time stamps as device time.
+    pub use_log_time: bool,
+}
+
+/// Per-source conversion state.
+#[derive(Debug, Clone)]
+pub struct SourceConverter {
+    spec: ConverterSpec,
+    mapper: TimeMapper,
+    /// True once this source has given GPS time (its mapper maps to GPS seconds).
+    pub gives_gps_time: bool,
+    last_vel: Option<(f64, f64, f64, f64)>, // (gps_abs_s, speed, course, vert)
+    nmea_date_days: Option<i64>,
+    nmea_speed: Option<(f64, f64, f64)>, // (utc sod, speed, course)
+    fog_angle_rad: f64,
+    /// Messages that did not become a sample.
+    pub unusable: u64,
+}
+
+/// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
+pub fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = i64::from((m + 9) % 12);
+    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// GPS seconds since the GPS epoch of a UTC date and seconds of day.
+fn gps_of_utc(days_1970: i64, sod: f64) -> f64 {
+    (days_1970 - GPS_EPOCH_DAYS) as f64 * 86_400.0 + sod + LEAP_S
+}
+
+fn quality(q: WireQuality) -> FixQuality {
+    match q {
+        WireQuality::NoFix => FixQuality::NoFix,
+        WireQuality::DeadReckoning => FixQuality::DeadReckoning,
+        WireQuality::Single => FixQuality::Single,
+        WireQuality::Differential => FixQuality::Differential,
+        WireQuality::RtkFloat => FixQuality::RtkFloat,
+        WireQuality::RtkFixed => FixQuality::RtkFixed,
+    }
+}
+
+/// Speed in m/s from a DBC unit.
+fn speed_to_mps(v: f64, unit: &str) -> Option<f64> {
+    match unit.trim().to_ascii_lowercase().as_str() {
+        "km/h" | "kph" | "kmh" => Some(v / 3.6),
+        "m/s" | "mps" => Some(v),
+        "mph" => Some(v * 0.447_04),
+        _ => None,
+    }
+}
+
+impl SourceConverter {
+    /// A converter for one source.
+    pub fn new(spec: ConverterSpec) -> Self {
+        let lat = spec.latency_s;
+        Self {
+            spec,
+            mapper: TimeMapper::new(MAPPER_WINDOW_S, lat),
+            gives_gps_time: false,
+            last_vel: None,
+            nmea_date_days: None,
+            nmea_speed: None,
+            fog_angle_rad: 0.0,
+            unusable: 0,
+        }
+    }
+
+    /// The source's time mapper (GPS time when [`Self::gives_gps_time`]).
+    pub fn mapper(&self) -> &TimeMapper {
+        &self.mapper
+    }
+
+    fn by_arrival(&self, t_arrival_s: f64) -> f64 {
+        t_arrival_s - self.spec.latency_s
+    }
+
+    fn by_gps(&mut self, t_arrival_s: f64, gps_s: f64) -> f64 {
+        self.gives_gps_time = true;
+        self.mapper.observe(t_arrival_s, gps_s)
+    }
+
+    /// Convert one message that arrived at `t_arrival_s`; pushes 0, 1 or 2 samples.
+    pub fn convert(&mut self, m: &Message, t_arrival_s: f64, out: &mut Vec<Sample>) {
+        let sample = |t_meas_s: f64, data: SensorData| Sample {
+            t_meas_s,
+            t_arrival_s,
+            data,
+        };
+        match m {
+            Message::BestPos(p) => {
+                let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
+                let t = self.by_gps(t_arrival_s, gps);
+                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
+                fix.quality = quality(p.fix_quality());
+                fix.num_sats = p.num_svs_used;
+                fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
+                fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
+                fix.sigma_u_m = Some(f64::from(p.sigma_height_m));
+                if let Some((tv, speed, course, vert)) = self.last_vel
+                    && (tv - gps).abs() < 1e-3
+                {
+                    fix.speed_mps = Some(speed);
+                    fix.course_deg = Some(course);
+                    fix.vel_up_mps = Some(vert);
+                }
+                out.push(sample(t, SensorData::Gnss(fix)));
+            }
+            Message::BestVel(v) => {
+                if v.solution_status == landfix_proto::novatel::SolutionStatus::SOL_COMPUTED {
+                    let gps = f64::from(v.header.gps_week) * SECONDS_PER_WEEK + v.header.gps_tow_s;
+                    self.last_vel = Some((gps, v.hor_speed_mps, v.trk_gnd_deg, v.vert_speed_mps));
+                }
+            }
+            Message::PsrDop(d) => {
+                let gps = f64::from(d.header.gps_week) * SECONDS_PER_WEEK + d.header.gps_tow_s;
+                let t = self.by_gps(t_arrival_s, gps);
+                out.push(sample(
+                    t,
+                    SensorData::Dop(GnssDop {
+                        pdop: f64::from(d.pdop),
+                        hdop: Some(f64::from(d.hdop)),
+                    }),
+                ));
+            }
+            Message::Gga(g) => {
+                let (Some(lat), Some(lon)) = (g.lat_deg, g.lon_deg) else {
+                    // An empty GGA (no fix yet): nothing to fuse.
+                    self.unusable += 1;
+                    return;
+                };
+                let h = g.height_msl_m.unwrap_or(0.0) + g.undulation_m.unwrap_or(0.0);
+                let t = match (g.utc_time_s, self.nmea_date_days) {
+                    (Some(sod), Some(days)) => self.by_gps(t_arrival_s, gps_of_utc(days, sod)),
+                    _ => self.by_arrival(t_arrival_s),
+                };
+                let mut fix = GnssFix::position(lat, lon, h);
+                fix.quality = quality(g.fix_quality);
+                fix.num_sats = g.num_sats.unwrap_or(0);
+                if let (Some(sod), Some((s_sod, speed, course))) = (g.utc_time_s, self.nmea_speed)
+                    && (sod - s_sod).abs() < 1e-3
+                {
+                    fix.speed_mps = Some(speed);
+                    fix.course_deg = Some(course);
+                }
+                out.push(sample(t, SensorData::Gnss(fix)));
+            }
+            Message::Rmc(r) => {
+                if let Some(d) = r.utc_date {
+                    self.nmea_date_days = Some(days_from_civil(
+                        i64::from(d.year),
+                        u32::from(d.month),
+                        u32::from(d.day),
+                    ));
+                }
+                if let (true, Some(sod), Some(v), Some(c)) =
+                    (r.valid, r.utc_time_s, r.speed_mps, r.course_deg)
+                {
+                    self.nmea_speed = Some((sod, v, c));
+                }
+                self.unusable += 1; // informs the next GGA; not a sample itself
+            }
+            Message::Hdt(h) => match h.heading_deg {
+                Some(hd) => out.push(sample(
+                    self.by_arrival(t_arrival_s),
+                    SensorData::Heading(HeadingSample {
+                        yaw_rad: heading_deg_to_yaw(hd),
+                        sigma_rad: None,
+                    }),
+                )),
+                None => self.unusable += 1,
+            },
+            Message::NavPvt(p) => {
+                let t = if p.valid & 0b11 == 0b11 {
+                    let days =
+                        days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
+                    let sod = f64::from(p.hour) * 3600.0
+                        + f64::from(p.minute) * 60.0
+                        + f64::from(p.second)
+                        + f64::from(p.nano_ns) * 1e-9;
+                    self.by_gps(t_arrival_s, gps_of_utc(days, sod))
+                } else {
+                    self.by_arrival(t_arrival_s)
+                };
+                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
+                fix.quality = quality(p.fix_quality());
+                fix.num_sats = p.num_sv;
+                fix.pdop = Some(p.pdop);
+                let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
+                fix.sigma_e_m = Some(s_h);
+                fix.sigma_n_m = Some(s_h);
+                fix.sigma_u_m = Some(p.v_acc_m);
+                fix.speed_mps = Some(p.ground_speed_mps);
+                fix.course_deg = Some(p.head_mot_deg);
+                fix.sigma_speed_mps = Some(p.speed_acc_mps);
+                fix.vel_up_mps = Some(-p.vel_down_mps);
+                out.push(sample(t, SensorData::Gnss(fix)));
+            }
+            Message::NavDop(d) => out.push(sample(
+                self.by_arrival(t_arrival_s),
+                SensorData::Dop(GnssDop {
+                    pdop: d.pdop,
+                    hdop: Some(d.hdop),
+                }),
+            )),
+            Message::Kvh(k) => {
+                if !k.valid {
+                    self.unusable += 1;
+                    return;
+                }
+                let sign = self.spec.gyro_sign;
+                if let Some(a) = k.angle_rad {
+                    self.fog_angle_rad = sign * a;
+                } else if let Some(d) = k.delta_angle_rad {
+                    self.fog_angle_rad += sign * d;
+                } else if let Some(r) = k.rate_radps {
+                    self.fog_angle_rad += sign * r * self.spec.gyro_period_s;
+                } else {
+                    self.unusable += 1;
+                    return;
+                }
+                out.push(sample(
+                    self.by_arrival(t_arrival_s),
+                    SensorData::Fog(FogAngle {
+                        angle_rad: self.fog_angle_rad,
+                    }),
+                ));
+            }
+            Message::XsensData(x) => {
+                let (Some(acc), Some(gyr)) = (x.acceleration_mps2, x.rate_of_turn_radps) else {
+                    self.unusable += 1;
+                    return;
+                };
+                use landfix_proto::xsens::CoordFrame;
+                // Sensor axes → body forward-left-up; Euler [roll, pitch, yaw] in deg.
+                let (fl, pitch_sign) = match x.frame {
+                    CoordFrame::Enu | CoordFrame::Nwu => ([1.0, 1.0, 1.0], -1.0),
+                    CoordFrame::Ned => ([1.0, -1.0, -1.0], 1.0),
+                };
+                let (pitch, roll) = match x.euler_deg {
+                    Some(e) => (
+                        Some(pitch_sign * e[1].to_radians()),
+                        Some(e[0].to_radians()),
+                    ),
+                    None => (None, None),
+                };
+                out.push(sample(
+                    self.by_arrival(t_arrival_s),
+                    SensorData::Imu(ImuSample {
+                        accel_fwd_mps2: fl[0] * acc[0],
+                        accel_left_mps2: fl[1] * acc[1],
+                        accel_up_mps2: fl[2] * acc[2],
+                        gyro_fwd_radps: fl[0] * gyr[0],
+                        gyro_left_radps: fl[1] * gyr[1],
+                        gyro_up_radps: fl[2] * gyr[2],
+                        pitch_rad: pitch,
+                        roll_rad: roll,
+                    }),
+                ));
+            }
+            Message::Can(f) => {
+                let Some(dec) = &self.spec.can_signal else {
+                    self.unusable += 1;
+                    return;
+                };
+                if f.id != dec.message_id() {
+                    return; // other traffic on the bus: not an error, not counted
+                }
+                let Some(v) = dec.decode(f).and_then(|v| speed_to_mps(v, dec.unit())) else {
+                    self.unusable += 1;
+                    return;
+                };
+                let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
+                    (true, Some(ts), Format::Candump) => {
+                        self.mapper.observe(t_arrival_s, ts as f64 * 1e-9)
+                    }
+                    _ => self.by_arrival(t_arrival_s),
+                };
+                out.push(sample(
+                    t,
+                    SensorData::Odometer(OdometerSpeed { speed_mps: v }),
+                ));
+            }
+            _ => self.unusable += 1,
+        }
+    }
+}
+
+/// Build the converter spec of a serial device or CAN source.
+pub fn spec_for_serial(
+    d: &crate::config::SerialDevice,
+) -> Result<(ConverterSpec, landfix_proto::DecoderOptions), IoError> {
+    let format: Format = d
+        .format
+        .parse()
+        .map_err(|e: landfix_proto::UnknownFormat| {
+            IoError::Source(d.name.clone(), e.to_string())
+        })?;
+    let mut opts = landfix_proto::DecoderOptions::default();
+    if let Some(m) = &d.kvh_mode {
+        use landfix_proto::kvh::KvhMode;
+        opts.kvh_ascii_mode = match m.as_str() {
+            "rate" => KvhMode::Rate,
+            "incremental_angle" => KvhMode::IncrementalAngle,
+            "integrated_angle" => KvhMode::IntegratedAngle,
+            other => {
+                return Err(IoError::Source(
+                    d.name.clone(),
+                    format!("unknown kvh_mode {other:?}"),
+                ));
+            }
+        };
+    }
+    let period = d.sample_period_s.unwrap_or(match format {
+        Format::KvhAscii => 0.01,
+        _ => 0.001,
+    });
+    Ok((
+        ConverterSpec {
+            format,
+            latency_s: d.latency_s,
+            gyro_sign: d.gyro_sign,
+            gyro_period_s: period,
+            can_signal: None,
+            use_log_time: false,
+        },
+        opts,
+    ))
+}
+
+/// Build the converter spec of a CAN source from its DBC text.
+pub fn spec_for_can(
+    d: &crate::config::CanDevice,
+    dbc_text: &str,
+) -> Result<ConverterSpec, IoError> {
+    use landfix_proto::can::dbc::{ChecksumKind, SignalDecoder};
+    let mut dec = SignalDecoder::from_dbc_str(dbc_text, &d.message, &d.signal)
+        .map_err(|e| IoError::Source(d.name.clone(), e.to_string()))?;
+    if speed_to_mps(1.0, dec.unit()).is_none() {
+        return Err(IoError::Source(
+            d.name.clone(),
+            format!("speed signal unit {:?} is not km/h, m/s or mph", dec.unit()),
+        ));
+    }
+    if let Some(c) = &d.checksum {
+        let kind = match c.as_str() {
+            "toyota" => ChecksumKind::Toyota,
+            "xor8" => ChecksumKind::Xor8,
+            other => {
+                return Err(IoError::Source(
+                    d.name.clone(),
+                    format!("unknown checksum {other:?}"),
+                ));
+            }
+        };
+        let cs =
+            landfix_proto::can::dbc::SignalDecoder::from_dbc_str(dbc_text, &d.message, "CHECKSUM")
+                .map_err(|e| IoError::Source(d.name.clone(), e.to_string()))?;
+        dec = dec.with_checksum(Some(kind), Some(cs.spec.clone()));
+    }
+    let format = match d.source {
+        crate::config::CanSource::Slcan => Format::Slcan,
+        _ => Format::Candump,
+    };
+    Ok(ConverterSpec {
+        format,
+        latency_s: d.latency_s,
+        gyro_sign: 1.0,
+        gyro_period_s: 0.0,
+        can_signal: Some(dec),
+        use_log_time: d.use_log_time && d.source == crate::config::CanSource::CandumpLog,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_days() {
+        assert_eq!(days_from_civil(1970, 1, 1), 0);
+        assert_eq!(days_from_civil(1980, 1, 6), GPS_EPOCH_DAYS);
+        assert_eq!(days_from_civil(2000, 3, 1), 11_017);
+        // Round trip with the output module's inverse.
+        let (d, _) = crate::output::gps_to_utc(gps_of_utc(days_from_civil(2026, 12, 13), 3600.0));
+        assert_eq!((d.year, d.month, d.day), (2026, 12, 13));
+    }
+
+    #[test]
+    fn units() {
+        assert_eq!(speed_to_mps(36.0, "km/h"), Some(10.0));
+        assert_eq!(speed_to_mps(1.0, " MPH "), Some(0.447_04));
+        assert_eq!(speed_to_mps(1.0, "rpm"), None);
+    }
+}

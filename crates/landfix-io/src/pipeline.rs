@@ -1,0 +1,198 @@
+//! The deterministic heart of the daemon: reads in, solutions out.
+//!
+//! [`Pipeline::push_read`] takes one read (source, arrival time, bytes) and runs it through that
+//! source's landfix-proto [`StreamDecoder`] (framing, checksums, resynchronisation), the
+//! [`SourceConverter`] (units, frames, time rules) and the core [`Engine`], appending every
+//! solution that became due. It keeps per-source [`SourceHealth`] from the same data.
+//!
+//! It has no clock, no thread, no I/O: live (`runtime`) and replay (`mcap_replay`) drive the
+//! very same object with the very same reads in the very same order, so they produce the same
+//! solutions bit for bit.
+
+use crate::IoError;
+use crate::config::DaemonConfig;
+use crate::convert::{SourceConverter, spec_for_can, spec_for_serial};
+use crate::health::{SourceHealth, health_mask};
+use crate::time_map::ns_to_s;
+use landfix_core::config::Config;
+use landfix_core::engine::Engine;
+use landfix_core::{Sample, SensorKind, Solution};
+use landfix_proto::StreamDecoder;
+use std::collections::BTreeMap;
+
+struct PipeSource {
+    decoder: StreamDecoder,
+    conv: SourceConverter,
+    health: SourceHealth,
+}
+
+/// Decoders + converters + estimator for all sources of one configuration.
+pub struct Pipeline {
+    sources: Vec<PipeSource>,
+    health: Vec<SourceHealth>,
+    engine: Engine,
+    samples: Vec<Sample>,
+    latest_arrival_s: f64,
+    reads: u64,
+}
+
+/// The estimator configuration of a daemon config: its `[estimator]` table, with the output
+/// rate taken from `[udp] rate_hz`.
+pub fn estimator_config(cfg: &DaemonConfig) -> Result<Config, IoError> {
+    let mut c = match &cfg.estimator {
+        Some(t) => {
+            let text = toml::to_string(t).map_err(|e| IoError::Estimator(e.to_string()))?;
+            Config::from_toml_str(&text).map_err(|e| IoError::Estimator(e.to_string()))?
+        }
+        None => Config::default(),
+    };
+    c.engine.output_rate_hz = cfg.udp.rate_hz;
+    c.validate()
+        .map_err(|e| IoError::Estimator(e.to_string()))?;
+    Ok(c)
+}
+
+/// Read every DBC file a configuration names (path → text), for the pipeline and the recording.
+pub fn load_dbc_files(cfg: &DaemonConfig) -> Result<BTreeMap<String, String>, IoError> {
+    let mut m = BTreeMap::new();
+    for d in &cfg.can {
+        let key = d.dbc.display().to_string();
+        if let std::collections::btree_map::Entry::Vacant(v) = m.entry(key.clone()) {
+            v.insert(std::fs::read_to_string(&d.dbc).map_err(|e| IoError::Open(key, e))?);
+        }
+    }
+    Ok(m)
+}
+
+impl Pipeline {
+    /// Build from a daemon configuration and the DBC texts it names.
+    pub fn new(cfg: &DaemonConfig, dbc_files: &BTreeMap<String, String>) -> Result<Self, IoError> {
+        let engine =
+            Engine::new(&estimator_config(cfg)?).map_err(|e| IoError::Estimator(e.to_string()))?;
+        let mut sources = Vec::new();
+        for d in &cfg.serial {
+            let (spec, opts) = spec_for_serial(d)?;
+            sources.push(PipeSource {
+                decoder: StreamDecoder::with_options(spec.format, opts),
+                conv: SourceConverter::new(spec),
+                health: SourceHealth::new(&d.name, d.timeout_s),
+            });
+        }
+        for d in &cfg.can {
+            let key = d.dbc.display().to_string();
+            let text = dbc_files
+                .get(&key)
+                .ok_or_else(|| IoError::Source(d.name.clone(), format!("DBC {key} not loaded")))?;
+            let spec = spec_for_can(d, text)?;
+            sources.push(PipeSource {
+                decoder: StreamDecoder::new(spec.format),
+                conv: SourceConverter::new(spec),
+                health: SourceHealth::new(&d.name, d.timeout_s),
+            });
+        }
+        let health = sources.iter().map(|s| s.health.clone()).collect();
+        Ok(Self {
+            sources,
+            health,
+            engine,
+            samples: Vec::with_capacity(16),
+            latest_arrival_s: 0.0,
+            reads: 0,
+        })
+    }
+
+    /// Feed one read; appends the solutions that became due. Reads for an unknown source are
+    /// ignored (a recording from another configuration).
+    pub fn push_read(
+        &mut self,
+        source: usize,
+        t_arrival_ns: u64,
+        bytes: &[u8],
+        out: &mut Vec<Solution>,
+    ) {
+        let Some(src) = self.sources.get_mut(source) else {
+            return;
+        };
+        self.reads += 1;
+        let t_s = ns_to_s(t_arrival_ns);
+        self.latest_arrival_s = self.latest_arrival_s.max(t_s);
+        src.health.on_bytes(t_s);
+        self.samples.clear();
+        let PipeSource {
+            decoder,
+            conv,
+            health,
+        } = src;
+        let samples = &mut self.samples;
+        decoder.feed(bytes, &mut |m| conv.convert(&m, t_s, samples));
+        let st = decoder.stats();
+        health.checksum_errors = st.checksum_failures;
+        health.resyncs = st.resyncs;
+        health.bytes_skipped = st.bytes_skipped;
+        health.unusable = conv.unusable;
+        for s in &self.samples {
+            health.on_sample(s.data.kind(), s.t_arrival_s);
+        }
+        self.health[source] = health.clone();
+        for s in self.samples.drain(..) {
+            self.engine.push(s, out);
+        }
+    }
+
+    /// Flush the estimator's reorder buffer (clean end of input).
+    pub fn finish(&mut self, out: &mut Vec<Solution>) {
+        self.engine.finish(out);
+    }
+
+    /// Per-source health (data-derived).
+    pub fn health(&self) -> &[SourceHealth] {
+        &self.health
+    }
+
+    /// Health mask at `now_s` (monotonic seconds): our silence rule AND the estimator's own mask.
+    pub fn health_mask(&self, now_s: f64, engine_mask: u8) -> u8 {
+        health_mask(&self.health, now_s) & engine_mask
+    }
+
+    /// Health mask from our silence rule alone.
+    pub fn silence_mask(&self, now_s: f64) -> u8 {
+        health_mask(&self.health, now_s)
+    }
+
+    /// Latest arrival time seen, s.
+    pub fn latest_arrival_s(&self) -> f64 {
+        self.latest_arrival_s
+    }
+
+    /// Reads fed so far.
+    pub fn reads(&self) -> u64 {
+        self.reads
+    }
+
+    /// GPS week and time of week of a monotonic epoch, from the first source that gives GPS
+    /// time.
+    pub fn gps_time(&self, mono_s: f64) -> Option<(u16, f64)> {
+        self.sources
+            .iter()
+            .find(|s| s.conv.gives_gps_time)
+            .and_then(|s| s.conv.mapper().gps_week_tow(mono_s))
+    }
+
+    /// GPS seconds since the GPS epoch of a monotonic epoch.
+    pub fn gps_seconds(&self, mono_s: f64) -> Option<f64> {
+        self.sources
+            .iter()
+            .find(|s| s.conv.gives_gps_time)
+            .and_then(|s| s.conv.mapper().device_time_of(mono_s))
+    }
+
+    /// Sensor kinds configured (bit per [`SensorKind`]) as seen so far.
+    pub fn kinds_seen(&self) -> u8 {
+        self.health.iter().fold(0, |m, h| m | h.kinds_mask)
+    }
+
+    /// Names of the kinds bits, for convenience.
+    pub fn kind_bit(kind: SensorKind) -> u8 {
+        1 << kind.bit()
+    }
+}

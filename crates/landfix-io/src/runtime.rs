@@ -1,0 +1,487 @@
+//! The live daemon: reader threads → estimator thread → UDP, with the recorder alongside.
+//!
+//! ```text
+//!  serial/CAN reader threads ──try_send──► estimator queue ──► estimator (this thread) ──► UDP
+//!          │  (stamp arrival at once)                             │ order + solutions
+//!          └─────────────try_send──────► recorder queue ◄──────────┘
+//!                                              └──► recorder thread ──► FILE.mcap
+//! ```
+//!
+//! - Readers never block ([`crate::reader`]); a full queue is counted and logged.
+//! - The estimator thread drains its queue in batches, runs the [`Pipeline`], sends one pose
+//!   packet per solution, and tells the recorder which reads it consumed in which order (that is
+//!   what makes replay exact). With no new solution for `heartbeat_s` it sends a stale packet
+//!   with the current (wall-clock) health, so a dead input shows up on the vehicle side.
+//! - Stop: set the `stop` flag (SIGINT/SIGTERM in the binary). Readers exit within one read
+//!   time-out, the estimator flushes its reorder buffer, the recorder closes the file cleanly.
+
+use crate::IoError;
+use crate::config::{CanSource, DaemonConfig};
+use crate::health::{CountersSnapshot, SourceCounters, SourceHealth, mask_names};
+use crate::output::{PoseSender, TextSender, jsonl_line, nmea_sentences, sending_socket};
+use crate::pipeline::{Pipeline, load_dbc_files};
+use crate::pose_packet::{FLAG_INPUT_OVERFLOW, FLAG_RECORDING_FAULT, PacketTime};
+use crate::reader::{
+    ReaderContext, SerialSpec, candump_log_reader, serial_reader, socketcan_reader,
+};
+use crate::record::{
+    Chunk, McapRecorder, RecItem, RecorderReport, RecordingHeader, spawn_recorder,
+};
+use crate::time_map::{MonoClock, ns_to_s};
+use landfix_core::Solution;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// Options of one run.
+pub struct RunOptions {
+    /// Record to this MCAP file (overrides `[record] path`).
+    pub record: Option<PathBuf>,
+    /// Set to stop the run.
+    pub stop: Arc<AtomicBool>,
+    /// Log a status line this often.
+    pub status_every: Duration,
+    /// Stop by itself after this long (tests, benches).
+    pub max_duration: Option<Duration>,
+    /// The daemon clock (tests share it to relate their own stamps).
+    pub clock: MonoClock,
+    /// The configuration text as given (stored in the recording for replay).
+    pub config_text: String,
+    /// Receives the per-source reader counters once the readers are started (monitoring,
+    /// tests).
+    pub observer: Option<crossbeam_channel::Sender<Vec<Arc<SourceCounters>>>>,
+}
+
+impl RunOptions {
+    /// Defaults: no recording override, status every 10 s, no time limit.
+    pub fn new(config_text: String, stop: Arc<AtomicBool>) -> Self {
+        Self {
+            record: None,
+            stop,
+            status_every: Duration::from_secs(10),
+            max_duration: None,
+            clock: MonoClock::new(),
+            config_text,
+            observer: None,
+        }
+    }
+}
+
+/// Per-source summary at the end of a run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SourceReport {
+    /// Data-derived health.
+    pub health: SourceHealth,
+    /// Reader counters.
+    pub counters: CountersSnapshot,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RunReport {
+    /// Solutions produced.
+    pub solutions: u64,
+    /// Pose datagrams sent (all destinations), heartbeats included.
+    pub packets_sent: u64,
+    /// Heartbeats sent.
+    pub heartbeats: u64,
+    /// Reads consumed by the estimator.
+    pub reads_consumed: u64,
+    /// Per source.
+    pub sources: Vec<SourceReport>,
+    /// Recorder summary.
+    pub recorder: Option<RecorderReport>,
+    /// Last solution.
+    pub last: Option<Solution>,
+}
+
+fn spawn_named(
+    name: String,
+    f: impl FnOnce() + Send + 'static,
+) -> Result<std::thread::JoinHandle<()>, IoError> {
+    Ok(std::thread::Builder::new().name(name).spawn(f)?)
+}
+
+/// Run the daemon until `opts.stop` is set (or `max_duration` passes).
+pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
+    let clock = opts.clock;
+    let dbc_files = load_dbc_files(cfg)?;
+    let mut pipe = Pipeline::new(cfg, &dbc_files)?;
+    let names: Vec<String> = cfg
+        .serial
+        .iter()
+        .map(|d| d.name.clone())
+        .chain(cfg.can.iter().map(|d| d.name.clone()))
+        .collect();
+    let formats: Vec<String> = cfg
+        .serial
+        .iter()
+        .map(|d| d.format.clone())
+        .chain(cfg.can.iter().map(|d| match d.source {
+            CanSource::Slcan => "slcan".to_string(),
+            _ => "candump".to_string(),
+        }))
+        .collect();
+
+    // Recorder first, so no read is missed.
+    let record_path = opts
+        .record
+        .clone()
+        .or_else(|| cfg.record.as_ref().map(|r| r.path.clone()));
+    let flush_s = cfg.record.as_ref().map_or(1.0, |r| r.flush_s);
+    let recorder = match &record_path {
+        Some(p) => {
+            let header = RecordingHeader {
+                layout_version: 1,
+                config_toml: opts.config_text.clone(),
+                dbc_files: dbc_files.clone(),
+                sources: names.clone(),
+                wall_start_unix_ns: std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as u64),
+            };
+            let rec = McapRecorder::create(p, &header, &formats)?;
+            tracing::info!(path = %p.display(), "recording");
+            Some(spawn_recorder(
+                rec,
+                cfg.queues.recorder,
+                Duration::from_secs_f64(flush_s.max(0.01)),
+            )?)
+        }
+        None => None,
+    };
+    let rec_tx = recorder.as_ref().map(|r| r.tx.clone());
+
+    // Outputs (send-only sockets).
+    let mut pose = PoseSender::new(
+        sending_socket(cfg.udp.bind, &cfg.udp.destinations)?,
+        cfg.udp.destinations.clone(),
+    );
+    let mut nmea = match &cfg.nmea {
+        Some(o) => Some(TextSender::new(
+            sending_socket(None, &o.destinations)?,
+            o.destinations.clone(),
+            o.decimate,
+        )),
+        None => None,
+    };
+    let mut jsonl = match &cfg.jsonl {
+        Some(o) => Some(TextSender::new(
+            sending_socket(None, &o.destinations)?,
+            o.destinations.clone(),
+            o.decimate,
+        )),
+        None => None,
+    };
+
+    // Readers.
+    let (est_tx, est_rx) = crossbeam_channel::bounded::<Chunk>(cfg.queues.estimator);
+    let reader_stop = Arc::new(AtomicBool::new(false));
+    let seq = Arc::new(AtomicU32::new(0));
+    let counters: Vec<Arc<SourceCounters>> = names
+        .iter()
+        .map(|_| Arc::new(SourceCounters::default()))
+        .collect();
+    let ctx = |i: usize| ReaderContext {
+        source: i as u16,
+        name: names[i].clone(),
+        clock,
+        seq: seq.clone(),
+        estimator_tx: est_tx.clone(),
+        recorder_tx: rec_tx.clone(),
+        counters: counters[i].clone(),
+        stop: reader_stop.clone(),
+    };
+    let mut threads = Vec::new();
+    for (i, d) in cfg.serial.iter().enumerate() {
+        let c = ctx(i);
+        let spec = SerialSpec {
+            path: d.path.clone(),
+            baud: d.baud,
+            init: d.init.clone(),
+        };
+        threads.push(spawn_named(format!("rd-{}", d.name), move || {
+            serial_reader(c, spec)
+        })?);
+    }
+    for (j, d) in cfg.can.iter().enumerate() {
+        let c = ctx(cfg.serial.len() + j);
+        let h = match d.source {
+            CanSource::Socketcan => {
+                let iface = d.interface.clone().unwrap_or_default();
+                spawn_named(format!("rd-{}", d.name), move || socketcan_reader(c, iface))?
+            }
+            CanSource::Slcan => {
+                let spec = SerialSpec {
+                    path: d.path.clone().unwrap_or_default(),
+                    baud: d.baud,
+                    // Open the channel (O) after setting nothing else: adapters keep their bitrate.
+                    init: vec!["O".to_string()],
+                };
+                spawn_named(format!("rd-{}", d.name), move || serial_reader(c, spec))?
+            }
+            CanSource::CandumpLog => {
+                let f = d.file.clone().unwrap_or_default();
+                let text = std::fs::read_to_string(&f)
+                    .map_err(|e| IoError::Open(f.display().to_string(), e))?;
+                let rate = d.log_rate;
+                spawn_named(format!("rd-{}", d.name), move || {
+                    candump_log_reader(c, text, rate)
+                })?
+            }
+        };
+        threads.push(h);
+    }
+    drop(est_tx);
+    if let Some(o) = &opts.observer {
+        let _ = o.send(counters.clone());
+    }
+
+    // Estimator loop.
+    let started = Instant::now();
+    let heartbeat =
+        (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
+    let poll = Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20)));
+    let mut last_solution_at = Instant::now();
+    let mut last_status = Instant::now();
+    let mut report = RunReport::default();
+    let mut sols: Vec<Solution> = Vec::with_capacity(64);
+    let mut order: Vec<u32> = Vec::with_capacity(256);
+    let mut out = Outputs {
+        pose: &mut pose,
+        nmea: nmea.as_mut(),
+        jsonl: jsonl.as_mut(),
+        text_buf: Vec::with_capacity(512),
+        rec_tx: rec_tx.clone(),
+        rec_status: recorder.as_ref().map(|r| r.status.clone()),
+        counters: &counters,
+        last_overflow: 0,
+        rec_dropped: 0,
+        clock,
+    };
+
+    loop {
+        if opts.stop.load(Ordering::Relaxed)
+            || opts.max_duration.is_some_and(|m| started.elapsed() >= m)
+        {
+            break;
+        }
+        match est_rx.recv_timeout(poll) {
+            Ok(first) => {
+                order.clear();
+                let mut next = Some(first);
+                // Drain what is queued now (bounded), then emit: one batch, one order record.
+                let mut n = 0;
+                while let Some(c) = next {
+                    order.push(c.seq);
+                    pipe.push_read(usize::from(c.source), c.t_arrival_ns, &c.bytes, &mut sols);
+                    n += 1;
+                    next = if n < 256 {
+                        est_rx.try_recv().ok()
+                    } else {
+                        None
+                    };
+                }
+                report.reads_consumed += n as u64;
+                out.record_order(&order);
+                if !sols.is_empty() {
+                    last_solution_at = Instant::now();
+                }
+                out.emit(&pipe, &mut sols, &mut report);
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                // Every reader has ended (candump logs only): nothing more will come.
+                break;
+            }
+        }
+        if let Some(hb) = heartbeat
+            && last_solution_at.elapsed() >= hb
+        {
+            let now_s = ns_to_s(clock.now_ns());
+            let flags = FLAG_RECORDING_FAULT * u8::from(out.recording_fault());
+            out.pose.heartbeat(pipe.silence_mask(now_s), flags);
+            last_solution_at = Instant::now();
+        }
+        if last_status.elapsed() >= opts.status_every {
+            last_status = Instant::now();
+            log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
+        }
+    }
+
+    // Clean stop: readers first (bounded by their read time-out), then flush the estimator.
+    reader_stop.store(true, Ordering::Relaxed);
+    for t in threads {
+        let _ = t.join();
+    }
+    // Reads already queued were seen by nobody: consume them so the recording and the live
+    // output stay one story.
+    while let Ok(c) = est_rx.try_recv() {
+        order.clear();
+        order.push(c.seq);
+        pipe.push_read(usize::from(c.source), c.t_arrival_ns, &c.bytes, &mut sols);
+        report.reads_consumed += 1;
+        out.record_order(&order);
+        out.emit(&pipe, &mut sols, &mut report);
+    }
+    pipe.finish(&mut sols);
+    out.emit(&pipe, &mut sols, &mut report);
+    let rec_order_dropped = out.rec_dropped;
+    drop(out);
+    drop(rec_tx);
+    report.packets_sent = pose.stats.sent;
+    report.heartbeats = pose.stats.heartbeats;
+    report.sources = pipe
+        .health()
+        .iter()
+        .zip(&counters)
+        .map(|(h, c)| SourceReport {
+            health: h.clone(),
+            counters: c.snapshot(),
+        })
+        .collect();
+    if let Some(r) = recorder {
+        drop(r.tx);
+        match r.join.join() {
+            Ok(Ok(rep)) => {
+                if rep.dropped > 0 || rec_order_dropped > 0 {
+                    tracing::error!(
+                        dropped = rep.dropped + rec_order_dropped,
+                        "recording incomplete"
+                    );
+                }
+                tracing::info!(messages = rep.written, "recording closed");
+                report.recorder = Some(rep);
+            }
+            Ok(Err(e)) => return Err(e),
+            Err(_) => return Err(IoError::Recording("recorder thread panicked".into())),
+        }
+    }
+    log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
+    Ok(report)
+}
+
+/// The estimator thread's outputs: UDP senders and the recorder queue.
+struct Outputs<'a> {
+    pose: &'a mut PoseSender,
+    nmea: Option<&'a mut TextSender>,
+    jsonl: Option<&'a mut TextSender>,
+    text_buf: Vec<u8>,
+    rec_tx: Option<crossbeam_channel::Sender<RecItem>>,
+    rec_status: Option<Arc<crate::record::RecorderStatus>>,
+    counters: &'a [Arc<SourceCounters>],
+    last_overflow: u64,
+    rec_dropped: u64,
+    clock: MonoClock,
+}
+
+impl Outputs<'_> {
+    fn recording_fault(&self) -> bool {
+        self.rec_dropped > 0
+            || self.rec_status.as_ref().is_some_and(|s| {
+                s.fault.load(Ordering::Relaxed) || s.dropped.load(Ordering::Relaxed) > 0
+            })
+            || self
+                .counters
+                .iter()
+                .any(|c| c.recorder_overflow.load(Ordering::Relaxed) > 0)
+    }
+
+    fn record_order(&mut self, order: &[u32]) {
+        if let Some(tx) = &self.rec_tx
+            && tx
+                .try_send(RecItem::Order {
+                    t_ns: self.clock.now_ns(),
+                    seqs: order.to_vec(),
+                })
+                .is_err()
+        {
+            self.rec_dropped += 1;
+            tracing::error!(
+                "recorder queue full: consumption order lost, replay of this recording will diverge"
+            );
+        }
+    }
+
+    fn emit(&mut self, pipe: &Pipeline, sols: &mut Vec<Solution>, report: &mut RunReport) {
+        if sols.is_empty() {
+            return;
+        }
+        let overflow: u64 = self
+            .counters
+            .iter()
+            .map(|c| c.estimator_overflow.load(Ordering::Relaxed))
+            .sum();
+        let mut flags = 0;
+        if overflow != self.last_overflow {
+            flags |= FLAG_INPUT_OVERFLOW;
+            self.last_overflow = overflow;
+        }
+        if self.recording_fault() {
+            flags |= FLAG_RECORDING_FAULT;
+        }
+        let now_s = pipe.latest_arrival_s();
+        let t_ns = self.clock.now_ns();
+        for s in sols.drain(..) {
+            let mask = pipe.health_mask(now_s, s.health_mask);
+            let time = PacketTime {
+                gps: pipe.gps_time(s.t_s),
+            };
+            self.pose.send_solution(&s, time, mask, flags);
+            if let Some(n) = self.nmea.as_mut()
+                && n.due()
+            {
+                self.text_buf.clear();
+                nmea_sentences(&s, pipe.gps_seconds(s.t_s), &mut self.text_buf);
+                n.send(&self.text_buf);
+            }
+            if let Some(j) = self.jsonl.as_mut()
+                && j.due()
+            {
+                self.text_buf.clear();
+                jsonl_line(&s, &mut self.text_buf);
+                j.send(&self.text_buf);
+            }
+            if let Some(tx) = &self.rec_tx
+                && tx
+                    .try_send(RecItem::Solution {
+                        t_ns,
+                        solution: Box::new(s),
+                    })
+                    .is_err()
+            {
+                self.rec_dropped += 1;
+            }
+            report.solutions += 1;
+            report.last = Some(s);
+        }
+    }
+}
+
+fn log_status(pipe: &Pipeline, counters: &[Arc<SourceCounters>], now_s: f64, report: &RunReport) {
+    let mask = pipe.silence_mask(now_s);
+    tracing::info!(
+        solutions = report.solutions,
+        healthy = ?mask_names(mask),
+        status = report.last.map(|s| landfix_core::solution::status_name(s.status)).unwrap_or("none"),
+        "status"
+    );
+    for (h, c) in pipe.health().iter().zip(counters) {
+        let c = c.snapshot();
+        tracing::info!(
+            source = %h.name,
+            connected = c.connected,
+            rate_hz = h.rate_hz,
+            age_s = h.age_s(now_s).unwrap_or(f64::INFINITY),
+            samples = h.samples,
+            checksum_errors = h.checksum_errors,
+            resyncs = h.resyncs,
+            max_gap_s = h.max_gap_s,
+            reopens = c.opens.saturating_sub(1),
+            estimator_overflow = c.estimator_overflow,
+            recorder_overflow = c.recorder_overflow,
+            "source"
+        );
+    }
+}

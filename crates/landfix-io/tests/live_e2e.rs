@@ -1,0 +1,431 @@
+//! End to end without hardware: simulated wire bytes written into ptys (behind symlinks, like
+//! `/dev/serial/by-id` names), the live run loop reading them, pose packets received on a
+//! loopback UDP socket, the MCAP recording replayed.
+mod common;
+
+use common::*;
+use landfix_core::geodesy::Datum;
+use landfix_io::config::DaemonConfig;
+use landfix_io::health::SourceCounters;
+use landfix_io::pose_packet::{FLAG_GPS_TIME_VALID, FLAG_STALE, PosePacket};
+use landfix_io::runtime::{RunOptions, RunReport, run};
+use std::io::Write;
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What a scripted live run produced.
+struct Live {
+    report: RunReport,
+    packets: Vec<(Instant, PosePacket)>,
+    written: Vec<Vec<u8>>,
+    recording: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// What to do to the devices during a run.
+#[derive(Default, Clone)]
+struct Script {
+    /// Real-time speed-up of the writes.
+    speed: f64,
+    /// Stop writing to this device after this sim time (a sensor going silent).
+    silence: Option<(usize, f64)>,
+    /// Unplug the device at this sim time and replug it after the pause.
+    unplug: Option<(usize, f64, Duration)>,
+    /// Garbage bytes written to a device every n events.
+    garbage: Option<(usize, usize)>,
+    /// Keep the daemon running this long after the last write.
+    linger: Duration,
+}
+
+fn wait_connected(c: &[Arc<SourceCounters>], dev: usize, opens: u64) {
+    let t0 = Instant::now();
+    while c[dev].opens.load(Ordering::Relaxed) < opens || !c[dev].connected.load(Ordering::Relaxed)
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "device {dev} never (re)opened"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn live_run(events: &[WireEvent], script: Script) -> Live {
+    let dir = tempfile::tempdir().unwrap();
+    let links: Vec<PathBuf> = NAMES.iter().map(|n| dir.path().join(n)).collect();
+    let mut masters: Vec<Option<serialport::TTYPort>> =
+        links.iter().map(|l| Some(pty_behind(l))).collect();
+    let dbc = dir.path().join("speed.dbc");
+    std::fs::write(&dbc, DBC).unwrap();
+    let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rx.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let port = rx.local_addr().unwrap().port();
+    let text = config_toml(&links, &dbc, port, "");
+    let cfg = DaemonConfig::from_toml_str(&text).unwrap();
+    let recording = dir.path().join("live.mcap");
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let (obs_tx, obs_rx) = crossbeam_channel::bounded(1);
+    let mut opts = RunOptions::new(text, stop.clone());
+    opts.record = Some(recording.clone());
+    opts.observer = Some(obs_tx);
+    let daemon = std::thread::spawn(move || run(&cfg, opts).unwrap());
+
+    let done = Arc::new(AtomicBool::new(false));
+    let d2 = done.clone();
+    let receiver = std::thread::spawn(move || {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 1024];
+        loop {
+            match rx.recv(&mut buf) {
+                Ok(n) => got.push((
+                    Instant::now(),
+                    PosePacket::decode(&buf[..n]).expect("valid packet"),
+                )),
+                Err(_) if d2.load(Ordering::Relaxed) => break,
+                Err(_) => {}
+            }
+        }
+        got
+    });
+
+    let counters = obs_rx.recv_timeout(Duration::from_secs(5)).unwrap();
+    for d in 0..NAMES.len() {
+        wait_connected(&counters, d, 1);
+    }
+    let mut written = vec![Vec::new(); NAMES.len()];
+    let start = Instant::now();
+    let mut unplugged = false;
+    let mut pause = Duration::ZERO;
+    for (i, e) in events.iter().enumerate() {
+        if let Some((dev, t, p)) = script.unplug
+            && !unplugged
+            && e.t_s >= t
+        {
+            // Unplug: the master goes away and the by-id link with it; after the pause a new
+            // pty appears under the same name.
+            unplugged = true;
+            masters[dev] = None;
+            std::fs::remove_file(&links[dev]).unwrap();
+            let t_unplug = Instant::now();
+            std::thread::sleep(p);
+            masters[dev] = Some(pty_behind(&links[dev]));
+            wait_connected(&counters, dev, 2);
+            pause += t_unplug.elapsed();
+        }
+        let due = start + pause + Duration::from_secs_f64(e.t_s / script.speed);
+        if let Some(w) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+        if script
+            .silence
+            .is_some_and(|(dev, t)| dev == e.dev && e.t_s >= t)
+        {
+            continue;
+        }
+        if let Some((dev, every)) = script.garbage
+            && dev == e.dev
+            && i % every == 0
+        {
+            let junk: Vec<u8> = (0..17u8)
+                .map(|k| k.wrapping_mul(151).wrapping_add(i as u8) | 0x80)
+                .collect();
+            masters[dev].as_mut().unwrap().write_all(&junk).unwrap();
+            written[dev].extend_from_slice(&junk);
+        }
+        masters[e.dev]
+            .as_mut()
+            .unwrap()
+            .write_all(&e.bytes)
+            .unwrap();
+        written[e.dev].extend_from_slice(&e.bytes);
+    }
+    std::thread::sleep(script.linger);
+    stop.store(true, Ordering::Relaxed);
+    let report = daemon.join().unwrap();
+    done.store(true, Ordering::Relaxed);
+    let packets = receiver.join().unwrap();
+    drop(masters);
+    Live {
+        report,
+        packets,
+        written,
+        recording,
+        _dir: dir,
+    }
+}
+
+/// Horizontal p95 of the pipeline fed the same events with their simulated arrival stamps.
+fn ideal_p95(events: &[WireEvent], sim: &landfix_sim::SimOutput, datum: &Datum) -> f64 {
+    let paths: Vec<PathBuf> = NAMES
+        .iter()
+        .map(|n| PathBuf::from(format!("/x/{n}")))
+        .collect();
+    let dbc = PathBuf::from("/x/speed.dbc");
+    let cfg = DaemonConfig::from_toml_str(&config_toml(&paths, &dbc, 9, "")).unwrap();
+    let mut dbcs = std::collections::BTreeMap::new();
+    dbcs.insert(dbc.display().to_string(), DBC.to_string());
+    let mut p = landfix_io::pipeline::Pipeline::new(&cfg, &dbcs).unwrap();
+    let mut sols = Vec::new();
+    for e in events {
+        p.push_read(e.dev, (e.t_s * 1e9).round() as u64, &e.bytes, &mut sols);
+    }
+    let mut errs: Vec<f64> = sols
+        .iter()
+        .filter(|s| s.status.code() <= 2)
+        .filter_map(|s| {
+            let t_sim = p.gps_seconds(s.t_s)? - gps_base_s();
+            Some(horizontal_error_m(
+                datum, &sim.truth, t_sim, s.lat_deg, s.lon_deg,
+            ))
+        })
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    errs[errs.len() * 95 / 100]
+}
+
+fn gps_base_s() -> f64 {
+    f64::from(GPS_WEEK) * 604_800.0 + GPS_TOW0_S
+}
+
+/// Every byte written is in the recording, per device, in order; the replay reproduces the live
+/// solutions bit for bit.
+fn check_recording_and_replay(live: &Live) {
+    let rec = landfix_io::mcap_replay::read_recording(&live.recording).unwrap();
+    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
+    for (d, w) in live.written.iter().enumerate() {
+        assert_eq!(
+            rec.source_bytes(d as u16).len(),
+            w.len(),
+            "device {d}: recorded byte count"
+        );
+        assert!(
+            rec.source_bytes(d as u16) == *w,
+            "device {d}: recorded bytes differ"
+        );
+    }
+    assert_eq!(rec.solutions.len() as u64, live.report.solutions);
+    let out = landfix_io::mcap_replay::replay_recording(&rec).unwrap();
+    assert_eq!(out.missing_reads, 0);
+    assert_eq!(out.solutions.len(), out.live.len());
+    assert!(
+        out.matches_live(),
+        "first mismatch at {:?}",
+        out.first_mismatch()
+    );
+}
+
+#[test]
+fn real_time_drive_tracks_truth_and_replays_exactly() {
+    let sim = simulate();
+    // The first 8 s: standstill, then the straight (keeps the test short).
+    let samples: Vec<_> = sim
+        .samples
+        .iter()
+        .filter(|s| s.t_arrival_s < 8.0)
+        .copied()
+        .collect();
+    let events = wire_events(&samples);
+    let live = live_run(
+        &events,
+        Script {
+            speed: 1.0,
+            linger: Duration::from_millis(300),
+            ..Script::default()
+        },
+    );
+    let r = &live.report;
+    for s in &r.sources {
+        assert_eq!(s.counters.estimator_overflow, 0, "{}", s.health.name);
+        assert_eq!(s.counters.recorder_overflow, 0, "{}", s.health.name);
+        assert_eq!(s.health.checksum_errors, 0, "{}", s.health.name);
+    }
+    // 100 Hz output over ≈ 8 s, minus start-up: at least 90 % of the 800 epochs.
+    let fresh: Vec<_> = live
+        .packets
+        .iter()
+        .filter(|(_, p)| p.flags & FLAG_STALE == 0)
+        .collect();
+    assert!(fresh.len() >= 720, "{} packets", fresh.len());
+    assert_eq!(fresh.len() as u64, r.solutions);
+    // Sequence numbers are consecutive (loopback loses nothing here).
+    for w in live.packets.windows(2) {
+        assert_eq!(w[1].1.sequence, w[0].1.sequence.wrapping_add(1));
+    }
+    let o = &sim.scenario.origin;
+    let datum = Datum::new(o.lat_deg, o.lon_deg, o.height_m);
+    let mut errs: Vec<f64> = fresh
+        .iter()
+        // Degraded (2) still carries a position: during the standstill the heading is not yet
+        // observable, which the engine reports as degraded; its position is still GNSS-aided.
+        .filter(|(_, p)| p.flags & FLAG_GPS_TIME_VALID != 0 && p.status <= 2)
+        .map(|(_, p)| {
+            let t_sim = f64::from(p.gps_week) * 604_800.0 + p.tow_s - gps_base_s();
+            horizontal_error_m(&datum, &sim.truth, t_sim, p.lat_deg, p.lon_deg)
+        })
+        .collect();
+    let mut by_status = [0usize; 4];
+    for (_, p) in &fresh {
+        by_status[usize::from(p.status.min(3))] += 1;
+    }
+    eprintln!("packets by status (aided, dr, degraded, invalid): {by_status:?}");
+    assert!(errs.len() >= 700, "only {} usable packets", errs.len());
+    // Once moving (t > 3 s) the heading is observed and the status becomes GPS-aided.
+    assert!(by_status[0] >= 250, "{by_status:?}");
+    errs.sort_by(f64::total_cmp);
+    let p95 = errs[errs.len() * 95 / 100];
+    eprintln!(
+        "live real-time: {} packets, horizontal p50 {:.3} m, p95 {p95:.3} m, max {:.3} m",
+        errs.len(),
+        errs[errs.len() / 2],
+        errs[errs.len() - 1]
+    );
+    // The live I/O path must not cost accuracy: the same samples through the pipeline with
+    // their ideal (simulated) arrival stamps give the reference. During these first 8 s the
+    // filter has seen few fixes and the receiver's 20 s-correlated error has not averaged out,
+    // so both are near the receiver's own p95 (≈ 1.3 m, see pipeline_sim.rs). Measured: live
+    // p95 1.38 m, ideal 1.42 m. Allowed: 0.2 m worse than ideal (a few ms of arrival jitter at
+    // ≤ 6 m/s moves a pose by centimetres, so 0.2 m is a wide margin).
+    let ideal = ideal_p95(&events, &sim, &datum);
+    assert!(p95 < ideal + 0.2, "live p95 {p95} vs ideal {ideal}");
+    // All healthy at the end of the drive.
+    let last = fresh.last().unwrap().1;
+    assert_eq!(
+        last.health_mask & 0b1111,
+        0b1111,
+        "{:05b}",
+        last.health_mask
+    );
+    check_recording_and_replay(&live);
+}
+
+#[test]
+fn accelerated_drive_is_lossless_and_replays_exactly() {
+    let sim = simulate();
+    let events = wire_events(&sim.samples);
+    // The whole ≈ 24 s drive at 8× real time: ≈ 3 s, ≈ 9,000 writes per second into 4 ptys.
+    let live = live_run(
+        &events,
+        Script {
+            speed: 8.0,
+            linger: Duration::from_millis(300),
+            ..Script::default()
+        },
+    );
+    for s in &live.report.sources {
+        assert_eq!(s.counters.recorder_overflow, 0, "{}", s.health.name);
+    }
+    assert!(live.report.solutions > 100);
+    check_recording_and_replay(&live);
+}
+
+#[test]
+fn unplug_replug_recovers_and_status_shows_the_gap() {
+    let sim = simulate();
+    let samples: Vec<_> = sim
+        .samples
+        .iter()
+        .filter(|s| s.t_arrival_s < 6.0)
+        .copied()
+        .collect();
+    let events = wire_events(&samples);
+    let live = live_run(
+        &events,
+        Script {
+            speed: 2.0,
+            unplug: Some((GPS, 1.5, Duration::from_millis(800))),
+            linger: Duration::from_millis(300),
+            ..Script::default()
+        },
+    );
+    let gps = &live.report.sources[GPS];
+    assert_eq!(gps.counters.vanished, 1);
+    assert_eq!(gps.counters.opens, 2);
+    // The pause (800 ms + reopen) shows as the longest gap between GPS reads.
+    assert!(
+        gps.health.max_gap_s >= 0.8,
+        "max gap {}",
+        gps.health.max_gap_s
+    );
+    // While unplugged the GNSS bit went low in the packets, and came back after.
+    let masks: Vec<u8> = live
+        .packets
+        .iter()
+        .map(|(_, p)| p.health_mask & 1)
+        .collect();
+    let first_low = masks
+        .iter()
+        .position(|&m| m == 0)
+        .expect("GNSS never marked unhealthy");
+    assert!(masks[first_low..].contains(&1), "GNSS never healthy again");
+    // Fixes after the replug were decoded.
+    assert!(
+        gps.health.samples as usize >= usable_fixes(&samples) - 40,
+        "{} fixes",
+        gps.health.samples
+    );
+    check_recording_and_replay(&live);
+}
+
+#[test]
+fn garbage_and_a_silent_sensor_do_not_crash_and_show_in_status() {
+    let sim = simulate();
+    let samples: Vec<_> = sim
+        .samples
+        .iter()
+        .filter(|s| s.t_arrival_s < 5.0)
+        .copied()
+        .collect();
+    let events = wire_events(&samples);
+    let live = live_run(
+        &events,
+        Script {
+            speed: 2.0,
+            garbage: Some((GPS, 7)),
+            silence: Some((FOG, 3.0)),
+            linger: Duration::from_millis(300),
+            ..Script::default()
+        },
+    );
+    let gps = &live.report.sources[GPS];
+    assert!(gps.health.bytes_skipped > 0);
+    assert!(gps.health.resyncs > 0);
+    // Garbage never costs a valid frame: every fix was decoded.
+    let fixes = samples
+        .iter()
+        .filter(|s| matches!(s.data, landfix_core::SensorData::Gnss(_)))
+        .count();
+    assert_eq!(
+        gps.health.samples as usize,
+        fixes
+            + samples
+                .iter()
+                .filter(|s| matches!(s.data, landfix_core::SensorData::Dop(_)))
+                .count()
+    );
+    // The FOG went silent at sim 3 s (1.5 s wall at 2×): packets after its 50 ms timeout have
+    // the FOG bit clear while the others stay set.
+    let last = live
+        .packets
+        .iter()
+        .rev()
+        .find(|(_, p)| p.flags & FLAG_STALE == 0)
+        .unwrap()
+        .1;
+    assert_eq!(
+        last.health_mask & 0b0010,
+        0,
+        "FOG still healthy: {:05b}",
+        last.health_mask
+    );
+    assert_eq!(
+        last.health_mask & 0b1101,
+        0b1101,
+        "{:05b}",
+        last.health_mask
+    );
+    check_recording_and_replay(&live);
+}
