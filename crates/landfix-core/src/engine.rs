@@ -223,6 +223,20 @@ impl Engine {
             return;
         }
         self.clock_s = self.clock_s.max(sample.t_arrival_s);
+        if let SensorData::Fog(f) = sample.data {
+            // The FOG bypasses the reorder buffer: it only extends the raw-heading history, which
+            // the other sensors (released later) read at their own epochs. This keeps the 1 kHz
+            // path to a few nanoseconds.
+            self.on_fog(sample.t_meas_s, f.angle_rad);
+            self.release(out);
+            if self.started {
+                let t = self.clock_s - self.cfg.engine.reorder_window_s;
+                if t > self.t_s {
+                    self.advance(t, false, out);
+                }
+            }
+            return;
+        }
         // Sorted insert by (measurement time, sensor), so that equal epochs are processed in one
         // order whatever their arrival order; in-order streams append in O(1).
         let key = order_key(&sample);
@@ -232,6 +246,20 @@ impl Engine {
             let i = self.buffer.partition_point(|b| order_key(b) <= key);
             self.buffer.insert(i, sample);
         }
+        self.release(out);
+    }
+
+    fn on_fog(&mut self, t: f64, angle_rad: f64) {
+        let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
+        *seen = seen.max(t);
+        self.fog_seen = true;
+        if self.raw.on_fog(t, angle_rad) && self.extended {
+            self.heading.reset_bias();
+        }
+    }
+
+    /// Process every buffered sample whose measurement time the reorder window has passed.
+    fn release(&mut self, out: &mut Vec<Solution>) {
         let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
         while self
             .buffer
@@ -265,7 +293,7 @@ impl Engine {
         let seen = &mut self.last_seen[kind.bit() as usize];
         *seen = seen.max(t);
         if t >= self.t_s {
-            self.advance(t, out);
+            self.advance(t, true, out);
         } else if self.t_s - t > self.cfg.engine.history_s {
             self.rejected.too_late += 1;
             return;
@@ -273,12 +301,7 @@ impl Engine {
         match &s.data {
             SensorData::Gnss(fix) => self.on_gnss(t, fix),
             SensorData::Dop(d) => self.pdop_held = Some(d.pdop),
-            SensorData::Fog(f) => {
-                self.fog_seen = true;
-                if self.raw.on_fog(t, f.angle_rad) && self.extended {
-                    self.heading.reset_bias();
-                }
-            }
+            SensorData::Fog(f) => self.on_fog(t, f.angle_rad),
             SensorData::Imu(imu) => self.on_imu(t, imu),
             SensorData::Odometer(o) => self.on_odometer(t.max(self.speed_t_s), o.speed_mps),
             SensorData::Heading(h) => {
@@ -293,7 +316,7 @@ impl Engine {
     }
 
     /// Step the filters to `t`, emitting every grid solution on the way.
-    fn advance(&mut self, t: f64, out: &mut Vec<Solution>) {
+    fn advance(&mut self, t: f64, full_step: bool, out: &mut Vec<Solution>) {
         loop {
             let t_grid = self.out_k as f64 * self.out_period_s;
             if t_grid > t {
@@ -305,7 +328,9 @@ impl Engine {
             out.push(sol);
             self.out_k += 1;
         }
-        self.step_to(t);
+        if full_step {
+            self.step_to(t);
+        }
     }
 
     /// Speed (m/s) and its variance at time t, extrapolated from the speed filter.

@@ -91,7 +91,21 @@ impl RawHeading {
         let switched = self.source != HeadingSource::Fog;
         match self.last_fog {
             Some((t0, a0)) if !switched && t_s > t0 => {
-                let d = wrap_pi(angle_rad - a0) - self.fog_drift_radps * (t_s - t0);
+                let mut d = angle_rad - a0;
+                // Wrap-around (the vehicle cannot turn π in one FOG period); branches are cheaper
+                // than a float remainder at 1 kHz.
+                if d > std::f64::consts::PI {
+                    d -= std::f64::consts::TAU;
+                    if d > std::f64::consts::PI {
+                        d = wrap_pi(d);
+                    }
+                } else if d < -std::f64::consts::PI {
+                    d += std::f64::consts::TAU;
+                    if d < -std::f64::consts::PI {
+                        d = wrap_pi(d);
+                    }
+                }
+                let d = d - self.fog_drift_radps * (t_s - t0);
                 self.advance(t_s, d);
             }
             Some((t0, _)) if t_s <= t0 => return false,

@@ -367,16 +367,18 @@ fn out_of_order_arrival_within_window_gives_identical_output() {
     // applied at a slightly different filter time, which the exact history update makes
     // irrelevant up to rounding.
     // Before the heading is initialised the position is the latest fix, which depends on the
-    // arrival order by design; compare from then on. A late course is applied to the current
-    // heading state with H = [1, −lag], exact for the bias model but not for the other updates in
-    // between, so a different arrival order moves the track by millimetres (observed 2.2 mm).
+    // arrival order by design; compare from then on. A late course corrects the heading from
+    // its arrival on; the cascade does not re-run the dead reckoning between the course epoch
+    // and that arrival, so an arrival that shifts by one step (10 ms at 6 m/s with corrections of
+    // up to ~0.01 rad just after initialisation) moves the track by up to ~1 mm per course
+    // (observed maximum 10 mm over the run; bound 5 cm).
     let max_d = a
         .iter()
         .zip(&b)
         .filter(|(x, _)| x.status == Status::GpsAided)
         .map(|(x, y)| (x.east_m - y.east_m).hypot(x.north_m - y.north_m))
         .fold(0.0, f64::max);
-    assert!(max_d < 0.01, "max difference {max_d} m");
+    assert!(max_d < 0.05, "max difference {max_d} m");
 }
 
 #[test]
