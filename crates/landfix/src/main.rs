@@ -30,6 +30,8 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Simulate the paper's test drive, fuse, evaluate and plot (the main demo).
     Demo(cmd::demo::DemoArgs),
+    /// Decode a device byte stream (NovAtel, NMEA, UBX, KVH, Xsens, candump, slcan) to JSON.
+    Decode(cmd::decode::DecodeArgs),
     // SUBCOMMANDS: add one variant per subcommand above this line (one line each, keep sorted by issue).
 }
 
@@ -41,6 +43,7 @@ fn main() -> Result<()> {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Decode(a) => cmd::decode::run(a),
         // DISPATCH: add one arm per subcommand above this line.
     }
 }

@@ -4,4 +4,5 @@ pub mod demo;
 pub mod eval;
 pub mod replay;
 pub mod sim;
+pub mod decode;
 // MODULES: add `pub mod NAME;` lines above this line.
