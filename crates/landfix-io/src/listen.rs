@@ -3,6 +3,7 @@
 
 use crate::pose_packet::{PacketError, PosePacket, SequenceTracker};
 use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Totals of a listening session.
@@ -32,40 +33,57 @@ pub enum Received {
     Invalid(PacketError),
 }
 
-/// Listen on `addr` until `max_packets` valid packets arrived, `idle` passed without any datagram,
-/// or `on_datagram` returns false.
+/// When to stop listening.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ListenLimits<'a> {
+    /// After this many valid packets.
+    pub max_packets: Option<u64>,
+    /// After this long without any datagram.
+    pub idle: Option<Duration>,
+    /// When this flag is set (checked at least every 100 ms).
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// Listen on `addr` until a limit is reached or `on_datagram` returns false.
 pub fn listen(
     addr: SocketAddr,
-    max_packets: Option<u64>,
-    idle: Option<Duration>,
+    limits: ListenLimits<'_>,
     mut on_datagram: impl FnMut(&Received) -> bool,
 ) -> std::io::Result<ListenStats> {
     let sock = UdpSocket::bind(addr)?;
-    listen_on(&sock, max_packets, idle, &mut on_datagram)
+    listen_on(&sock, limits, &mut on_datagram)
 }
 
 /// [`listen`] on an already bound socket.
 pub fn listen_on(
     sock: &UdpSocket,
-    max_packets: Option<u64>,
-    idle: Option<Duration>,
+    limits: ListenLimits<'_>,
     on_datagram: &mut impl FnMut(&Received) -> bool,
 ) -> std::io::Result<ListenStats> {
-    sock.set_read_timeout(idle)?;
+    sock.set_read_timeout(Some(Duration::from_millis(100)))?;
     let start = Instant::now();
+    let mut last_datagram = Instant::now();
     let mut stats = ListenStats::default();
     let mut buf = vec![0u8; 65_536];
-    while max_packets.is_none_or(|m| stats.seq.received < m) {
+    while limits.max_packets.is_none_or(|m| stats.seq.received < m) {
+        if limits.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            break;
+        }
         let n = match sock.recv(&mut buf) {
             Ok(n) => n,
             Err(e)
                 if e.kind() == std::io::ErrorKind::WouldBlock
                     || e.kind() == std::io::ErrorKind::TimedOut =>
             {
-                break;
+                if limits.idle.is_some_and(|i| last_datagram.elapsed() >= i) {
+                    break;
+                }
+                continue;
             }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e) => return Err(e),
         };
+        last_datagram = Instant::now();
         let r = match PosePacket::decode(&buf[..n]) {
             Ok(p) => {
                 let gap = stats.seq.observe(p.sequence);
@@ -112,7 +130,11 @@ mod tests {
         }
         tx.send_to(b"hello", dest).unwrap();
         let mut seen = 0;
-        let st = listen_on(&rx, None, Some(Duration::from_millis(300)), &mut |_| {
+        let limits = ListenLimits {
+            idle: Some(Duration::from_millis(300)),
+            ..ListenLimits::default()
+        };
+        let st = listen_on(&rx, limits, &mut |_| {
             seen += 1;
             true
         })

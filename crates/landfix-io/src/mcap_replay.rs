@@ -129,6 +129,12 @@ pub fn read_recording_bytes(buf: &[u8]) -> Result<Recording, IoError> {
             _ => {} // unknown topics from later versions or other tools: ignore
         }
     }
+    // A file cut exactly at a chunk boundary reads to its end without error; only a footer
+    // (written when the daemon closes the recording) tells a clean end from a killed daemon.
+    if rec.truncated.is_none() && mcap::read::footer(buf).is_err() {
+        rec.truncated =
+            Some("no footer: the recording was not closed (daemon killed or power lost)".into());
+    }
     Ok(rec)
 }
 

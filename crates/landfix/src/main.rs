@@ -32,6 +32,10 @@ enum Command {
     Demo(cmd::demo::DemoArgs),
     /// Decode a device byte stream (NovAtel, NMEA, UBX, KVH, Xsens, candump, slcan) to JSON.
     Decode(cmd::decode::DecodeArgs),
+    /// Run the live daemon: serial/CAN devices in, UDP pose packets out, optional MCAP recording.
+    Run(cmd::run::RunArgs),
+    /// Receive and print landfix UDP pose packets (checks CRC and sequence gaps).
+    Listen(cmd::listen::ListenArgs),
     // SUBCOMMANDS: add one variant per subcommand above this line (one line each, keep sorted by issue).
 }
 
@@ -44,6 +48,8 @@ fn main() -> Result<()> {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Decode(a) => cmd::decode::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Listen(a) => cmd::listen::run(a),
         // DISPATCH: add one arm per subcommand above this line.
     }
 }

@@ -5,4 +5,6 @@ pub mod eval;
 pub mod replay;
 pub mod sim;
 pub mod decode;
+pub mod listen;
+pub mod run;
 // MODULES: add `pub mod NAME;` lines above this line.

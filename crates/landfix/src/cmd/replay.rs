@@ -42,6 +42,12 @@ pub struct ReplayArgs {
 }
 
 pub fn run(a: ReplayArgs) -> Result<()> {
+    if a.input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    {
+        return replay_mcap(&a);
+    }
     let cfg = super::config::load_or_default(a.config.as_deref())?;
     let file = File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
     let total = file.metadata().map(|m| m.len()).unwrap_or(0);
@@ -139,4 +145,51 @@ fn progress_bar(total: u64, hidden: bool) -> indicatif::ProgressBar {
         bar.set_style(style);
     }
     bar
+}
+
+/// A `landfix run --record` MCAP file: the recorded raw bytes go through the same framers and
+/// estimator (configuration from the recording); the solutions must equal the live ones bit for
+/// bit, which is checked and reported.
+fn replay_mcap(a: &ReplayArgs) -> Result<()> {
+    if a.config.is_some() {
+        bail!("an MCAP recording carries its own configuration; drop --config");
+    }
+    let o = landfix_io::mcap_replay::replay(&a.input)?;
+    let mut out: Box<dyn Write> = match &a.output {
+        Some(p) => Box::new(BufWriter::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => Box::new(BufWriter::new(std::io::stdout().lock())),
+    };
+    let mut row = String::with_capacity(512);
+    if a.format == OutFormat::Csv {
+        writeln!(out, "{}", Solution::CSV_HEADER)?;
+    }
+    for s in &o.solutions {
+        row.clear();
+        match a.format {
+            OutFormat::Csv => s.write_csv_row(&mut row),
+            OutFormat::Jsonl => row.push_str(&serde_json::to_string(s)?),
+        }
+        writeln!(out, "{row}")?;
+    }
+    out.flush()?;
+    if let Some(t) = &o.truncated {
+        eprintln!("recording cut off ({t}); replayed up to its last complete chunk");
+    }
+    eprintln!(
+        "{} reads, {} solutions replayed, {} recorded live, {} reads missing",
+        o.reads_fed,
+        o.solutions.len(),
+        o.live.len(),
+        o.missing_reads
+    );
+    match o.first_mismatch() {
+        None if o.solutions.len() >= o.live.len() => {
+            eprintln!("replay matches the live solutions bit for bit");
+            Ok(())
+        }
+        None => bail!("replay produced fewer solutions than were recorded live"),
+        Some(i) => bail!("replay differs from the live solutions at solution {i}"),
+    }
 }

@@ -1,0 +1,189 @@
+//! Recording durability (a file cut off by kill -9 / power loss) and CAN from a candump log
+//! with an out-of-order burst.
+mod common;
+
+use common::*;
+use landfix_io::config::DaemonConfig;
+use landfix_io::mcap_replay::{read_recording, read_recording_bytes};
+use landfix_io::record::{Chunk, McapRecorder, RecItem, RecordingHeader};
+use landfix_io::runtime::{RunOptions, run};
+use std::collections::BTreeMap;
+use std::net::UdpSocket;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+fn header() -> RecordingHeader {
+    RecordingHeader {
+        layout_version: 1,
+        config_toml: String::new(),
+        dbc_files: BTreeMap::new(),
+        sources: vec!["a".into(), "b".into()],
+        wall_start_unix_ns: 0,
+    }
+}
+
+/// A recording cut at any byte is readable up to its last complete chunk: what comes back is a
+/// prefix of what was written, and at least everything flushed before the chunk the cut hit.
+#[test]
+fn cut_off_recording_reads_up_to_last_complete_chunk() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cut.mcap");
+    let mut rec =
+        McapRecorder::create(&path, &header(), &["nmea".into(), "kvh-binary".into()]).unwrap();
+    // 10 chunks of 100 reads each (a flush closes a chunk, as the recorder does every flush_s).
+    let mut flushed_after = Vec::new(); // (file length after the flush, reads written so far)
+    let mut seq = 0u32;
+    for _ in 0..10 {
+        for _ in 0..100 {
+            let bytes: Vec<u8> = (0..(seq % 40 + 1))
+                .map(|k| (seq as u8).wrapping_add(k as u8))
+                .collect();
+            rec.write(&RecItem::Raw(Chunk {
+                source: (seq % 2) as u16,
+                seq,
+                t_arrival_ns: u64::from(seq) * 1_000_000,
+                bytes: Arc::from(bytes),
+            }))
+            .unwrap();
+            seq += 1;
+        }
+        rec.flush().unwrap();
+        flushed_after.push((std::fs::metadata(&path).unwrap().len(), seq));
+    }
+    // The process dies here: no summary, no footer (kill -9). Read the file as it is.
+    let full = std::fs::read(&path).unwrap();
+    let cut_all = read_recording_bytes(&full).unwrap();
+    assert_eq!(cut_all.read_order_in_file.len(), 1000);
+    assert!(
+        cut_all.truncated.is_some(),
+        "a file without footer must say it was cut off"
+    );
+    assert!(cut_all.header.is_some());
+    // Cut it at many places, including inside every chunk.
+    let mut cuts: Vec<usize> = (0..full.len()).step_by(997).collect();
+    cuts.extend(flushed_after.iter().map(|&(l, _)| l as usize - 1));
+    for cut in cuts {
+        let r = match read_recording_bytes(&full[..cut]) {
+            Ok(r) => r,
+            // Shorter than the magic + header: nothing to read, and it says so.
+            Err(_) => {
+                assert!(cut < 64, "unreadable at {cut}");
+                continue;
+            }
+        };
+        let got = r.read_order_in_file.len() as u32;
+        // Every complete chunk before the cut is there.
+        let complete = flushed_after
+            .iter()
+            .filter(|&&(l, _)| (l as usize) <= cut)
+            .map(|&(_, n)| n)
+            .max()
+            .unwrap_or(0);
+        assert!(
+            got >= complete,
+            "cut {cut}: {got} reads, {complete} were in complete chunks"
+        );
+        // And nothing else is invented: a prefix of the written sequence, bytes intact.
+        for (i, s) in r.read_order_in_file.iter().enumerate() {
+            assert_eq!(*s, i as u32);
+            let rr = &r.reads[s];
+            assert_eq!(rr.bytes.len() as u32, s % 40 + 1);
+            assert_eq!(rr.bytes[0], *s as u8);
+        }
+        assert!(r.truncated.is_some());
+    }
+}
+
+/// CAN speed from a candump log with an out-of-order burst, a malformed line and foreign ids:
+/// no crash, every line recorded, every valid SPEED frame decoded, the burst re-sorted by the
+/// estimator, the replay identical.
+#[test]
+fn candump_log_with_out_of_order_burst() {
+    let sim = simulate();
+    let dir = tempfile::tempdir().unwrap();
+    let mut enc =
+        landfix_proto::can::dbc::SignalEncoder::from_dbc_str(DBC, "SPEED", "SPEED").unwrap();
+    let t0_ns: u64 = 1_700_000_000_000_000_000;
+    let mut lines: Vec<Vec<u8>> = Vec::new();
+    for s in sim.samples.iter().filter(|s| s.t_arrival_s < 3.0) {
+        if let landfix_core::SensorData::Odometer(o) = s.data {
+            let f = enc.encode(o.speed_mps * 3.6);
+            let mut l = Vec::new();
+            landfix_proto::can::candump::write_line(
+                &f,
+                t0_ns + (s.t_meas_s * 1e9) as u64,
+                "can0",
+                &mut l,
+            );
+            lines.push(l);
+            // Other traffic on the bus.
+            let other = landfix_proto::can::CanFrame::new(0x2C4, false, &[1, 2, 3, 4]);
+            let mut l = Vec::new();
+            landfix_proto::can::candump::write_line(
+                &other,
+                t0_ns + (s.t_meas_s * 1e9) as u64 + 1000,
+                "can0",
+                &mut l,
+            );
+            lines.push(l);
+        }
+    }
+    let n_speed = lines.len() / 2;
+    // A burst of 6 SPEED frames (12 lines) written in reverse order, as a gateway flushing its
+    // buffer might; and one corrupt line.
+    lines[10..22].reverse();
+    lines.insert(30, b"(1700000002.000000) can0 0B4#ZZZZ\n".to_vec());
+    let text: Vec<u8> = lines.concat();
+    let log = dir.path().join("odo.log");
+    std::fs::write(&log, &text).unwrap();
+    std::fs::write(dir.path().join("speed.dbc"), DBC).unwrap();
+    let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let cfg_text = format!(
+        "[[can]]\nname = \"odo\"\nsource = \"candump_log\"\nfile = \"{}\"\nlog_rate = 1.0\ndbc = \"{}\"\nmessage = \"SPEED\"\nsignal = \"SPEED\"\n\n[udp]\ndestinations = [\"{}\"]\n",
+        log.display(),
+        dir.path().join("speed.dbc").display(),
+        rx.local_addr().unwrap()
+    );
+    let cfg = DaemonConfig::from_toml_str(&cfg_text).unwrap();
+    let recording = dir.path().join("can.mcap");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut opts = RunOptions::new(cfg_text, stop.clone());
+    opts.record = Some(recording.clone());
+    // The log ends by itself (the reader finishes, the run loop sees every reader gone).
+    opts.max_duration = Some(Duration::from_secs(10));
+    let report = run(&cfg, opts).unwrap();
+    assert!(!stop.load(Ordering::Relaxed));
+    let last = report.last.expect("solutions from odometer-only input");
+    eprintln!(
+        "candump: {} solutions, last status {:?}, rejected {:?}, health {:05b}",
+        report.solutions, last.status, last.rejected, last.health_mask
+    );
+    // Odometer only: healthy, but no position can be dead-reckoned without GNSS and heading.
+    assert_eq!(last.status, landfix_core::Status::Invalid);
+    assert_eq!(last.health_mask & 0b1000, 0b1000);
+    // Played at log speed, the candump time stamps become the measurement epochs: the reversed
+    // burst (0.5 s) is within the estimator's 1 s history, so nothing is rejected as too late.
+    assert_eq!(last.rejected.too_late, 0);
+    let odo = &report.sources[0];
+    assert_eq!(
+        odo.health.samples as usize, n_speed,
+        "every SPEED frame decoded once"
+    );
+    assert_eq!(odo.counters.chunks as usize, lines.len());
+    // The corrupt line is counted, not fatal.
+    assert!(odo.health.bytes_skipped > 0 || odo.health.unusable > 0);
+    let rec = read_recording(&recording).unwrap();
+    assert!(rec.truncated.is_none());
+    assert!(
+        rec.source_bytes(0) == text,
+        "recording must hold the log byte for byte"
+    );
+    let out = landfix_io::mcap_replay::replay_recording(&rec).unwrap();
+    assert!(
+        out.matches_live(),
+        "first mismatch {:?}",
+        out.first_mismatch()
+    );
+    assert_eq!(out.solutions.len() as u64, report.solutions);
+}

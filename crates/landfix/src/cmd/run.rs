@@ -1,0 +1,61 @@
+//! `landfix run CONFIG.toml [--record FILE.mcap]`: the live daemon (serial + CAN in, UDP out).
+//!
+//! Stops cleanly on SIGINT or SIGTERM: readers stop, the estimator flushes, the recording is
+//! closed with its summary. Logs go to stderr (`RUST_LOG` filters, default `info`).
+
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Daemon configuration (TOML: [[serial]], [[can]], [udp], [nmea], [jsonl], [record],
+    /// [estimator]).
+    pub config: PathBuf,
+    /// Record every raw byte and every solution to this MCAP file (replay with
+    /// `landfix replay FILE.mcap`).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Log a status line (per-source rate, age, errors) this often, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub status_every_s: f64,
+    /// Stop by itself after this many seconds.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+/// Install the `tracing` subscriber (stderr, `RUST_LOG` or `info`).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+pub fn run(a: RunArgs) -> Result<()> {
+    init_logging();
+    let text = std::fs::read_to_string(&a.config)
+        .with_context(|| format!("reading {}", a.config.display()))?;
+    let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handler")?;
+    }
+    let mut opts = landfix_io::runtime::RunOptions::new(text, stop);
+    opts.record = a.record;
+    opts.status_every = Duration::from_secs_f64(a.status_every_s.max(0.1));
+    opts.max_duration = a.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+    let report = landfix_io::runtime::run(&cfg, opts)?;
+    tracing::info!(
+        solutions = report.solutions,
+        packets = report.packets_sent,
+        heartbeats = report.heartbeats,
+        reads = report.reads_consumed,
+        "stopped"
+    );
+    Ok(())
+}
