@@ -1,0 +1,11 @@
+#![no_main]
+//! Fuzz the Slcan framer + decoder: no panics, chunking-invariant output.
+use libfuzzer_sys::fuzz_target;
+use landfix_proto::{DecoderOptions, Format};
+
+#[path = "common.rs"]
+mod common;
+
+fuzz_target!(|data: &[u8]| {
+    common::check(Format::Slcan, DecoderOptions::default(), data);
+});
