@@ -25,6 +25,7 @@
 #![forbid(unsafe_code)]
 
 pub mod baselines;
+pub mod calibration;
 pub mod cpu;
 pub mod full_ekf;
 pub mod metrics;
@@ -33,6 +34,7 @@ pub mod plots;
 pub mod reference;
 pub mod report;
 pub mod run;
+pub mod simulated;
 
 pub use metrics::{EpochError, EvalOptions, OutageMetrics, RunMetrics, epoch_errors, evaluate};
 pub use outage::{

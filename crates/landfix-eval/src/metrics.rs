@@ -47,7 +47,8 @@ pub struct OutageMetrics {
     pub duration_s: f64,
     /// Horizontal distance travelled during it (reference), m.
     pub distance_m: f64,
-    /// Horizontal error of the last solution before the outage ends, m.
+    /// Horizontal error of the last solution before the outage ends, m (against the reference at
+    /// the end of the outage when that solution is older than 50 ms: a held, stale position).
     pub end_error_m: Option<f64>,
     /// `end_error_m` as a percentage of `distance_m` (null when the distance is under 1 m).
     pub end_error_pct: Option<f64>,
@@ -254,11 +255,29 @@ pub fn evaluate(
         epochs: ep.len(),
         epochs_skipped: solutions.len() - ep.len(),
         data_duration_s: duration,
-        outages: outages
-            .iter()
-            .map(|w| outage_metrics(w, solutions, &ep, reference))
-            .collect(),
+        outages: {
+            let period_s = output_period_s(solutions);
+            outages
+                .iter()
+                .map(|w| outage_metrics(w, solutions, &ep, reference, period_s))
+                .collect()
+        },
     }
+}
+
+/// Median interval between consecutive solutions (over the first 1000), s.
+fn output_period_s(solutions: &[Solution]) -> f64 {
+    let mut d: Vec<f64> = solutions
+        .windows(2)
+        .take(1000)
+        .map(|w| w[1].t_s - w[0].t_s)
+        .filter(|x| *x > 0.0)
+        .collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
 }
 
 fn outage_metrics(
@@ -266,11 +285,24 @@ fn outage_metrics(
     solutions: &[Solution],
     ep: &[EpochError],
     reference: &Reference,
+    period_s: f64,
 ) -> OutageMetrics {
     let (t0, t1) = (w.start_s, w.end_s());
     let inside: Vec<&EpochError> = ep.iter().filter(|e| e.t_s >= t0 && e.t_s < t1).collect();
     let distance_m = reference.distance_between_m(t0, t1);
-    let end_error_m = inside.last().map(|e| e.horizontal_m);
+    // The error at the end is that of the solution a user holds when the outage ends: the last
+    // one inside it. A run that stops output (GPS only) holds a stale position — older than 1.5
+    // of its output periods — so it is compared with the reference at the end of the outage, not
+    // at its own epoch.
+    let end_error_m = inside.last().map(|e| {
+        if t1 - e.t_s > 1.5 * period_s {
+            reference.at(t1).map_or(e.horizontal_m, |r| {
+                (e.east_m - r.east_m).hypot(e.north_m - r.north_m)
+            })
+        } else {
+            e.horizontal_m
+        }
+    });
     // Output gaps: over all solutions (even Invalid ones are output), plus the window edges.
     let mut last = t0;
     let mut max_gap = 0.0f64;
@@ -288,7 +320,11 @@ fn outage_metrics(
         end_error_pct: end_error_m
             .filter(|_| distance_m >= 1.0)
             .map(|e| 100.0 * e / distance_m),
-        max_error_m: inside.iter().map(|e| e.horizontal_m).reduce(f64::max),
+        max_error_m: inside
+            .iter()
+            .map(|e| e.horizontal_m)
+            .chain(end_error_m)
+            .reduce(f64::max),
         max_output_gap_s: max_gap,
         epochs: inside.len(),
     }

@@ -4,7 +4,8 @@
 //! - `gps_only` and `dead_reckoning` ([`crate::baselines`]),
 //! - `paper` and `extended`: the core [`Engine`](landfix_core::engine::Engine) in
 //!   `Mode::Paper` / `Mode::Extended` with the given base configuration,
-//! - `full_ekf`: the 7-state EKF ([`crate::full_ekf`]),
+//! - `full_ekf`: the 7-state EKF ([`crate::full_ekf`]) predicting at 100 Hz, and `full_ekf_1khz`
+//!   predicting at every FOG sample,
 //!
 //! times each one's fusion with the thread's CPU clock ([`crate::cpu`]), and evaluates all of them
 //! against the reference with the same outage windows.
@@ -39,8 +40,11 @@ pub struct RunAllOptions {
     pub config: Config,
     /// Run the GPS-only and dead-reckoning baselines.
     pub simple_baselines: bool,
-    /// Run the full-state EKF baseline.
+    /// Run the full-state EKF baseline (predicting at its `rate_hz`, default 100 Hz).
     pub full_ekf: Option<FullEkfConfig>,
+    /// Also run the same EKF predicting at every FOG sample (1 kHz), as `full_ekf_1khz`: the
+    /// CPU comparison depends on the EKF's prediction rate, so both are reported.
+    pub full_ekf_1khz: bool,
     /// Metric options.
     pub eval: EvalOptions,
     /// Time each fusion this many times and keep the smallest CPU figure (≥ 1; more repetitions
@@ -54,6 +58,7 @@ impl Default for RunAllOptions {
             config: Config::default(),
             simple_baselines: true,
             full_ekf: Some(FullEkfConfig::default()),
+            full_ekf_1khz: true,
             eval: EvalOptions::default(),
             timing_repetitions: 1,
         }
@@ -142,6 +147,18 @@ pub fn run_all(
             solutions: s,
             cpu_s: c,
         });
+        if opt.full_ekf_1khz {
+            let fc1 = FullEkfConfig {
+                rate_hz: 1000.0,
+                ..fc
+            };
+            let (s, c) = repeat(reps, || full_ekf::run(&arrival, fc1));
+            runs.push(RunSeries {
+                name: "full_ekf_1khz".into(),
+                solutions: s,
+                cpu_s: c,
+            });
+        }
     }
     let metrics = runs
         .iter()

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use landfix_core::config::Config;
-use landfix_eval::{OutageWindow, Reference, RunAllOptions};
+use landfix_eval::{Reference, RunAllOptions};
 
 #[derive(clap::Args)]
 pub struct EvalArgs {
@@ -38,6 +38,10 @@ pub struct EvalArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Calibrate the odometer coefficients against the reference over the first N seconds (the
+    /// paper's DGPS calibration) before fusing.
+    #[arg(long)]
+    pub calibrate_odometer_s: Option<f64>,
     /// Also write every run's solutions as CSV.
     #[arg(long)]
     pub write_solutions: bool,
@@ -55,36 +59,19 @@ pub fn load_config(path: Option<&Path>) -> Result<Config> {
     }
 }
 
-/// Evaluate a simulation: reference = its truth, outages = its true GNSS outages.
+/// Evaluate a simulation (see `landfix_eval::simulated`).
 pub fn evaluate_sim(
     sim: &landfix_sim::SimOutput,
     cfg: Config,
     notes: Vec<String>,
 ) -> Result<(landfix_eval::Evaluation, Reference)> {
-    let reference = Reference::new(
-        sim.truth
-            .iter()
-            .map(|p| landfix_eval::ReferencePoint {
-                t_s: p.t_s,
-                lat_deg: p.lat_deg,
-                lon_deg: p.lon_deg,
-                height_m: p.height_m,
-                yaw_rad: Some(p.yaw_rad),
-                speed_mps: Some(p.speed_mps),
-            })
-            .collect(),
-    )?;
-    let outages: Vec<OutageWindow> = sim
-        .outages
-        .iter()
-        .map(|o| OutageWindow::new(o.start_s, o.duration_s, o.label.clone()))
-        .collect();
     let opt = RunAllOptions {
         config: cfg,
         ..Default::default()
     };
-    let ev = landfix_eval::run_all(&sim.samples, &reference, &outages, notes, &opt)?;
-    Ok((ev, reference))
+    Ok(landfix_eval::simulated::evaluate_simulation(
+        sim, opt, notes,
+    )?)
 }
 
 /// Write report.json, report.md, the plots (unless `plots` is false) and optionally every run's
@@ -144,7 +131,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         .with_context(|| format!("reading {}", a.reference.display()))?;
     let reference =
         Reference::from_csv_str(&rtext).with_context(|| format!("in {}", a.reference.display()))?;
-    let cfg = load_config(a.config.as_deref())?;
+    let mut cfg = load_config(a.config.as_deref())?;
     let t0 = samples
         .iter()
         .map(|s| s.t_meas_s)
@@ -174,6 +161,15 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )];
     if !injected.is_empty() {
         notes.push(format!("{} injected GNSS outages", injected.len()));
+    }
+    if let Some(n) = a.calibrate_odometer_s {
+        notes.push(landfix_eval::simulated::calibrate(
+            &mut cfg,
+            &samples,
+            &reference,
+            t0,
+            t0 + n,
+        ));
     }
     let opt = RunAllOptions {
         config: cfg,
