@@ -104,9 +104,15 @@ pub struct SerialDevice {
     #[serde(default)]
     pub kvh_mode: Option<String>,
     /// Nominal sample period, s, used to integrate a gyro that reports rate (default 1 ms for
-    /// the KVH binary variant, 10 ms for ASCII).
+    /// the KVH binary variant, 10 ms for ASCII), and to date samples that arrive together.
     #[serde(default)]
     pub sample_period_s: Option<f64>,
+    /// Read batching, s: after each read the reader waits this long so the next read collects
+    /// several records (0 = read as soon as bytes arrive). For a 1 kHz gyro, 0.005 cuts the
+    /// reader's and estimator's wake-ups five-fold; the gyro records of one read are then dated
+    /// back from the arrival time by their nominal period, so timing is kept.
+    #[serde(default)]
+    pub batch_s: f64,
 }
 
 /// Where CAN frames come from.
@@ -317,8 +323,15 @@ impl DaemonConfig {
             }
         }
         for d in &self.serial {
-            if d.baud == 0 || !positive(d.timeout_s) || !d.latency_s.is_finite() {
-                return bad(format!("serial {:?}: baud, timeout_s, latency_s", d.name));
+            let ok = d.baud != 0
+                && positive(d.timeout_s)
+                && d.latency_s.is_finite()
+                && (0.0..=0.1).contains(&d.batch_s);
+            if !ok {
+                return bad(format!(
+                    "serial {:?}: baud > 0, timeout_s > 0, latency_s finite, batch_s in [0, 0.1]",
+                    d.name
+                ));
             }
         }
         for d in &self.can {

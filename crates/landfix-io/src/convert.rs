@@ -119,6 +119,11 @@ impl SourceConverter {
         }
     }
 
+    /// Nominal gyro sample period, s (dating several gyro records of one read).
+    pub fn gyro_period_s(&self) -> f64 {
+        self.spec.gyro_period_s
+    }
+
     /// The source's time mapper (GPS time when [`Self::gives_gps_time`]).
     pub fn mapper(&self) -> &TimeMapper {
         &self.mapper

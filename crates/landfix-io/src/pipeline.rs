@@ -16,14 +16,13 @@ use crate::health::{SourceHealth, health_mask};
 use crate::time_map::ns_to_s;
 use landfix_core::config::Config;
 use landfix_core::engine::Engine;
-use landfix_core::{Sample, SensorKind, Solution};
+use landfix_core::{Sample, SensorData, SensorKind, Solution};
 use landfix_proto::StreamDecoder;
 use std::collections::BTreeMap;
 
 struct PipeSource {
     decoder: StreamDecoder,
     conv: SourceConverter,
-    health: SourceHealth,
 }
 
 /// Decoders + converters + estimator for all sources of one configuration.
@@ -70,13 +69,14 @@ impl Pipeline {
         let engine =
             Engine::new(&estimator_config(cfg)?).map_err(|e| IoError::Estimator(e.to_string()))?;
         let mut sources = Vec::new();
+        let mut health = Vec::new();
         for d in &cfg.serial {
             let (spec, opts) = spec_for_serial(d)?;
             sources.push(PipeSource {
                 decoder: StreamDecoder::with_options(spec.format, opts),
                 conv: SourceConverter::new(spec),
-                health: SourceHealth::new(&d.name, d.timeout_s),
             });
+            health.push(SourceHealth::new(&d.name, d.timeout_s));
         }
         for d in &cfg.can {
             let key = d.dbc.display().to_string();
@@ -87,10 +87,9 @@ impl Pipeline {
             sources.push(PipeSource {
                 decoder: StreamDecoder::new(spec.format),
                 conv: SourceConverter::new(spec),
-                health: SourceHealth::new(&d.name, d.timeout_s),
             });
+            health.push(SourceHealth::new(&d.name, d.timeout_s));
         }
-        let health = sources.iter().map(|s| s.health.clone()).collect();
         Ok(Self {
             sources,
             health,
@@ -110,19 +109,16 @@ impl Pipeline {
         bytes: &[u8],
         out: &mut Vec<Solution>,
     ) {
-        let Some(src) = self.sources.get_mut(source) else {
+        let (Some(src), Some(health)) = (self.sources.get_mut(source), self.health.get_mut(source))
+        else {
             return;
         };
         self.reads += 1;
         let t_s = ns_to_s(t_arrival_ns);
         self.latest_arrival_s = self.latest_arrival_s.max(t_s);
-        src.health.on_bytes(t_s);
+        health.on_bytes(t_s);
         self.samples.clear();
-        let PipeSource {
-            decoder,
-            conv,
-            health,
-        } = src;
+        let PipeSource { decoder, conv } = src;
         let samples = &mut self.samples;
         decoder.feed(bytes, &mut |m| conv.convert(&m, t_s, samples));
         let st = decoder.stats();
@@ -130,10 +126,28 @@ impl Pipeline {
         health.resyncs = st.resyncs;
         health.bytes_skipped = st.bytes_skipped;
         health.unusable = conv.unusable;
+        // Several gyro records in one read (a batching reader, a burst from the UART) share one
+        // arrival stamp; the last is the newest, the others are one nominal period apart.
+        let n_fog = self
+            .samples
+            .iter()
+            .filter(|s| matches!(s.data, SensorData::Fog(_)))
+            .count();
+        if n_fog > 1 {
+            let period = conv.gyro_period_s();
+            let mut k = n_fog;
+            for s in self
+                .samples
+                .iter_mut()
+                .filter(|s| matches!(s.data, SensorData::Fog(_)))
+            {
+                k -= 1;
+                s.t_meas_s -= k as f64 * period;
+            }
+        }
         for s in &self.samples {
             health.on_sample(s.data.kind(), s.t_arrival_s);
         }
-        self.health[source] = health.clone();
         for s in self.samples.drain(..) {
             self.engine.push(s, out);
         }

@@ -106,6 +106,8 @@ pub struct SerialSpec {
     pub baud: u32,
     /// Init lines, each sent followed by CR LF after every open.
     pub init: Vec<String>,
+    /// Wait this long after each read (batching; zero = none).
+    pub batch: Duration,
 }
 
 fn open_serial(spec: &SerialSpec) -> Result<serialport::TTYPort, serialport::Error> {
@@ -160,6 +162,9 @@ pub fn serial_reader(ctx: ReaderContext, spec: SerialSpec) {
                 Ok(n) => {
                     zero_reads = 0;
                     ctx.dispatch(&buf[..n]);
+                    if !spec.batch.is_zero() {
+                        std::thread::sleep(spec.batch);
+                    }
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}

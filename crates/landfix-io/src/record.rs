@@ -42,6 +42,8 @@ pub const CONFIG_TOPIC: &str = "/landfix/config";
 pub const ORDER_TOPIC: &str = "/landfix/order";
 /// Solution topic.
 pub const SOLUTION_TOPIC: &str = "/landfix/solution";
+/// How often the recorder thread drains its queue.
+pub const RECORDER_POLL: Duration = Duration::from_millis(10);
 /// Prefix of the raw topics.
 pub const RAW_PREFIX: &str = "/raw/";
 
@@ -287,28 +289,36 @@ pub fn recorder_loop(
     let mut last_flush = Instant::now();
     let mut flushes = 0u64;
     let mut failed = false;
-    loop {
-        let deadline = last_flush + flush_every;
-        match rx.recv_deadline(deadline) {
-            Ok(item) => {
-                if failed {
-                    status.dropped.fetch_add(1, Ordering::Relaxed);
-                    continue;
+    // Poll instead of blocking on the queue: a blocked receiver is woken by every send (1 kHz
+    // and more), a polling one drains a batch every RECORDER_POLL. The queue holds a minute of
+    // input, so 10 ms of batching costs nothing in safety and most of the recorder's CPU.
+    let mut disconnected = false;
+    while !disconnected {
+        std::thread::sleep(RECORDER_POLL);
+        loop {
+            let item = match rx.try_recv() {
+                Ok(item) => item,
+                Err(crossbeam_channel::TryRecvError::Empty) => break,
+                Err(crossbeam_channel::TryRecvError::Disconnected) => {
+                    disconnected = true;
+                    break;
                 }
-                match rec.write(&item) {
-                    Ok(()) => {
-                        status.written.fetch_add(1, Ordering::Relaxed);
-                    }
-                    Err(e) => {
-                        tracing::error!(error = %e, "recording write failed; dropping the rest");
-                        status.fault.store(true, Ordering::Relaxed);
-                        status.dropped.fetch_add(1, Ordering::Relaxed);
-                        failed = true;
-                    }
+            };
+            if failed {
+                status.dropped.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            match rec.write(&item) {
+                Ok(()) => {
+                    status.written.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => {
+                    tracing::error!(error = %e, "recording write failed; dropping the rest");
+                    status.fault.store(true, Ordering::Relaxed);
+                    status.dropped.fetch_add(1, Ordering::Relaxed);
+                    failed = true;
                 }
             }
-            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
-            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
         }
         if !failed && last_flush.elapsed() >= flush_every {
             if let Err(e) = rec.flush() {

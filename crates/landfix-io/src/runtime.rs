@@ -200,6 +200,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
             path: d.path.clone(),
             baud: d.baud,
             init: d.init.clone(),
+            batch: Duration::from_secs_f64(d.batch_s),
         };
         threads.push(spawn_named(format!("rd-{}", d.name), move || {
             serial_reader(c, spec)
@@ -218,6 +219,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
                     baud: d.baud,
                     // Open the channel (O) after setting nothing else: adapters keep their bitrate.
                     init: vec!["O".to_string()],
+                    batch: Duration::ZERO,
                 };
                 spawn_named(format!("rd-{}", d.name), move || serial_reader(c, spec))?
             }
