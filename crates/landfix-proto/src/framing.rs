@@ -120,6 +120,30 @@ impl FrameBuffer {
     }
 }
 
+impl FrameBuffer {
+    /// End of stream: rescans the held-back tail treating "need more bytes" as "not a frame",
+    /// so frames hidden behind a corrupt length field are recovered, then empties the buffer.
+    pub(crate) fn finish<S, F>(&mut self, mut scan: S, mut on_frame: F)
+    where
+        S: FnMut(&[u8]) -> Scan,
+        F: FnMut(&[u8]),
+    {
+        let mut eof_scan = |d: &[u8]| match scan(d) {
+            Scan::Need => Scan::skip(1),
+            other => other,
+        };
+        let used = run(
+            &self.buf,
+            &mut self.stats,
+            &mut self.skipping,
+            &mut eof_scan,
+            &mut on_frame,
+        );
+        debug_assert_eq!(used, self.buf.len());
+        self.buf.clear();
+    }
+}
+
 fn run<S, F>(
     data: &[u8],
     stats: &mut FramingStats,

@@ -396,32 +396,48 @@ impl StreamDecoder {
 
     /// Feeds bytes; calls `out` for every complete message, in stream order.
     pub fn feed(&mut self, bytes: &[u8], out: &mut impl FnMut(Message)) {
+        self.run(bytes, false, out);
+    }
+
+    /// Signals the end of the stream (end of file, port closed): frames still held back behind a
+    /// corrupt length field are recovered and the rest of the tail is counted as skipped. The
+    /// decoder can be fed again afterwards (as a new stream).
+    pub fn finish(&mut self, out: &mut impl FnMut(Message)) {
+        self.run(&[], true, out);
+    }
+
+    fn run(&mut self, bytes: &[u8], eof: bool, out: &mut impl FnMut(Message)) {
         let opts = self.options;
+        let buf = &mut self.buf;
+        macro_rules! go {
+            ($scan:expr, $on:expr) => {
+                if eof {
+                    buf.finish($scan, $on)
+                } else {
+                    buf.feed(bytes, $scan, $on)
+                }
+            };
+        }
         match (&mut self.state, self.format) {
-            (State::KvhBinary(sync), _) => {
-                self.buf
-                    .feed(bytes, |d| sync.scan(d), |f| out(kvh::decode_binary(f)));
-            }
-            (_, Format::Novatel) => self
-                .buf
-                .feed(bytes, novatel::scan, |f| novatel::decode(f, out)),
-            (_, Format::Nmea) => self
-                .buf
-                .feed(bytes, nmea::scan_stream, |f| nmea::decode(f, out)),
-            (_, Format::Ubx) => self.buf.feed(bytes, ubx::scan, |f| ubx::decode(f, out)),
-            (_, Format::KvhAscii) => self.buf.feed(bytes, kvh::scan_ascii, |f| {
-                out(kvh::decode_ascii(f, opts.kvh_ascii_mode))
-            }),
+            (State::KvhBinary(sync), _) => go!(|d: &[u8]| sync.scan(d), |f: &[u8]| out(
+                kvh::decode_binary(f)
+            )),
+            (_, Format::Novatel) => go!(novatel::scan, |f: &[u8]| novatel::decode(f, out)),
+            (_, Format::Nmea) => go!(nmea::scan_stream, |f: &[u8]| nmea::decode(f, out)),
+            (_, Format::Ubx) => go!(ubx::scan, |f: &[u8]| ubx::decode(f, out)),
+            (_, Format::KvhAscii) => go!(kvh::scan_ascii, |f: &[u8]| out(kvh::decode_ascii(
+                f,
+                opts.kvh_ascii_mode
+            ))),
             (_, Format::KvhBinary) => {}
-            (_, Format::Xsens) => self.buf.feed(bytes, xsens::scan, |f| {
-                out(xsens::decode(f, &opts.xsens_legacy))
-            }),
-            (_, Format::Candump) => self
-                .buf
-                .feed(bytes, can::candump::scan, |f| out(can::candump::decode(f))),
-            (_, Format::Slcan) => self
-                .buf
-                .feed(bytes, can::slcan::scan, |f| out(can::slcan::decode(f))),
+            (_, Format::Xsens) => go!(xsens::scan, |f: &[u8]| out(xsens::decode(
+                f,
+                &opts.xsens_legacy
+            ))),
+            (_, Format::Candump) => {
+                go!(can::candump::scan, |f: &[u8]| out(can::candump::decode(f)))
+            }
+            (_, Format::Slcan) => go!(can::slcan::scan, |f: &[u8]| out(can::slcan::decode(f))),
         }
     }
 

@@ -2,13 +2,19 @@
 
 use serde::{Serialize, Serializer};
 
-/// Parses an ASCII decimal float (`-12.5`, `1e-3`); `None` when empty or malformed.
+/// Parses an ASCII decimal float (`-12.5`, `1e-3`); `None` when empty, malformed or not finite
+/// (Rust's parser would accept `NaN` / `inf`, which no device prints).
 #[inline]
 pub(crate) fn f64_field(f: &[u8]) -> Option<f64> {
     if f.is_empty() {
         return None;
     }
-    std::str::from_utf8(f).ok()?.trim().parse::<f64>().ok()
+    std::str::from_utf8(f)
+        .ok()?
+        .trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
 }
 
 /// Parses an ASCII unsigned integer.

@@ -332,7 +332,16 @@ fn scan_ubx(d: &[u8]) -> Scan {
         return Scan::Need;
     }
     let len = usize::from(u16::from_le_bytes([d[4], d[5]]));
-    if len > MAX_PAYLOAD_BYTES {
+    // Known fixed sizes of the decoded messages (and the bound) reject false syncs early, so a
+    // corrupt length does not make the framer wait.
+    let plausible = match (d[2], d[3]) {
+        id::NAV_PVT => len == 92,
+        id::NAV_DOP => len == 18,
+        id::ESF_MEAS => len >= 8 && len % 4 == 0 && len <= 8 + 4 * 32,
+        id::ESF_STATUS => len >= 16 && len % 4 == 0,
+        _ => true,
+    };
+    if len > MAX_PAYLOAD_BYTES || !plausible {
         return Scan::skip(1);
     }
     let total = 8 + len;

@@ -342,16 +342,27 @@ fn scan_binary(d: &[u8]) -> Scan {
         if d.len() < 4 {
             return Scan::Need;
         }
+        if d.len() >= 6 && !plausible_body_len(u16::from_le_bytes([d[4], d[5]]), usize::from(d[3]))
+        {
+            return Scan::skip(1);
+        }
         12 + usize::from(d[3]) + 4
     } else {
         if d.len() < 10 {
             return Scan::Need;
         }
         let hlen = usize::from(d[3]);
-        if hlen < 28 {
+        // OEM4 writes 28; allow a little growth but reject what cannot be a header, so a false
+        // sync does not make the framer wait for a bogus length.
+        if !(28..=64).contains(&hlen) {
             return Scan::skip(1);
         }
-        hlen + usize::from(u16::from_le_bytes([d[8], d[9]])) + 4
+        let id = u16::from_le_bytes([d[4], d[5]]);
+        let len = usize::from(u16::from_le_bytes([d[8], d[9]]));
+        if !plausible_body_len(id, len) {
+            return Scan::skip(1);
+        }
+        hlen + len + 4
     };
     if total > MAX_FRAME_BYTES {
         return Scan::skip(1);
@@ -370,6 +381,17 @@ fn scan_binary(d: &[u8]) -> Scan {
         Scan::Frame(total)
     } else {
         Scan::bad_checksum()
+    }
+}
+
+/// Body lengths of the decoded logs are fixed (PSRDOP: 28 + 4 per PRN); others only bounded.
+fn plausible_body_len(id: u16, len: usize) -> bool {
+    match id {
+        id::BESTPOS => len == 72,
+        id::BESTVEL => len == 44,
+        id::INSPVA | id::INSPVAS => len == 88,
+        id::PSRDOP => len >= 28 && (len - 28).is_multiple_of(4) && len <= 28 + 4 * 128,
+        _ => len <= MAX_FRAME_BYTES,
     }
 }
 

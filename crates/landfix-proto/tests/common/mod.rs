@@ -32,6 +32,7 @@ pub fn decode_chunks(
         dec.feed(&data[i..i + n], &mut |m| out.push(m));
         i += n;
     }
+    dec.finish(&mut |m| out.push(m));
     (out, dec.stats())
 }
 
@@ -47,7 +48,13 @@ pub fn decode_opts(
     let mut dec = StreamDecoder::with_options(format, opts);
     let mut out = Vec::new();
     dec.feed(data, &mut |m| out.push(m));
+    dec.finish(&mut |m| out.push(m));
     (out, dec.stats())
+}
+
+/// Messages compared as text: a checksum-valid frame may carry NaN floats (NaN != NaN).
+fn dbg(m: &[Message]) -> String {
+    format!("{m:?}")
 }
 
 /// Asserts that whole-buffer, byte-by-byte, random 1–99-byte chunks and a split in the middle of
@@ -59,11 +66,15 @@ pub fn assert_chunking_invariant(
 ) -> Vec<Message> {
     let (whole, s_whole) = decode_opts(format, opts, data);
     let (bytewise, s_b) = decode_chunks(format, opts, data, &mut || 1);
-    assert_eq!(whole, bytewise, "{format}: byte-by-byte differs");
+    assert_eq!(
+        dbg(&whole),
+        dbg(&bytewise),
+        "{format}: byte-by-byte differs"
+    );
     assert_eq!(s_whole, s_b, "{format}: byte-by-byte stats differ");
     let mut rng = ChaCha8Rng::seed_from_u64(0x5EED);
     let (random, s_r) = decode_chunks(format, opts, data, &mut || rng.random_range(1..=99));
-    assert_eq!(whole, random, "{format}: random chunks differ");
+    assert_eq!(dbg(&whole), dbg(&random), "{format}: random chunks differ");
     assert_eq!(s_whole, s_r, "{format}: random chunk stats differ");
     // Every split point of the first 600 bytes: two reads, prefix and rest.
     for cut in 1..data.len().min(600) {
@@ -71,7 +82,8 @@ pub fn assert_chunking_invariant(
         let mut out = Vec::new();
         dec.feed(&data[..cut], &mut |m| out.push(m));
         dec.feed(&data[cut..], &mut |m| out.push(m));
-        assert_eq!(whole, out, "{format}: split at {cut} differs");
+        dec.finish(&mut |m| out.push(m));
+        assert_eq!(dbg(&whole), dbg(&out), "{format}: split at {cut} differs");
         assert_eq!(
             s_whole,
             dec.stats(),

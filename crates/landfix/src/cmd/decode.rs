@@ -164,6 +164,12 @@ fn decode(a: DecodeArgs) -> Result<()> {
         total_bytes += k as u64;
         dec.feed(&buf[..k], &mut |m| p.handle(m));
     }
+    // End of file: recover frames held back behind a corrupt length field.
+    let pending_at_eof = dec.pending_bytes();
+    dec.finish(&mut |m| p.handle(m));
+    if let Some(e) = p.err.take() {
+        return Err(e);
+    }
     let (mut out, counts, summary) = (p.out, p.counts, p.summary);
     if summary {
         let s = dec.stats();
@@ -174,7 +180,7 @@ fn decode(a: DecodeArgs) -> Result<()> {
             "messages": counts.values().sum::<u64>(),
             "counts": counts,
             "framing": s,
-            "pending_bytes": dec.pending_bytes(),
+            "incomplete_tail_bytes": pending_at_eof,
         });
         serde_json::to_writer_pretty(&mut out, &v)?;
         out.write_all(b"\n")?;
