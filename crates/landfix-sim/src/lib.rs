@@ -15,6 +15,8 @@
 //!    slopes, pitch/roll), [`odometer`] (10 Hz, accel/decel scale, wet slip, quantum).
 //! 4. [`simulate`] returns samples in arrival order (the estimator's input), truth and the GNSS
 //!    outage windows; [`output`] writes them as `samples.jsonl` (replay input) and `truth.csv`.
+//! 5. [`wire`] encodes the same samples as the devices' real byte streams (NovAtel binary, KVH
+//!    binary, Xsens MTData2, candump of a DBC speed frame) with arrival-time sidecars.
 //!
 //! ```
 //! let sc = landfix_sim::Scenario::short_scenario();
@@ -34,6 +36,7 @@ pub mod output;
 pub mod route;
 pub mod scenario;
 pub mod sim;
+pub mod wire;
 
 pub use scenario::{DEFAULT_SCENARIO_TOML, SHORT_SCENARIO_TOML, Scenario, Zone};
 pub use sim::{SimOutage, SimOutput, SimStats, TruthPoint, simulate};

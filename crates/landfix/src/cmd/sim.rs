@@ -15,6 +15,10 @@ pub struct SimArgs {
     /// Output directory: samples.jsonl, truth.csv, outages.json, stats.json, scenario.toml.
     #[arg(long, default_value = "landfix-sim-out")]
     pub out: PathBuf,
+    /// Also write each sensor's real byte stream (NovAtel binary, KVH binary, Xsens MTData2,
+    /// candump) with arrival-time sidecars into this directory.
+    #[arg(long)]
+    pub wire: Option<PathBuf>,
     /// Print the documented default scenario and exit.
     #[arg(long)]
     pub print_default_scenario: bool,
@@ -59,5 +63,13 @@ pub fn run(a: SimArgs) -> Result<()> {
         "wrote {}/{{samples.jsonl,truth.csv,outages.json,stats.json,scenario.toml}}",
         a.out.display()
     );
+    if let Some(dir) = &a.wire {
+        let files = landfix_sim::wire::write_wire(&out.samples, dir)?;
+        println!(
+            "wrote {} wire files to {}/ (see wire.json)",
+            files.len(),
+            dir.display()
+        );
+    }
     Ok(())
 }
