@@ -20,6 +20,14 @@
 //! the **camera** position in ECEF, not the vehicle origin; the lever arm is not corrected (it is
 //! constant in the body frame, so it moves the whole track by well under a metre horizontally).
 //!
+//! **Mounting levelling.** The phone is not mounted level: the mean forward specific force is
+//! −0.57 m/s² (a ~3.4° nose-down mount), which the speed KF would read as a constant deceleration
+//! (it drags the fused speed ~20 % low). The mount attitude is a sensor-to-body misalignment, not
+//! vehicle pitch, so we rotate accelerometer and gyro by the mount pitch and roll estimated from
+//! the mean specific force over the segment ([`mount_angles`]: the gravity direction in the
+//! sensor frame, the standard static mounting calibration; the segment's net acceleration,
+//! (11.5 − 8.0 m/s)/60 s ≈ 0.06 m/s², biases the pitch by ~0.3°).
+//!
 //! ## Caveats
 //! CAN speed reads ~2 % high: the odometer scale must be estimated (extended mode) or calibrated
 //! (`landfix calibrate odometer`). The u-blox `value` has 6 columns:
@@ -256,9 +264,34 @@ pub fn load(dir: &Path) -> Result<Dataset, DatasetError> {
     Ok(from_raw(&raw))
 }
 
+/// Mount pitch and roll of the IMU (rad), from the mean specific force in FLU:
+/// `pitch = atan2(f_fwd, f_up)` (nose-up positive), `roll = atan2(−f_left, f_up)`.
+pub fn mount_angles(raw: &Comma2k19Raw) -> (f64, f64) {
+    let n = raw.imu.len().max(1) as f64;
+    let (mut f, mut l, mut u) = (0.0, 0.0, 0.0);
+    for (_, a, _) in &raw.imu {
+        f += a[0] / n;
+        l += -a[1] / n;
+        u += -a[2] / n;
+    }
+    (f.atan2(u), (-l).atan2(u))
+}
+
+/// Rotate an FLU sensor vector into the levelled body frame (undo pitch about left, then roll
+/// about forward).
+fn level(v: [f64; 3], pitch: f64, roll: f64) -> [f64; 3] {
+    let (sp, cp) = pitch.sin_cos();
+    let (sr, cr) = roll.sin_cos();
+    // Undo roll (about forward): left/up.
+    let (l1, u1) = (v[1] * cr - v[2] * sr, v[1] * sr + v[2] * cr);
+    // Undo pitch (about left): forward/up.
+    [v[0] * cp - u1 * sp, l1, v[0] * sp + u1 * cp]
+}
+
 /// Build the [`Dataset`] from already-read streams.
 pub fn from_raw(raw: &Comma2k19Raw) -> Dataset {
     let t0 = raw.t0_boot_s();
+    let (mount_pitch, mount_roll) = mount_angles(raw);
     let mut samples = Vec::with_capacity(raw.can_speed.len() + raw.imu.len() + raw.ublox.len());
     for &(t, v) in &raw.can_speed {
         samples.push(Sample::at(
@@ -267,16 +300,18 @@ pub fn from_raw(raw: &Comma2k19Raw) -> Dataset {
         ));
     }
     for &(t, a, g) in &raw.imu {
-        // forward-right-down → forward-left-up.
+        // forward-right-down → forward-left-up, then levelled by the mount angles.
+        let a = level([a[0], -a[1], -a[2]], mount_pitch, mount_roll);
+        let g = level([g[0], -g[1], -g[2]], mount_pitch, mount_roll);
         samples.push(Sample::at(
             t - t0,
             SensorData::Imu(ImuSample {
                 accel_fwd_mps2: a[0],
-                accel_left_mps2: -a[1],
-                accel_up_mps2: -a[2],
+                accel_left_mps2: a[1],
+                accel_up_mps2: a[2],
                 gyro_fwd_radps: g[0],
-                gyro_left_radps: -g[1],
-                gyro_up_radps: -g[2],
+                gyro_left_radps: g[1],
+                gyro_up_radps: g[2],
                 pitch_rad: None,
                 roll_rad: None,
             }),

@@ -30,12 +30,17 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Simulate the paper's test drive, fuse, evaluate and plot (the main demo).
     Demo(cmd::demo::DemoArgs),
-    /// Decode a device byte stream (NovAtel, NMEA, UBX, KVH, Xsens, candump, slcan) to JSON.
-    Decode(cmd::decode::DecodeArgs),
+    /// Evaluate every estimator on a real recording (comma2k19, husky, smartloc).
+    EvalDataset(cmd::eval_dataset::EvalDatasetArgs),
+    /// Calibration procedures (FOG drift, odometer scale, speed noise) → TOML snippets.
+    #[command(subcommand)]
+    Calibrate(cmd::calibrate::CalibrateCmd),
     /// Run the live daemon: serial/CAN devices in, UDP pose packets out, optional MCAP recording.
     Run(cmd::run::RunArgs),
     /// Receive and print landfix UDP pose packets (checks CRC and sequence gaps).
     Listen(cmd::listen::ListenArgs),
+    /// Decode a device byte stream (NovAtel, NMEA, UBX, KVH, Xsens, candump, slcan) to JSON.
+    Decode(cmd::decode::DecodeArgs),
     // SUBCOMMANDS: add one variant per subcommand above this line (one line each, keep sorted by issue).
 }
 
@@ -47,9 +52,11 @@ fn main() -> Result<()> {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Demo(a) => cmd::demo::run(a),
-        Command::Decode(a) => cmd::decode::run(a),
+        Command::EvalDataset(a) => cmd::eval_dataset::run(a),
+        Command::Calibrate(c) => cmd::calibrate::run(c),
         Command::Run(a) => cmd::run::run(a),
         Command::Listen(a) => cmd::listen::run(a),
+        Command::Decode(a) => cmd::decode::run(a),
         // DISPATCH: add one arm per subcommand above this line.
     }
 }

@@ -1,10 +1,12 @@
 //! One module per subcommand.
+pub mod calibrate;
 pub mod config;
+pub mod decode;
 pub mod demo;
 pub mod eval;
-pub mod replay;
-pub mod sim;
-pub mod decode;
+pub mod eval_dataset;
 pub mod listen;
+pub mod replay;
 pub mod run;
+pub mod sim;
 // MODULES: add `pub mod NAME;` lines above this line.
