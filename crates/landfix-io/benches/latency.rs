@@ -24,6 +24,16 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+fn note_epoch(b: &[u8], last: &mut f64, non_increasing: &mut u64, packets: &mut u64) {
+    if let Ok(p) = landfix_io::pose_packet::PosePacket::decode(b) {
+        *packets += 1;
+        if p.t_mono_s <= *last {
+            *non_increasing += 1;
+        }
+        *last = p.t_mono_s;
+    }
+}
+
 fn main() {
     let n: usize = std::env::args()
         .skip(1)
@@ -84,6 +94,7 @@ reorder_window_s = 0.0
     let mut buf = [0u8; 512];
     let mut lat_us: Vec<f64> = Vec::with_capacity(n);
     let (mut missed, mut gps_n, mut odo_n) = (0usize, 0usize, 0usize);
+    let (mut last_epoch_s, mut non_increasing, mut packets) = (f64::NEG_INFINITY, 0u64, 0u64);
     let t0 = Instant::now();
     let warmup = 200;
     for i in 0..n + warmup {
@@ -93,7 +104,14 @@ reorder_window_s = 0.0
         }
         // Drop what is left of the previous message's packets: wait for 1 ms of silence.
         rx.set_read_timeout(Some(Duration::from_millis(1))).unwrap();
-        while rx.recv(&mut buf).is_ok() {}
+        while let Ok(k) = rx.recv(&mut buf) {
+            note_epoch(
+                &buf[..k],
+                &mut last_epoch_s,
+                &mut non_increasing,
+                &mut packets,
+            );
+        }
         rx.set_read_timeout(Some(Duration::from_millis(50)))
             .unwrap();
         let mut msg = Vec::with_capacity(128);
@@ -156,6 +174,10 @@ reorder_window_s = 0.0
         q(0.99),
         q(0.999),
         lat_us[lat_us.len() - 1]
+    );
+    println!(
+        "  {packets} packets up to epoch {last_epoch_s:.3} s (daemon clock) after {:.3} s of writing; {non_increasing} whose epoch did not advance",
+        t0.elapsed().as_secs_f64()
     );
     println!(
         "  daemon: {} solutions, {} reads, overflow {:?}",

@@ -294,6 +294,67 @@ mod tests {
         );
     }
 
+    /// The NMEA we send must decode with the same framer that reads receivers.
+    #[test]
+    fn nmea_output_round_trips_through_the_decoder() {
+        let sol = Solution {
+            status: Status::GpsAided,
+            lat_deg: 39.999_123_4,
+            lon_deg: -116.326_543_2,
+            height_m: 51.25,
+            speed_mps: 5.5,
+            heading_deg: 271.25,
+            ..Solution::default()
+        };
+        let gps_s = 2300.0 * 604_800.0 + 100_000.5;
+        let mut out = Vec::new();
+        nmea_sentences(&sol, Some(gps_s), &mut out);
+        let mut dec = landfix_proto::StreamDecoder::new(landfix_proto::Format::Nmea);
+        let mut msgs = Vec::new();
+        dec.feed(&out, &mut |m| msgs.push(m));
+        assert_eq!(dec.stats().checksum_failures, 0);
+        assert_eq!(msgs.len(), 4, "{}", String::from_utf8_lossy(&out));
+        let (_, sod) = gps_to_utc(gps_s);
+        for m in &msgs {
+            match m {
+                landfix_proto::Message::Gga(g) => {
+                    assert!((g.lat_deg.unwrap() - sol.lat_deg).abs() < 1e-7);
+                    assert!((g.lon_deg.unwrap() - sol.lon_deg).abs() < 1e-7);
+                    assert_eq!(g.quality, 1);
+                    let h = g.height_msl_m.unwrap() + g.undulation_m.unwrap();
+                    assert!((h - 51.25).abs() < 1e-3);
+                    assert!((g.utc_time_s.unwrap() - sod).abs() < 0.01);
+                }
+                landfix_proto::Message::Rmc(r) => {
+                    assert!(r.valid);
+                    assert!((r.speed_mps.unwrap() - 5.5).abs() < 1e-3);
+                    assert!((r.course_deg.unwrap() - 271.25).abs() < 1e-3);
+                }
+                landfix_proto::Message::Vtg(v) => {
+                    assert!((v.speed_mps.unwrap() - 5.5).abs() < 1e-3);
+                }
+                landfix_proto::Message::Hdt(h) => {
+                    assert!((h.heading_deg.unwrap() - 271.25).abs() < 1e-3);
+                }
+                other => panic!("unexpected {other:?}"),
+            }
+        }
+        // An invalid solution says so: RMC status V, GGA quality 0, no position.
+        let mut out = Vec::new();
+        nmea_sentences(&Solution::default(), None, &mut out);
+        let mut msgs = Vec::new();
+        landfix_proto::StreamDecoder::new(landfix_proto::Format::Nmea)
+            .feed(&out, &mut |m| msgs.push(m));
+        assert!(
+            msgs.iter()
+                .any(|m| matches!(m, landfix_proto::Message::Rmc(r) if !r.valid))
+        );
+        assert!(
+            msgs.iter()
+                .any(|m| matches!(m, landfix_proto::Message::Gga(g) if g.quality == 0))
+        );
+    }
+
     #[test]
     fn pose_sender_numbers_and_heartbeats() {
         let rx = UdpSocket::bind("127.0.0.1:0").unwrap();

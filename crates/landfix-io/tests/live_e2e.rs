@@ -427,5 +427,11 @@ fn garbage_and_a_silent_sensor_do_not_crash_and_show_in_status() {
         "{:05b}",
         last.health_mask
     );
+    eprintln!(
+        "after FOG silence: status {} (0 aided, 1 DR, 2 degraded, 3 invalid)",
+        last.status
+    );
+    // Without the FOG the estimator falls back to the IMU gyro: the pose stays usable.
+    assert!(last.status <= 2, "status {}", last.status);
     check_recording_and_replay(&live);
 }
