@@ -35,6 +35,7 @@ pub mod reference;
 pub mod report;
 pub mod run;
 pub mod simulated;
+pub mod solutions_csv;
 
 pub use metrics::{EpochError, EvalOptions, OutageMetrics, RunMetrics, epoch_errors, evaluate};
 pub use outage::{

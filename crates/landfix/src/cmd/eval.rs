@@ -38,6 +38,9 @@ pub struct EvalArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Also evaluate these solutions (CSV written by `landfix replay`), reported as run `given`.
+    #[arg(long)]
+    pub solutions: Option<PathBuf>,
     /// Calibrate the odometer coefficients against the reference over the first N seconds (the
     /// paper's DGPS calibration) before fusing.
     #[arg(long)]
@@ -178,7 +181,22 @@ pub fn run(a: EvalArgs) -> Result<()> {
         },
         ..Default::default()
     };
-    let ev = landfix_eval::run_all(&samples, &reference, &outages, notes, &opt)?;
+    let mut ev = landfix_eval::run_all(&samples, &reference, &outages, notes, &opt)?;
+    if let Some(p) = &a.solutions {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        let sols = landfix_eval::solutions_csv::parse_solutions_csv(&text)
+            .with_context(|| format!("in {}", p.display()))?;
+        let m = landfix_eval::evaluate(
+            "given", &sols, &reference, &samples, &outages, None, &opt.eval,
+        );
+        let mut runs = ev.report.runs.clone();
+        runs.push(m);
+        ev.report = landfix_eval::Report::new(runs, ev.report.notes.clone());
+        ev.report
+            .notes
+            .push(format!("run `given`: solutions from {}", p.display()));
+    }
     let files = write_outputs(
         &ev,
         &reference,
