@@ -124,19 +124,26 @@ impl Format {
         for &f in candidates {
             let mut d = StreamDecoder::new(f);
             let mut typed = 0i64;
+            let mut native = 0i64;
             d.feed(prefix, &mut |m| {
                 if !matches!(m, Message::Other { .. } | Message::Malformed { .. }) {
                     typed += 1;
+                }
+                if m.native_format() == Some(f)
+                    || (f == Format::KvhAscii && m.native_format() == Some(Format::KvhBinary))
+                {
+                    native += 1;
                 }
             });
             let s = d.stats();
             if s.frames == 0 {
                 continue;
             }
-            // Bytes explained by frames, penalising skipped bytes; typed messages break ties
-            // (e.g. NMEA inside a UBX stream decodes under both).
+            // Bytes explained by frames, penalising skipped bytes; messages native to the
+            // candidate break ties (a pure NMEA stream decodes as well under NovAtel or UBX,
+            // which pass NMEA through).
             let covered = prefix.len() as i64 - s.bytes_skipped as i64 - d.pending_bytes() as i64;
-            let score = 4 * covered - 8 * s.bytes_skipped as i64 + typed;
+            let score = 4 * covered - 8 * s.bytes_skipped as i64 + typed + 2 * native;
             if best.is_none_or(|(_, b)| score > b) {
                 best = Some((f, score));
             }
@@ -283,6 +290,30 @@ pub enum Message {
 }
 
 impl Message {
+    /// The format this message type belongs to (used by auto-detection). KVH records report
+    /// `KvhBinary` (both variants produce them); CAN frames `None` (candump and slcan both do).
+    pub fn native_format(&self) -> Option<Format> {
+        Some(match self {
+            Message::BestPos(_) | Message::BestVel(_) | Message::PsrDop(_) | Message::InsPva(_) => {
+                Format::Novatel
+            }
+            Message::Gga(_)
+            | Message::Rmc(_)
+            | Message::Vtg(_)
+            | Message::Gsa(_)
+            | Message::Gst(_)
+            | Message::Hdt(_) => Format::Nmea,
+            Message::NavPvt(_)
+            | Message::NavDop(_)
+            | Message::EsfMeas(_)
+            | Message::EsfStatus(_) => Format::Ubx,
+            Message::Kvh(_) => Format::KvhBinary,
+            Message::XsensData(_) => Format::Xsens,
+            Message::Can(_) => return None,
+            Message::Other { format, .. } | Message::Malformed { format, .. } => *format,
+        })
+    }
+
     /// A short type name for summaries (`"BESTPOS"`, `"GGA"`, `"NAV-PVT"`, `"UBX 28-00 HNR-PVT"`).
     pub fn type_name(&self) -> String {
         let s = match self {

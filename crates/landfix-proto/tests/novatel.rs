@@ -42,6 +42,7 @@ fn apn030_bestpos_ascii_decodes() {
     };
     assert_eq!(p.header.gps_week, 1254);
     assert_eq!(p.header.gps_tow_s, 412_250.0);
+    assert_eq!(p.header.gps_time_s(), 1254.0 * 604_800.0 + 412_250.0);
     assert_eq!(p.header.time_status, novatel::TimeStatus::FINESTEERING);
     assert_eq!(p.header.reserved, 0x4ca6);
     assert_eq!(p.header.sw_version, 34084);

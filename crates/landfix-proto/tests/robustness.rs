@@ -235,3 +235,18 @@ fn truncated_frames_resync_at_the_next_one() {
         }
     }
 }
+
+#[test]
+fn auto_detect_picks_each_format_from_its_stream() {
+    for format in Format::ALL {
+        let mut s: Vec<u8> = frames(format).concat();
+        if format == Format::KvhBinary {
+            s = s.repeat(10);
+        }
+        assert_eq!(Format::detect(&s), Some(format), "{format}");
+        assert_eq!(format.name().parse::<Format>(), Ok(format));
+    }
+    assert_eq!(Format::detect(&[0u8; 1000]), None);
+    let real = std::fs::read(shared_data("gpsd-ublox-m8l/ublox-neo-m8l.log")).unwrap();
+    assert_eq!(Format::detect(&real), Some(Format::Ubx));
+}

@@ -132,7 +132,16 @@ pub struct Header {
     pub sw_version: u16,
 }
 
+/// Seconds in a GPS week.
+pub const SECONDS_PER_WEEK: f64 = 604_800.0;
+
 impl Header {
+    /// Continuous GPS time of the header, s since the GPS epoch (1980-01-06 00:00:00 UTC, no leap
+    /// seconds) = week × 604 800 + ms / 1000.
+    pub fn gps_time_s(&self) -> f64 {
+        f64::from(self.gps_week) * SECONDS_PER_WEEK + f64::from(self.gps_tow_ms) / 1000.0
+    }
+
     /// A header with the given ID and time; other fields at typical values (COM1, FINESTEERING).
     pub fn new(message_id: u16, gps_week: u16, gps_tow_ms: u32) -> Self {
         Self {
