@@ -38,6 +38,9 @@ pub struct EvalArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Time each fusion this many times and keep the smallest CPU figure.
+    #[arg(long, default_value_t = 3)]
+    pub timing_repetitions: usize,
     /// Also evaluate these solutions (CSV written by `landfix replay`), reported as run `given`.
     #[arg(long)]
     pub solutions: Option<PathBuf>,
@@ -70,6 +73,8 @@ pub fn evaluate_sim(
 ) -> Result<(landfix_eval::Evaluation, Reference)> {
     let opt = RunAllOptions {
         config: cfg,
+        // Three timings per run, the smallest kept: steadier CPU figures on a shared machine.
+        timing_repetitions: 3,
         ..Default::default()
     };
     Ok(landfix_eval::simulated::evaluate_simulation(
@@ -176,6 +181,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     let opt = RunAllOptions {
         config: cfg,
+        timing_repetitions: a.timing_repetitions,
         eval: landfix_eval::EvalOptions {
             heading_min_speed_mps: a.heading_min_speed,
         },
