@@ -21,20 +21,35 @@ pub fn check(format: Format, opts: DecoderOptions, data: &[u8]) {
         k += 1;
     }
     // Compare as text: a CRC-valid frame may carry NaN floats, and NaN != NaN.
-    assert_eq!(format!("{a:?}"), format!("{b:?}"), "chunking changed the messages");
-    assert_eq!(whole.stats(), chunked.stats(), "chunking changed the statistics");
+    assert_eq!(
+        format!("{a:?}"),
+        format!("{b:?}"),
+        "chunking changed the messages"
+    );
+    assert_eq!(
+        whole.stats(),
+        chunked.stats(),
+        "chunking changed the statistics"
+    );
     assert_eq!(pending_whole, chunked.pending_bytes());
     let s = whole.stats();
     assert!(s.bytes_skipped as usize + pending_whole <= data.len());
     // End of stream: recovering the held-back tail must also be chunking-independent.
     whole.finish(&mut |m| a.push(m));
     chunked.finish(&mut |m| b.push(m));
-    assert_eq!(format!("{a:?}"), format!("{b:?}"), "finish changed differently");
+    assert_eq!(
+        format!("{a:?}"),
+        format!("{b:?}"),
+        "finish changed differently"
+    );
     let (sa, sb) = (whole.stats(), chunked.stats());
     assert_eq!(sa, sb);
     assert_eq!(whole.pending_bytes(), 0);
     assert!(sa.bytes_skipped as usize <= data.len());
-    assert!(a.len() as u64 >= sa.frames, "every frame yields at least one message");
+    assert!(
+        a.len() as u64 >= sa.frames,
+        "every frame yields at least one message"
+    );
     // Serialising every message must work (the CLI prints them as JSON).
     for m in &a {
         let _ = format!("{m:?}");

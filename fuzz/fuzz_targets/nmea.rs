@@ -1,7 +1,7 @@
 #![no_main]
 //! Fuzz the Nmea framer + decoder: no panics, chunking-invariant output.
-use libfuzzer_sys::fuzz_target;
 use landfix_proto::{DecoderOptions, Format};
+use libfuzzer_sys::fuzz_target;
 
 #[path = "common.rs"]
 mod common;

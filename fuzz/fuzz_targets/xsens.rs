@@ -1,8 +1,8 @@
 #![no_main]
 //! Fuzz the Xsens Xbus framer and decoders (MTData2, and legacy MTData with a layout taken
 //! from the first 6 input bytes).
-use libfuzzer_sys::fuzz_target;
 use landfix_proto::{DecoderOptions, Format, xsens::LegacyConfig};
+use libfuzzer_sys::fuzz_target;
 
 #[path = "common.rs"]
 mod common;
@@ -14,7 +14,10 @@ fuzz_target!(|data: &[u8]| {
             output_mode: u16::from_be_bytes([data[0], data[1]]),
             output_settings: u32::from_be_bytes([data[2], data[3], data[4], data[5]]),
         };
-        let opts = DecoderOptions { xsens_legacy: cfg, ..DecoderOptions::default() };
+        let opts = DecoderOptions {
+            xsens_legacy: cfg,
+            ..DecoderOptions::default()
+        };
         common::check(Format::Xsens, opts, &data[6..]);
     }
 });
