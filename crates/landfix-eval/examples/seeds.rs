@@ -3,7 +3,8 @@
 //!
 //! Prints, per seed and per run (paper, extended, full_ekf): speed RMSE / odometer RMSE, heading
 //! RMSE, garage-outage end error in % of distance and the longest output gap in it, the NEES
-//! in-band share, horizontal RMSE, and CPU relative to the full EKF.
+//! in-band share, horizontal RMSE, and CPU relative to the full EKF. `EKF_GNSS_SIGMA_FACTOR=3`
+//! scales the full EKF's GNSS σ (an experiment on correlated GNSS errors).
 
 use landfix_eval::RunAllOptions;
 
@@ -23,9 +24,12 @@ fn main() {
     println!("seed run       speed_ratio head_deg garage_pct gap_s  nees_in rmse_m  cpu/ekf");
     for seed in seeds {
         let sim = landfix_sim::simulate(&sc, seed).expect("simulate");
-        let (ev, _) =
-            landfix_eval::simulated::evaluate_simulation(&sim, RunAllOptions::default(), vec![])
-                .expect("run");
+        let mut opt = RunAllOptions::default();
+        if let Ok(f) = std::env::var("EKF_GNSS_SIGMA_FACTOR") {
+            let fc = opt.full_ekf.get_or_insert_with(Default::default);
+            fc.gnss_sigma_factor = f.parse().expect("EKF_GNSS_SIGMA_FACTOR is a number");
+        }
+        let (ev, _) = landfix_eval::simulated::evaluate_simulation(&sim, opt, vec![]).expect("run");
         for name in ["paper", "extended", "full_ekf", "full_ekf_1khz"] {
             let r = ev.report.run(name).expect("run present");
             let g = r.outages.iter().find(|o| o.label == "garage");

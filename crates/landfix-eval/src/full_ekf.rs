@@ -60,6 +60,10 @@ pub struct FullEkfConfig {
     pub sigma_odo_rel: f64,
     /// GNSS 1σ per unit PDOP when the fix has no σ, m.
     pub sigma_uere_m: f64,
+    /// Factor on every GNSS position σ (1 = trust the receiver). Fusing 20 Hz fixes whose errors
+    /// are correlated over seconds as if independent makes the position σ too small; a factor
+    /// > 1 is the simplest way to account for that.
+    pub gnss_sigma_factor: f64,
     /// Initial FOG bias, rad/s.
     pub initial_bias_radps: f64,
     /// Initial bias 1σ, rad/s.
@@ -89,6 +93,7 @@ impl Default for FullEkfConfig {
             sigma_odo_mps: 0.04,
             sigma_odo_rel: 0.012,
             sigma_uere_m: 0.5,
+            gnss_sigma_factor: 1.0,
             initial_bias_radps: (-0.005f64).to_radians(),
             sigma_bias_radps: (0.0005f64).to_radians(),
             sigma_scale: 0.03,
@@ -278,8 +283,8 @@ impl FullEkf {
     fn gnss(&mut self, t_meas: f64, g: &landfix_core::GnssFix) {
         let c = self.c;
         let pd = g.pdop.unwrap_or(2.0);
-        let se = g.sigma_e_m.unwrap_or(pd * c.sigma_uere_m);
-        let sn = g.sigma_n_m.unwrap_or(pd * c.sigma_uere_m);
+        let se = c.gnss_sigma_factor * g.sigma_e_m.unwrap_or(pd * c.sigma_uere_m);
+        let sn = c.gnss_sigma_factor * g.sigma_n_m.unwrap_or(pd * c.sigma_uere_m);
         let Some(datum) = self.datum else {
             let d = Datum::new(g.lat_deg, g.lon_deg, g.height_m);
             self.datum = Some(d);
