@@ -86,7 +86,8 @@ impl<W: Write> Printer<W> {
 }
 
 pub fn run(a: DecodeArgs) -> Result<()> {
-    match decode(a) {
+    let stdout = std::io::stdout();
+    match decode(a, BufWriter::new(stdout.lock())) {
         // `landfix decode … | head` closes the pipe early: that is not an error.
         Err(e) if is_broken_pipe(&e) => Ok(()),
         r => r,
@@ -105,7 +106,7 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
     })
 }
 
-fn decode(a: DecodeArgs) -> Result<()> {
+fn decode<W: Write>(a: DecodeArgs, out: W) -> Result<()> {
     let choice: FormatChoice = a.format.parse().map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut input: Box<dyn Read> = if a.file.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
@@ -143,9 +144,8 @@ fn decode(a: DecodeArgs) -> Result<()> {
         },
     };
     let mut dec = StreamDecoder::with_options(format, opts);
-    let stdout = std::io::stdout();
     let mut p = Printer {
-        out: BufWriter::new(stdout.lock()),
+        out,
         counts: BTreeMap::new(),
         err: None,
         summary: a.summary,
@@ -187,4 +187,69 @@ fn decode(a: DecodeArgs) -> Result<()> {
     }
     out.flush()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(format: &str, file: &str, summary: bool) -> DecodeArgs {
+        DecodeArgs {
+            format: format.into(),
+            file: file.into(),
+            summary,
+            kvh_mode: KvhModeArg::Rate,
+            xsens_output_mode: 4,
+            xsens_output_settings: 1,
+        }
+    }
+
+    const GPSD: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/gpsd-ublox-m8l/ublox-neo-m8l.log"
+    );
+
+    #[test]
+    fn summary_of_the_gpsd_capture_has_the_golden_counts() {
+        let mut out = Vec::new();
+        decode(args("auto", GPSD, true), &mut out).expect("decode");
+        let v: serde_json::Value = serde_json::from_slice(&out).expect("json");
+        assert_eq!(v["format"], "ubx");
+        assert_eq!(v["messages"], 1402);
+        assert_eq!(v["counts"]["ESF-MEAS"], 612);
+        assert_eq!(v["counts"]["NAV-PVT"], 19);
+        assert_eq!(v["framing"]["checksum_failures"], 0);
+    }
+
+    #[test]
+    fn message_lines_are_json_with_type_and_name() {
+        let mut out = Vec::new();
+        decode(args("ubx", GPSD, false), &mut out).expect("decode");
+        let text = String::from_utf8(out).expect("utf8");
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("json line"))
+            .collect();
+        assert_eq!(lines.len(), 1402);
+        let pvt = lines
+            .iter()
+            .find(|l| l["type"] == "NavPvt")
+            .expect("a NAV-PVT");
+        assert_eq!(pvt["name"], "NAV-PVT");
+        assert!(
+            pvt["lat_deg"]
+                .as_f64()
+                .is_some_and(|x| (x - 48.741).abs() < 0.001)
+        );
+        assert!(pvt["height_msl_m"].is_number());
+    }
+
+    #[test]
+    fn unknown_format_and_undetectable_input_are_errors() {
+        assert!(decode(args("bogus", GPSD, true), Vec::new()).is_err());
+        let empty = std::env::temp_dir().join("landfix-decode-empty.bin");
+        std::fs::write(&empty, [0u8; 64]).expect("write");
+        let r = decode(args("auto", empty.to_str().unwrap(), true), Vec::new());
+        assert!(r.is_err());
+    }
 }
