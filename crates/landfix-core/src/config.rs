@@ -118,6 +118,10 @@ pub struct SpeedConfig {
     /// makes the filter treat v − (σva/σa²)·a as nearly exact, which biases the speed for seconds
     /// after every change of acceleration (0.17 m/s after a 2 → 0 m/s² step, perfect sensors).
     pub extended_decorrelate_r: bool,
+    /// Extended: initial 1σ of the accelerometer bias (a state of the speed filter), m/s².
+    pub accel_bias_initial_sigma_mps2: f64,
+    /// Extended: random walk of the accelerometer bias, m/s²/√s.
+    pub accel_bias_random_walk_mps2_per_sqrt_s: f64,
 }
 
 impl Default for SpeedConfig {
@@ -134,6 +138,8 @@ impl Default for SpeedConfig {
             initial_sigma_accel_mps2: 1.0,
             imu_only_max_s: 5.0,
             extended_decorrelate_r: true,
+            accel_bias_initial_sigma_mps2: 0.05,
+            accel_bias_random_walk_mps2_per_sqrt_s: 1e-4,
         }
     }
 }
@@ -146,8 +152,10 @@ pub struct OdometerConfig {
     pub scale_accelerating: f64,
     /// Calibration coefficient while decelerating.
     pub scale_decelerating: f64,
+    /// Calibration coefficient at constant speed.
+    pub scale_cruising: f64,
     /// |acceleration| above which the vehicle counts as accelerating / decelerating, m/s²;
-    /// in between the mean of the two coefficients is used.
+    /// in between it is cruising.
     pub accel_threshold_mps2: f64,
     /// Extended mode: estimate both coefficients online against GNSS speed.
     pub online_scale: bool,
@@ -170,7 +178,8 @@ impl Default for OdometerConfig {
         Self {
             scale_accelerating: 1.0,
             scale_decelerating: 1.0,
-            accel_threshold_mps2: 0.1,
+            scale_cruising: 1.0,
+            accel_threshold_mps2: 0.2,
             online_scale: true,
             scale_initial_sigma: 0.03,
             scale_random_walk_per_sqrt_s: 1e-4,
@@ -213,6 +222,10 @@ pub struct FogConfig {
     pub static_drift_degps: f64,
     /// Angle random walk, rad/√s.
     pub arw_rad_per_sqrt_s: f64,
+    /// Extended: random walk of the FOG's residual bias (after the static compensation), rad/s/√s.
+    pub bias_random_walk_radps_per_sqrt_s: f64,
+    /// Extended: initial 1σ of that residual bias, rad/s (Table 1's spread: 0.0003 deg/s).
+    pub bias_initial_sigma_radps: f64,
     /// Silent longer than this → unhealthy and heading falls back to the IMU gyro, s.
     pub timeout_s: f64,
 }
@@ -222,6 +235,8 @@ impl Default for FogConfig {
         Self {
             static_drift_degps: -0.00497,
             arw_rad_per_sqrt_s: 1.0e-4,
+            bias_random_walk_radps_per_sqrt_s: 1.0e-7,
+            bias_initial_sigma_radps: 1.0e-5,
             timeout_s: 0.05,
         }
     }
@@ -239,9 +254,9 @@ pub struct HeadingConfig {
     pub course_sigma_speed_mps: f64,
     /// Floor of the course 1σ (antenna motion, multipath), deg.
     pub course_sigma_floor_deg: f64,
-    /// Extended: random walk of the residual gyro bias, rad/s/√s.
+    /// Extended: random walk of the MEMS gyro bias (heading source without a FOG), rad/s/√s.
     pub bias_random_walk_radps_per_sqrt_s: f64,
-    /// Extended: initial 1σ of the residual gyro bias, rad/s.
+    /// Extended: initial 1σ of the MEMS gyro bias, rad/s.
     pub bias_initial_sigma_radps: f64,
     /// Paper mode: random walk of the heading error (ε_drift + ε_noise of eq. 8), rad/√s.
     pub paper_error_random_walk_rad_per_sqrt_s: f64,
@@ -286,6 +301,11 @@ pub struct GnssConfig {
     pub default_pdop: f64,
     /// Extended: use the receiver's own position σ when it gives them.
     pub use_receiver_sigma: bool,
+    /// Extended: share of the fix σ that is time-correlated (first-order Gauss-Markov), estimated
+    /// as a state so that averaging many fixes does not claim more than it can (0 = all white).
+    pub correlated_fraction: f64,
+    /// Extended: correlation time of that part, s.
+    pub correlation_time_s: f64,
     /// No accepted fix for longer than this → dead reckoning, s.
     pub outage_after_s: f64,
     /// Silent longer than this → unhealthy, s.
@@ -298,6 +318,8 @@ impl Default for GnssConfig {
             sigma_uere_m: 1.0,
             default_pdop: 2.0,
             use_receiver_sigma: true,
+            correlated_fraction: 0.5,
+            correlation_time_s: 20.0,
             outage_after_s: 1.0,
             timeout_s: 1.0,
         }
@@ -328,12 +350,14 @@ pub struct PositionConfig {
     pub start_sigma_m: f64,
     /// Extended: chi-square gate on the position innovation (2 dof; 13.82 = 99.9 %).
     pub gate_chi2: f64,
-    /// Extended: an outage longer than this makes the next fixes go through staged re-acquisition, s.
+    /// Extended: fixes with an innovation NIS above this (but inside the gate) are down-weighted
+    /// by NIS / this (Huber-type; 5.99 = 95 %, 2 dof).
+    pub robust_chi2: f64,
+    /// Extended: no accepted fix for longer than this (an outage, or a run of rejected fixes)
+    /// makes the next fixes go through staged re-acquisition, s.
     pub reacquire_after_s: f64,
     /// Extended: number of mutually consistent fixes needed to re-acquire.
     pub reacquire_fixes: u32,
-    /// Extended: consecutive gate rejections that also start re-acquisition (the filter may be lost).
-    pub reacquire_after_rejections: u32,
     /// Extended: consistency tolerance between candidate fixes (after removing the dead-reckoned
     /// motion), in units of the fixes' combined σ.
     pub reacquire_tolerance_sigma: f64,
@@ -352,9 +376,9 @@ impl Default for PositionConfig {
             start_at_datum: false,
             start_sigma_m: 0.1,
             gate_chi2: 13.82,
+            robust_chi2: 5.99,
             reacquire_after_s: 2.0,
             reacquire_fixes: 3,
-            reacquire_after_rejections: 20,
             reacquire_tolerance_sigma: 4.0,
             blend_rate_mps: 1.0,
             max_dead_reckoning_s: 900.0,
@@ -467,6 +491,14 @@ impl Config {
         positive("speed.initial_sigma_speed_mps", s.initial_sigma_speed_mps)?;
         positive("speed.initial_sigma_accel_mps2", s.initial_sigma_accel_mps2)?;
         non_negative("speed.imu_only_max_s", s.imu_only_max_s)?;
+        positive(
+            "speed.accel_bias_initial_sigma_mps2",
+            s.accel_bias_initial_sigma_mps2,
+        )?;
+        non_negative(
+            "speed.accel_bias_random_walk_mps2_per_sqrt_s",
+            s.accel_bias_random_walk_mps2_per_sqrt_s,
+        )?;
 
         let o = &self.odometer;
         in_range(
@@ -505,6 +537,14 @@ impl Config {
             1.0,
         )?;
         positive("fog.arw_rad_per_sqrt_s", self.fog.arw_rad_per_sqrt_s)?;
+        non_negative(
+            "fog.bias_random_walk_radps_per_sqrt_s",
+            self.fog.bias_random_walk_radps_per_sqrt_s,
+        )?;
+        positive(
+            "fog.bias_initial_sigma_radps",
+            self.fog.bias_initial_sigma_radps,
+        )?;
         positive("fog.timeout_s", self.fog.timeout_s)?;
 
         let h = &self.heading;
@@ -540,6 +580,8 @@ impl Config {
         let g = &self.gnss;
         positive("gnss.sigma_uere_m", g.sigma_uere_m)?;
         in_range("gnss.default_pdop", g.default_pdop, 0.5, 100.0)?;
+        in_range("gnss.correlated_fraction", g.correlated_fraction, 0.0, 0.99)?;
+        positive("gnss.correlation_time_s", g.correlation_time_s)?;
         positive("gnss.outage_after_s", g.outage_after_s)?;
         positive("gnss.timeout_s", g.timeout_s)?;
 
@@ -556,15 +598,10 @@ impl Config {
         }
         positive("position.start_sigma_m", p.start_sigma_m)?;
         in_range("position.gate_chi2", p.gate_chi2, 1.0, 1000.0)?;
+        in_range("position.robust_chi2", p.robust_chi2, 0.1, 1000.0)?;
         non_negative("position.reacquire_after_s", p.reacquire_after_s)?;
         if p.reacquire_fixes == 0 {
             return Err(invalid("position.reacquire_fixes", "must be at least 1"));
-        }
-        if p.reacquire_after_rejections == 0 {
-            return Err(invalid(
-                "position.reacquire_after_rejections",
-                "must be at least 1",
-            ));
         }
         positive(
             "position.reacquire_tolerance_sigma",

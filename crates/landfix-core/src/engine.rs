@@ -20,7 +20,7 @@ use crate::geodesy::{Datum, GRAVITY_MPS2, heading_deg_to_yaw, wrap_pi, yaw_to_he
 use crate::gyro::{HeadingSource, RawHeading, vertical_rate_radps};
 use crate::heading_kf::{HeadingKf, Update};
 use crate::odometer_scale::{Motion, OdometerScale};
-use crate::position_kf::{DrStep, FixOutcome, PositionKf};
+use crate::position_kf::{DrStep, FixOutcome, GnssErrorModel, PositionKf};
 use crate::sample::{GnssFix, Sample, SensorData, SensorKind};
 use crate::solution::{RejectCounts, Solution, Status};
 use crate::speed_kf::SpeedKf;
@@ -78,6 +78,7 @@ pub struct Engine {
     heading: HeadingKf,
     heading_rejects: u32,
     fog_seen: bool,
+    gyro_model: HeadingSource,
 
     pos: PositionKf,
     datum: Option<Datum>,
@@ -89,7 +90,6 @@ pub struct Engine {
     last_fix_s: Option<f64>,
     first_t_s: f64,
     candidates: Vec<Candidate>,
-    pos_rejects: u32,
     blend_offset: Vector2<f64>,
     last_reset_m: f64,
 
@@ -119,7 +119,18 @@ impl Engine {
                 0.0,
             )
         };
-        let mut pos = PositionKf::new(extended, cfg.engine.history_s);
+        let gnss_model = GnssErrorModel {
+            correlated_fraction: if extended {
+                cfg.gnss.correlated_fraction
+            } else {
+                0.0
+            },
+            correlation_time_s: cfg.gnss.correlation_time_s,
+        };
+        let mut pos = PositionKf::new(extended, cfg.engine.history_s, gnss_model);
+        if extended {
+            pos.robust_chi2 = Some(cfg.position.robust_chi2);
+        }
         let mut datum = None;
         if let Some(d) = cfg.position.datum {
             datum = Some(Datum::new(d.lat_deg, d.lon_deg, d.height_m));
@@ -145,6 +156,7 @@ impl Engine {
             speed_initialised: false,
             odo_scale: OdometerScale::new(
                 cfg.odometer.scale_accelerating,
+                cfg.odometer.scale_cruising,
                 cfg.odometer.scale_decelerating,
                 cfg.odometer.scale_initial_sigma,
                 cfg.odometer.scale_random_walk_per_sqrt_s,
@@ -168,6 +180,7 @@ impl Engine {
             heading,
             heading_rejects: 0,
             fog_seen: false,
+            gyro_model: HeadingSource::None,
             pos,
             datum,
             up_m: 0.0,
@@ -178,7 +191,6 @@ impl Engine {
             last_fix_s: None,
             first_t_s: f64::NAN,
             candidates: Vec::new(),
-            pos_rejects: 0,
             blend_offset: Vector2::zeros(),
             last_reset_m: 0.0,
             last_seen: [f64::NEG_INFINITY; 5],
@@ -253,8 +265,37 @@ impl Engine {
         let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
         *seen = seen.max(t);
         self.fog_seen = true;
-        if self.raw.on_fog(t, angle_rad) && self.extended {
-            self.heading.reset_bias();
+        // Extended: tilt compensation with the IMU attitude (the paper mounts the FOG level and
+        // ignores slopes).
+        let tilt = if self.extended {
+            1.0 / (self.pitch_rad.cos() * self.roll_rad.cos()).max(0.5)
+        } else {
+            1.0
+        };
+        self.raw.on_fog(t, angle_rad, tilt);
+        self.check_gyro_source();
+    }
+
+    /// The heading filter's noise model follows the gyro in use (FOG or MEMS); a change of gyro
+    /// also means another bias.
+    fn check_gyro_source(&mut self) {
+        if self.raw.source == self.gyro_model || !self.extended {
+            return;
+        }
+        self.gyro_model = self.raw.source;
+        let (f, h, i) = (&self.cfg.fog, &self.cfg.heading, &self.cfg.imu);
+        match self.raw.source {
+            HeadingSource::Fog => self.heading.set_gyro(
+                f.arw_rad_per_sqrt_s.powi(2),
+                f.bias_random_walk_radps_per_sqrt_s.powi(2),
+                f.bias_initial_sigma_radps,
+            ),
+            HeadingSource::ImuGyro => self.heading.set_gyro(
+                i.gyro_arw_rad_per_sqrt_s.powi(2),
+                h.bias_random_walk_radps_per_sqrt_s.powi(2),
+                h.bias_initial_sigma_radps,
+            ),
+            HeadingSource::None => {}
         }
     }
 
@@ -340,13 +381,13 @@ impl Engine {
         }
         let tau = (t - self.speed_t_s).max(0.0);
         let a = SpeedKf::transition(tau);
-        let x = a * self.speed.x;
-        let p = a * self.speed.p * a.transpose() + self.speed.process_noise(tau);
+        let x = a * self.speed.x();
+        let p = a * self.speed.p() * a.transpose() + self.speed.process_noise(tau);
         (x[0], x[1], p[(0, 0)], p[(1, 1)])
     }
 
     fn current_motion(&self) -> Motion {
-        Motion::of(self.speed.x[1], self.cfg.odometer.accel_threshold_mps2)
+        Motion::of(self.speed.x()[1], self.cfg.odometer.accel_threshold_mps2)
     }
 
     fn step_to(&mut self, t: f64) {
@@ -405,8 +446,7 @@ impl Engine {
             } else {
                 // Heading unknown: the position can only be bounded by the distance driven.
                 let d = v.abs() * dt;
-                self.pos.p += Matrix2::identity() * d * d;
-                self.pos.t_s = t;
+                self.pos.add_position_variance(d * d, t);
             }
         }
         self.yaw_prev_rad = yaw_end;
@@ -451,10 +491,9 @@ impl Engine {
             self.pitch_rad,
         );
         self.imu_rate_radps = w;
-        // FOG silent → the IMU gyro takes over; its bias is a different one.
-        if self.raw.on_imu_rate(t, w) && self.extended {
-            self.heading.reset_bias();
-        }
+        // FOG silent → the IMU gyro takes over.
+        self.raw.on_imu_rate(t, w);
+        self.check_gyro_source();
     }
 
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
@@ -466,10 +505,7 @@ impl Engine {
             match motion {
                 Motion::Accelerating => self.cfg.odometer.scale_accelerating,
                 Motion::Decelerating => self.cfg.odometer.scale_decelerating,
-                Motion::Cruising => {
-                    0.5 * (self.cfg.odometer.scale_accelerating
-                        + self.cfg.odometer.scale_decelerating)
-                }
+                Motion::Cruising => self.cfg.odometer.scale_cruising,
             }
         };
         let v_cal = k * v_raw_mps;
@@ -477,7 +513,7 @@ impl Engine {
         self.imu_accel_sum = 0.0;
         self.imu_accel_n = 0;
         if !self.speed_initialised {
-            self.speed.x = Vector2::new(v_cal, a_imu.unwrap_or(0.0));
+            self.speed.set(v_cal, a_imu.unwrap_or(0.0));
             self.speed_initialised = true;
         } else {
             self.speed.predict(t - self.speed_t_s);
@@ -504,8 +540,7 @@ impl Engine {
                 self.extended && t - since >= self.cfg.odometer.stopped_min_duration_s;
             if now_stationary && !self.stationary {
                 self.zupt_start = Some((t, self.raw.at(t)));
-                self.speed.x[0] = 0.0;
-                self.speed.x[1] = 0.0;
+                self.speed.set(0.0, 0.0);
             }
             self.stationary = now_stationary;
             if self.stationary
@@ -638,7 +673,7 @@ impl Engine {
             };
             if v >= min_v && v > 0.0 {
                 let mut yaw = heading_deg_to_yaw(course_deg);
-                if self.speed.x[0] < -0.5 {
+                if self.speed.x()[0] < -0.5 {
                     yaw = wrap_pi(yaw + std::f64::consts::PI);
                 }
                 let sv = fix.sigma_speed_mps.unwrap_or(h.course_sigma_speed_mps);
@@ -690,7 +725,6 @@ impl Engine {
         self.last_fix_s = Some(self.last_fix_s.map_or(t_meas, |t| t.max(t_meas)));
         self.up_m = up_m;
         self.sigma_up_m = fix.sigma_u_m.unwrap_or(r[(0, 0)].sqrt() * 1.5);
-        self.pos_rejects = 0;
     }
 
     fn extended_fix(
@@ -703,19 +737,19 @@ impl Engine {
     ) {
         let p = &self.cfg.position;
         let outage = self.last_fix_s.map_or(f64::INFINITY, |t| t_meas - t);
-        let staging =
-            outage > p.reacquire_after_s || self.pos_rejects >= p.reacquire_after_rejections;
+        // Staging after a long outage, which includes a long run of rejected fixes (the filter may
+        // be lost): a multipath burst shorter than this cannot capture the filter.
+        let staging = outage > p.reacquire_after_s;
         if !staging {
-            let before = self.pos.x;
+            let before = self.pos.position();
             match self.pos.update(t_meas, &z, &r, Some(p.gate_chi2)) {
                 FixOutcome::Accepted { .. } => {
                     // The output absorbs every correction and follows it at a bounded rate.
-                    self.blend_offset -= self.pos.x - before;
+                    self.blend_offset -= self.pos.position() - before;
                     self.accept_fix(t_meas, up_m, fix, &r);
                 }
                 FixOutcome::Rejected { .. } => {
                     self.rejected.gnss_position += 1;
-                    self.pos_rejects += 1;
                 }
                 FixOutcome::TooLate => self.rejected.too_late += 1,
             }
@@ -747,14 +781,14 @@ impl Engine {
         if self.candidates.len() < p.reacquire_fixes as usize {
             return;
         }
-        let before = self.pos.x + self.blend_offset;
+        let before = self.pos.position() + self.blend_offset;
         for c in std::mem::take(&mut self.candidates) {
             match self.pos.update(c.t_meas_s, &c.z, &c.r, None) {
                 FixOutcome::TooLate => self.rejected.too_late += 1,
                 _ => self.accept_fix(c.t_meas_s, up_m, fix, &c.r),
             }
         }
-        let jump = self.pos.x + self.blend_offset - before;
+        let jump = self.pos.position() + self.blend_offset - before;
         self.last_reset_m = jump.norm();
         // Keep the output continuous; it then moves to the new estimate at a bounded rate.
         self.blend_offset -= jump;
@@ -795,8 +829,8 @@ impl Engine {
         } else {
             self.raw.rate_radps - bias
         };
-        let e = self.pos.x + self.blend_offset;
-        let p = self.pos.p + self.blend_offset * self.blend_offset.transpose();
+        let e = self.pos.position() + self.blend_offset;
+        let p = self.pos.position_cov() + self.blend_offset * self.blend_offset.transpose();
         let (lat, lon, h) = match &self.datum {
             Some(d) => d.enu_to_geodetic([e[0], e[1], self.up_m]),
             None => (0.0, 0.0, 0.0),
@@ -868,7 +902,7 @@ impl Engine {
             odometer_scale: if self.extended {
                 self.odo_scale.coefficient(self.current_motion())
             } else {
-                0.5 * (self.cfg.odometer.scale_accelerating + self.cfg.odometer.scale_decelerating)
+                self.cfg.odometer.scale_cruising
             },
         }
     }

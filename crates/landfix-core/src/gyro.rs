@@ -86,8 +86,10 @@ impl RawHeading {
         }
     }
 
-    /// A FOG integrated angle. Returns true when the source switched to the FOG.
-    pub fn on_fog(&mut self, t_s: f64, angle_rad: f64) -> bool {
+    /// A FOG integrated angle. `tilt_factor` = 1 / (cos θ · cos φ): the FOG is fixed to the body,
+    /// so on a slope or in a bank it sees only cos θ·cos φ of the yaw rate (0.1° lost per 90°
+    /// turn on a 5 % ramp). Returns true when the source switched to the FOG.
+    pub fn on_fog(&mut self, t_s: f64, angle_rad: f64, tilt_factor: f64) -> bool {
         let switched = self.source != HeadingSource::Fog;
         match self.last_fog {
             Some((t0, a0)) if !switched && t_s > t0 => {
@@ -105,7 +107,7 @@ impl RawHeading {
                         d = wrap_pi(d);
                     }
                 }
-                let d = d - self.fog_drift_radps * (t_s - t0);
+                let d = (d - self.fog_drift_radps * (t_s - t0)) * tilt_factor;
                 self.advance(t_s, d);
             }
             Some((t0, _)) if t_s <= t0 => return false,
@@ -229,7 +231,7 @@ mod tests {
         // Turning CCW at 1 rad/s from 3.0 rad: the FOG output wraps from +π to −π.
         for k in 0..=500 {
             let t = k as f64 * 0.001;
-            g.on_fog(t, wrap_pi(3.0 + t));
+            g.on_fog(t, wrap_pi(3.0 + t), 1.0);
         }
         assert_abs_diff_eq!(g.raw_rad, 0.5, epsilon = 1e-9);
         // The rate estimate starts at 0 and converges as exp(−t/τ): e^(−0.5/0.05) = 4.5e-5.
@@ -242,7 +244,7 @@ mod tests {
         let mut g = RawHeading::new(drift, 0.05, 1.0);
         for k in 0..=10_000 {
             let t = k as f64 * 0.001;
-            g.on_fog(t, (drift * t).to_radians());
+            g.on_fog(t, (drift * t).to_radians(), 1.0);
         }
         assert_abs_diff_eq!(g.raw_rad, 0.0, epsilon = 1e-12);
     }
@@ -252,7 +254,7 @@ mod tests {
         let mut g = RawHeading::new(0.0, 0.05, 1.0);
         for k in 0..100 {
             let t = k as f64 * 0.001;
-            g.on_fog(t, 0.1 * t);
+            g.on_fog(t, 0.1 * t, 1.0);
         }
         assert_eq!(g.source, HeadingSource::Fog);
         // FOG stops; IMU at 50 Hz with the same rate.
@@ -273,7 +275,7 @@ mod tests {
         let mut g = RawHeading::new(0.0, 0.05, 1.0);
         for k in 0..=100 {
             let t = k as f64 * 0.01;
-            g.on_fog(t, 0.5 * t);
+            g.on_fog(t, 0.5 * t, 1.0);
         }
         assert_abs_diff_eq!(g.at(0.505), 0.2525, epsilon = 1e-9);
     }

@@ -74,7 +74,18 @@ impl HeadingKf {
         self.initialised = true;
     }
 
-    /// Forget the bias (the heading source changed, e.g. FOG → IMU gyro).
+    /// Use another gyro's noise model and forget the bias (the heading source changed, e.g.
+    /// FOG → IMU gyro). `q_angle` rad²/s, `q_bias` (rad/s)²/s, `bias_initial_sigma` rad/s.
+    pub fn set_gyro(&mut self, q_angle: f64, q_bias: f64, bias_initial_sigma: f64) {
+        self.q_angle = q_angle;
+        if self.estimate_bias {
+            self.q_bias = q_bias;
+            self.bias_initial_var = bias_initial_sigma * bias_initial_sigma;
+        }
+        self.reset_bias();
+    }
+
+    /// Forget the bias estimate.
     pub fn reset_bias(&mut self) {
         self.x[1] = 0.0;
         self.p[(1, 1)] = self.bias_initial_var;

@@ -1,12 +1,12 @@
 //! Odometer calibration (paper §3.4) and its online extension.
 //!
-//! True speed = k · raw speed, with one coefficient while accelerating (k_acc) and one while
-//! decelerating (k_dec), because wheel slip differs between the two. Cruising (|a| below the
-//! threshold) uses the mean. Extended mode estimates [k_acc, k_dec] online with a 2-state Kalman
-//! filter against GNSS ground speed: z = v_gnss = k·v_raw is linear in k, H = v_raw·w with the
-//! weights w = [1, 0], [0, 1] or [½, ½] by the motion state.
+//! True speed = k · raw speed, with one coefficient per moving state, because wheel slip differs
+//! between them: accelerating (k_acc), cruising (k_cruise, |a| below the threshold) and
+//! decelerating (k_dec). Extended mode estimates [k_acc, k_cruise, k_dec] online with a 3-state
+//! Kalman filter against GNSS ground speed: z = v_gnss = k·v_raw is linear in k, H = v_raw·eᵢ
+//! for the state in use.
 
-use nalgebra::{Matrix2, RowVector2, Vector2};
+use nalgebra::{Matrix3, RowVector3, Vector3};
 
 /// Motion state that selects the coefficient.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,11 +31,11 @@ impl Motion {
         }
     }
 
-    fn weights(self) -> RowVector2<f64> {
+    fn weights(self) -> RowVector3<f64> {
         match self {
-            Motion::Accelerating => RowVector2::new(1.0, 0.0),
-            Motion::Decelerating => RowVector2::new(0.0, 1.0),
-            Motion::Cruising => RowVector2::new(0.5, 0.5),
+            Motion::Accelerating => RowVector3::new(1.0, 0.0, 0.0),
+            Motion::Cruising => RowVector3::new(0.0, 1.0, 0.0),
+            Motion::Decelerating => RowVector3::new(0.0, 0.0, 1.0),
         }
     }
 }
@@ -43,19 +43,29 @@ impl Motion {
 /// The coefficient pair and (extended mode) its estimator.
 #[derive(Debug, Clone)]
 pub struct OdometerScale {
-    /// [k_acc, k_dec].
-    pub k: Vector2<f64>,
+    /// [k_acc, k_cruise, k_dec].
+    pub k: Vector3<f64>,
     /// Covariance of k.
-    pub p: Matrix2<f64>,
+    pub p: Matrix3<f64>,
     q_per_s: f64,
 }
 
 impl OdometerScale {
     /// Start from the configured coefficients.
-    pub fn new(k_acc: f64, k_dec: f64, initial_sigma: f64, random_walk_per_sqrt_s: f64) -> Self {
+    pub fn new(
+        k_acc: f64,
+        k_cruise: f64,
+        k_dec: f64,
+        initial_sigma: f64,
+        random_walk_per_sqrt_s: f64,
+    ) -> Self {
+        // The three share most of their error (tyre radius); only the slip differs. Start them
+        // 90 % correlated so that cruising also teaches the others.
+        let v = initial_sigma * initial_sigma;
+        let c = 0.9 * v;
         Self {
-            k: Vector2::new(k_acc, k_dec),
-            p: Matrix2::identity() * initial_sigma * initial_sigma,
+            k: Vector3::new(k_acc, k_cruise, k_dec),
+            p: Matrix3::new(v, c, c, c, v, c, c, c, v),
             q_per_s: random_walk_per_sqrt_s * random_walk_per_sqrt_s,
         }
     }
@@ -75,7 +85,7 @@ impl OdometerScale {
     /// Random walk over dt.
     pub fn predict(&mut self, dt_s: f64) {
         if dt_s > 0.0 {
-            self.p += Matrix2::identity() * self.q_per_s * dt_s;
+            self.p += Matrix3::identity() * self.q_per_s * dt_s;
         }
     }
 
@@ -105,7 +115,7 @@ impl OdometerScale {
         let k = ph / s;
         self.k += k * nu;
         self.p -= k * h * self.p;
-        crate::speed_kf::symmetrize(&mut self.p);
+        self.p = (self.p + self.p.transpose()) * 0.5;
         let var_after = self.relative_variance(m);
         let factor = if var_before > 0.0 {
             (var_after / var_before).sqrt()
@@ -123,8 +133,8 @@ mod tests {
 
     #[test]
     fn learns_separate_coefficients() {
-        let (ka, kd) = (0.98, 1.03);
-        let mut s = OdometerScale::new(1.0, 1.0, 0.05, 0.0);
+        let (ka, kc, kd) = (0.98, 1.01, 1.03);
+        let mut s = OdometerScale::new(1.0, 1.0, 1.0, 0.05, 0.0);
         for i in 0..400 {
             let v_true = 10.0 + (i % 7) as f64;
             let m = match i % 3 {
@@ -135,13 +145,14 @@ mod tests {
             let k = match m {
                 Motion::Accelerating => ka,
                 Motion::Decelerating => kd,
-                Motion::Cruising => 0.5 * (ka + kd),
+                Motion::Cruising => kc,
             };
             let v_raw = v_true / k;
             s.update(v_raw, v_true, 0.05, m, 100.0);
         }
         assert_abs_diff_eq!(s.k[0], ka, epsilon = 1e-3);
-        assert_abs_diff_eq!(s.k[1], kd, epsilon = 1e-3);
+        assert_abs_diff_eq!(s.k[1], kc, epsilon = 1e-3);
+        assert_abs_diff_eq!(s.k[2], kd, epsilon = 1e-3);
     }
 
     #[test]

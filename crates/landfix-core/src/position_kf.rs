@@ -19,15 +19,15 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, RowVector3, Vector2};
+use nalgebra::{Matrix2, Matrix2x4, Matrix3, Matrix4, Matrix4x2, Matrix4x3, Vector2, Vector4};
 
 /// One remembered state.
 #[derive(Debug, Clone, Copy)]
 struct Past {
     t_s: f64,
-    x: Vector2<f64>,
-    p: Matrix2<f64>,
-    p_xc: Matrix2x3<f64>,
+    s: Vector4<f64>,
+    p: Matrix4<f64>,
+    p_sc: Matrix4x3<f64>,
 }
 
 /// Outcome of a GNSS update.
@@ -37,7 +37,7 @@ pub enum FixOutcome {
     Accepted {
         /// νᵀS⁻¹ν.
         nis: f64,
-        /// |K·ν|, m: how far the estimate moved.
+        /// |K·ν| of the position part, m: how far the estimate moved.
         shift_m: f64,
     },
     /// Failed the chi-square gate.
@@ -49,20 +49,37 @@ pub enum FixOutcome {
     TooLate,
 }
 
+/// GNSS error model: white part plus a first-order Gauss-Markov part per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GnssErrorModel {
+    /// Share of the fix σ that is time-correlated (0 = all white, the paper's model).
+    pub correlated_fraction: f64,
+    /// Correlation time of that part, s.
+    pub correlation_time_s: f64,
+}
+
 /// The position filter.
+///
+/// State s = [x_e, x_n, b_e, b_n]: the position and the time-correlated part of the GNSS error
+/// (zero and unused when `correlated_fraction` is 0). A single-point receiver's error is mostly
+/// correlated over tens of seconds; treating 20 fixes a second as independent would shrink the
+/// covariance far below the real error.
 #[derive(Debug, Clone)]
 pub struct PositionKf {
-    /// [east, north], m.
-    pub x: Vector2<f64>,
-    /// Covariance, m².
-    pub p: Matrix2<f64>,
+    s: Vector4<f64>,
+    p: Matrix4<f64>,
     /// Cross-covariance with the consider parameters [e_δψ, e_b, e_s].
-    pub p_xc: Matrix2x3<f64>,
+    p_sc: Matrix4x3<f64>,
     /// Time of the state, s.
     pub t_s: f64,
     consider: bool,
+    gnss: GnssErrorModel,
+    /// Variance of the correlated GNSS error last seen (it scales with PDOP), m².
+    bias_var_m2: f64,
     history: VecDeque<Past>,
     history_s: f64,
+    /// Soft NIS threshold above which fixes are down-weighted (None: plain Kalman update).
+    pub robust_chi2: Option<f64>,
     /// True once initialised.
     pub initialised: bool,
 }
@@ -86,26 +103,66 @@ pub struct DrStep {
     pub f_c: Matrix3<f64>,
 }
 
+const H: Matrix2x4<f64> = Matrix2x4::new(1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0);
+
 impl PositionKf {
     /// An uninitialised filter. `consider` selects the extended covariance model.
-    pub fn new(consider: bool, history_s: f64) -> Self {
+    pub fn new(consider: bool, history_s: f64, gnss: GnssErrorModel) -> Self {
         Self {
-            x: Vector2::zeros(),
-            p: Matrix2::identity() * 1e6,
-            p_xc: Matrix2x3::zeros(),
+            s: Vector4::zeros(),
+            p: Matrix4::identity() * 1e6,
+            p_sc: Matrix4x3::zeros(),
             t_s: f64::NEG_INFINITY,
             consider,
+            gnss,
+            bias_var_m2: 0.0,
             history: VecDeque::with_capacity(256),
             history_s,
+            robust_chi2: None,
             initialised: false,
         }
     }
 
-    /// Initialise at a position with covariance.
-    pub fn initialise(&mut self, t_s: f64, x: Vector2<f64>, p: Matrix2<f64>) {
-        self.x = x;
-        self.p = p;
-        self.p_xc = Matrix2x3::zeros();
+    /// Position [east, north], m.
+    pub fn position(&self) -> Vector2<f64> {
+        self.s.fixed_rows::<2>(0).into_owned()
+    }
+
+    /// Position covariance, m².
+    pub fn position_cov(&self) -> Matrix2<f64> {
+        self.p.fixed_view::<2, 2>(0, 0).into_owned()
+    }
+
+    /// Widen the position uncertainty (dead reckoning impossible: heading unknown).
+    pub fn add_position_variance(&mut self, var_m2: f64, t_s: f64) {
+        self.p[(0, 0)] += var_m2;
+        self.p[(1, 1)] += var_m2;
+        self.t_s = t_s;
+    }
+
+    /// Split a fix covariance into its white and correlated parts.
+    fn split(&self, r: &Matrix2<f64>) -> (Matrix2<f64>, f64) {
+        let f2 = self.gnss.correlated_fraction.powi(2);
+        let corr = 0.5 * (r[(0, 0)] + r[(1, 1)]) * f2;
+        (r * (1.0 - f2), corr)
+    }
+
+    /// Initialise at a fix (or a known point) with its covariance.
+    pub fn initialise(&mut self, t_s: f64, x: Vector2<f64>, r: Matrix2<f64>) {
+        let (_, corr) = self.split(&r);
+        self.s = Vector4::new(x[0], x[1], 0.0, 0.0);
+        self.p = Matrix4::zeros();
+        self.p.fixed_view_mut::<2, 2>(0, 0).copy_from(&r);
+        // The fix error is partly the (unknown) correlated error: position and bias errors are
+        // anti-correlated at first (x = z − b − w).
+        self.p[(2, 2)] = corr;
+        self.p[(3, 3)] = corr;
+        self.p[(0, 2)] = -corr;
+        self.p[(2, 0)] = -corr;
+        self.p[(1, 3)] = -corr;
+        self.p[(3, 1)] = -corr;
+        self.bias_var_m2 = corr;
+        self.p_sc = Matrix4x3::zeros();
         self.t_s = t_s;
         self.initialised = true;
         self.history.clear();
@@ -115,9 +172,9 @@ impl PositionKf {
     fn remember(&mut self) {
         self.history.push_back(Past {
             t_s: self.t_s,
-            x: self.x,
+            s: self.s,
             p: self.p,
-            p_xc: self.p_xc,
+            p_sc: self.p_sc,
         });
         while let Some(front) = self.history.front() {
             if self.t_s - front.t_s > self.history_s && self.history.len() > 2 {
@@ -128,28 +185,52 @@ impl PositionKf {
         }
     }
 
+    fn bias_phi(&self, dt_s: f64) -> f64 {
+        if self.gnss.correlated_fraction > 0.0 {
+            (-dt_s / self.gnss.correlation_time_s).exp()
+        } else {
+            0.0
+        }
+    }
+
     /// Dead-reckoning prediction (eq. 10) to `t_s`.
     pub fn predict(&mut self, t_s: f64, step: &DrStep) {
-        let (s, c) = step.yaw_rad.sin_cos();
+        let (sn, cs) = step.yaw_rad.sin_cos();
         let d = step.speed_mps * step.dt_s;
-        self.x[0] += d * c;
-        self.x[1] += d * s;
+        self.s[0] += d * cs;
+        self.s[1] += d * sn;
         // J = ∂Δx/∂(V, ψ); white part.
-        let jv = Vector2::new(c, s) * step.dt_s;
-        let jpsi = Vector2::new(-s, c) * d;
-        self.p += jv * jv.transpose() * step.var_speed;
+        let jv = Vector2::new(cs, sn) * step.dt_s;
+        let jpsi = Vector2::new(-sn, cs) * d;
+        let phi = self.bias_phi(step.dt_s);
+        // Gauss-Markov GNSS error: b ← φ b.
+        self.s[2] *= phi;
+        self.s[3] *= phi;
+        let mut f = Matrix4::identity();
+        f[(2, 2)] = phi;
+        f[(3, 3)] = phi;
+        let mut p = f * self.p * f.transpose();
+        let qb = self.bias_var_m2 * (1.0 - phi * phi);
+        p[(2, 2)] += qb;
+        p[(3, 3)] += qb;
+        let qv = jv * jv.transpose() * step.var_speed;
+        p.fixed_view_mut::<2, 2>(0, 0).add_assign(&qv);
         if self.consider {
             // Position error sensitivity to the consider parameters. ψ̂ = ψ_raw − δψ̂, so a heading
             // filter error e_δψ is a heading error of −e_δψ.
-            let jc = Matrix2x3::from_columns(&[-jpsi, Vector2::zeros(), Vector2::new(c, s) * d]);
-            let jc_pcc = jc * step.p_cc;
-            self.p +=
-                jc * self.p_xc.transpose() + self.p_xc * jc.transpose() + jc_pcc * jc.transpose();
-            self.p_xc = (self.p_xc + jc_pcc) * step.f_c.transpose();
+            let mut js = Matrix4x3::zeros();
+            js.fixed_view_mut::<2, 1>(0, 0).copy_from(&(-jpsi));
+            js.fixed_view_mut::<2, 1>(0, 2)
+                .copy_from(&(Vector2::new(cs, sn) * d));
+            let f_psc = f * self.p_sc;
+            let js_pcc = js * step.p_cc;
+            p += f_psc * js.transpose() + js * f_psc.transpose() + js_pcc * js.transpose();
+            self.p_sc = (f_psc + js_pcc) * step.f_c.transpose();
         } else {
-            self.p += jpsi * jpsi.transpose() * step.var_yaw;
+            let qpsi = jpsi * jpsi.transpose() * step.var_yaw;
+            p.fixed_view_mut::<2, 2>(0, 0).add_assign(&qpsi);
         }
-        crate::speed_kf::symmetrize(&mut self.p);
+        self.p = symmetric(p);
         self.t_s = t_s;
         self.remember();
     }
@@ -162,22 +243,20 @@ impl PositionKf {
         }
         let mut m = Matrix3::identity();
         m.fixed_view_mut::<2, 2>(0, 0).copy_from(i_kh);
-        self.p_xc *= m.transpose();
+        let mt = m.transpose();
+        self.p_sc *= mt;
         for past in self.history.iter_mut() {
-            past.p_xc *= m.transpose();
+            past.p_sc *= mt;
         }
     }
 
-    /// The scale estimator fused a measurement: e_s → (1 − k_s)·e_s.
+    /// The scale estimator fused a measurement: e_s → factor·e_s.
     pub fn scale_updated(&mut self, factor: f64) {
         if !self.consider {
             return;
         }
-        let col = RowVector3::new(1.0, 1.0, factor);
-        for r in 0..2 {
-            for c in 0..3 {
-                self.p_xc[(r, c)] *= col[c];
-            }
+        for r in 0..4 {
+            self.p_sc[(r, 2)] *= factor;
         }
     }
 
@@ -186,9 +265,9 @@ impl PositionKf {
         if t_s >= self.t_s {
             return Some(Past {
                 t_s: self.t_s,
-                x: self.x,
+                s: self.s,
                 p: self.p,
-                p_xc: self.p_xc,
+                p_sc: self.p_sc,
             });
         }
         let i = self.history.partition_point(|p| p.t_s <= t_s);
@@ -207,9 +286,9 @@ impl PositionKf {
         };
         Some(Past {
             t_s,
-            x: a.x + (b.x - a.x) * w,
+            s: a.s + (b.s - a.s) * w,
             p: a.p + (b.p - a.p) * w,
-            p_xc: a.p_xc + (b.p_xc - a.p_xc) * w,
+            p_sc: a.p_sc + (b.p_sc - a.p_sc) * w,
         })
     }
 
@@ -221,7 +300,8 @@ impl PositionKf {
         r: &Matrix2<f64>,
     ) -> Option<(Vector2<f64>, Matrix2<f64>)> {
         let past = self.past(t_meas_s)?;
-        Some((z - past.x, past.p + r))
+        let (r_white, _) = self.split(r);
+        Some((z - H * past.s, H * past.p * H.transpose() + r_white))
     }
 
     /// GNSS update (eq. 11) with a fix measured at `t_meas_s`; `gate` is the chi-square threshold.
@@ -235,8 +315,10 @@ impl PositionKf {
         let Some(past) = self.past(t_meas_s) else {
             return FixOutcome::TooLate;
         };
-        let nu = z - past.x;
-        let s = past.p + r;
+        let (r_white, corr) = self.split(r);
+        self.bias_var_m2 = corr;
+        let nu = z - H * past.s;
+        let s = H * past.p * H.transpose() + r_white;
         let Some(s_inv) = s.try_inverse() else {
             return FixOutcome::Rejected { nis: f64::INFINITY };
         };
@@ -249,43 +331,85 @@ impl PositionKf {
         {
             return FixOutcome::Rejected { nis };
         }
-        let k = past.p * s_inv;
-        let dx = k * nu;
-        let dp = k * past.p;
-        let dpxc = k * past.p_xc;
-        let apply = |x: &mut Vector2<f64>, p: &mut Matrix2<f64>, pxc: &mut Matrix2x3<f64>| {
-            *x += dx;
-            *p -= dp;
-            *pxc -= dpxc;
-            crate::speed_kf::symmetrize(p);
-            floor_psd(p);
+        // Huber-type down-weighting: a fix between the soft threshold and the gate gets its
+        // noise inflated by NIS / threshold, so a moderate multipath error pulls less.
+        let s_inv = match self.robust_chi2 {
+            Some(c) if nis > c => {
+                let s2 = H * past.p * H.transpose() + r_white * (nis / c);
+                s2.try_inverse().unwrap_or(s_inv)
+            }
+            _ => s_inv,
         };
-        apply(&mut self.x, &mut self.p, &mut self.p_xc);
+        let k: Matrix4x2<f64> = past.p * H.transpose() * s_inv;
+        let ds = k * nu;
+        let dp = k * H * past.p;
+        let dpsc = k * H * past.p_sc;
+        // The correction reaches later states through the transition: identity for the
+        // position, φ(Δt) for the GNSS error.
+        let gm = self.gnss;
+        let apply =
+            |dt: f64, s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
+                let phi = if gm.correlated_fraction > 0.0 {
+                    (-dt.max(0.0) / gm.correlation_time_s).exp()
+                } else {
+                    0.0
+                };
+                let mut f = Matrix4::identity();
+                f[(2, 2)] = phi;
+                f[(3, 3)] = phi;
+                *s += f * ds;
+                *p = symmetric(*p - f * dp * f.transpose());
+                *psc -= f * dpsc;
+                floor_psd(p);
+            };
+        apply(
+            self.t_s - t_meas_s,
+            &mut self.s,
+            &mut self.p,
+            &mut self.p_sc,
+        );
         for h in self.history.iter_mut().filter(|h| h.t_s >= t_meas_s) {
-            apply(&mut h.x, &mut h.p, &mut h.p_xc);
+            apply(h.t_s - t_meas_s, &mut h.s, &mut h.p, &mut h.p_sc);
         }
         FixOutcome::Accepted {
             nis,
-            shift_m: dx.norm(),
+            shift_m: ds.fixed_rows::<2>(0).norm(),
         }
     }
 }
 
-/// Keep a 2×2 covariance positive semi-definite against rounding.
-fn floor_psd(p: &mut Matrix2<f64>) {
+use std::ops::AddAssign;
+
+fn symmetric(p: Matrix4<f64>) -> Matrix4<f64> {
+    (p + p.transpose()) * 0.5
+}
+
+/// Keep the covariance positive semi-definite against rounding: floor the diagonal and clamp
+/// every correlation coefficient to |ρ| < 1.
+fn floor_psd(p: &mut Matrix4<f64>) {
     const MIN_VAR_M2: f64 = 1e-8;
-    p[(0, 0)] = p[(0, 0)].max(MIN_VAR_M2);
-    p[(1, 1)] = p[(1, 1)].max(MIN_VAR_M2);
-    let lim = (p[(0, 0)] * p[(1, 1)]).sqrt() * (1.0 - 1e-9);
-    let off = p[(0, 1)].clamp(-lim, lim);
-    p[(0, 1)] = off;
-    p[(1, 0)] = off;
+    for i in 0..4 {
+        p[(i, i)] = p[(i, i)].max(if i < 2 { MIN_VAR_M2 } else { 0.0 });
+    }
+    for i in 0..4 {
+        for j in (i + 1)..4 {
+            let lim = (p[(i, i)] * p[(j, j)]).sqrt() * (1.0 - 1e-9);
+            let v = p[(i, j)].clamp(-lim, lim);
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    const WHITE: GnssErrorModel = GnssErrorModel {
+        correlated_fraction: 0.0,
+        correlation_time_s: 1.0,
+    };
 
     fn step(dt: f64, v: f64, yaw: f64) -> DrStep {
         DrStep {
@@ -302,7 +426,7 @@ mod tests {
     /// Eq. 10 with ψ counted from East, counter-clockwise: heading North (ψ = π/2) moves +north.
     #[test]
     fn straight_line_perfect_sensors() {
-        let mut kf = PositionKf::new(true, 1.0);
+        let mut kf = PositionKf::new(true, 1.0, WHITE);
         kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
         for k in 1..=1000 {
             kf.predict(
@@ -310,20 +434,20 @@ mod tests {
                 &step(0.01, 10.0, std::f64::consts::FRAC_PI_2),
             );
         }
-        assert_abs_diff_eq!(kf.x[0], 0.0, epsilon = 1e-9);
-        assert_abs_diff_eq!(kf.x[1], 100.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(kf.position()[0], 0.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(kf.position()[1], 100.0, epsilon = 1e-9);
         // Heading East.
-        let mut kf = PositionKf::new(false, 1.0);
+        let mut kf = PositionKf::new(false, 1.0, WHITE);
         kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
         kf.predict(1.0, &step(1.0, 5.0, 0.0));
-        assert_abs_diff_eq!(kf.x[0], 5.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(kf.position()[0], 5.0, epsilon = 1e-12);
     }
 
     #[test]
     fn late_fix_equals_in_time_fix() {
         // Filter A gets the fix at its epoch; filter B gets it 0.2 s late via the history.
         let mk = || {
-            let mut kf = PositionKf::new(false, 1.0);
+            let mut kf = PositionKf::new(false, 1.0, WHITE);
             kf.initialise(0.0, Vector2::zeros(), Matrix2::identity() * 4.0);
             kf
         };
@@ -343,28 +467,28 @@ mod tests {
             }
         }
         b.update(0.5, &z, &r, None);
-        assert_abs_diff_eq!(a.x, b.x, epsilon = 1e-9);
-        assert_abs_diff_eq!(a.p, b.p, epsilon = 1e-9);
+        assert_abs_diff_eq!(a.position(), b.position(), epsilon = 1e-9);
+        assert_abs_diff_eq!(a.position_cov(), b.position_cov(), epsilon = 1e-9);
     }
 
     #[test]
     fn consider_heading_error_grows_linearly_with_distance() {
         // A constant heading error σ = 0.01 rad over 1000 m gives a 10 m cross-track σ; white
         // per-step noise with the same σ would give only √N·d·σ.
-        let mut kf = PositionKf::new(true, 1.0);
+        let mut kf = PositionKf::new(true, 1.0, WHITE);
         kf.initialise(0.0, Vector2::zeros(), Matrix2::identity() * 1e-6);
         let mut st = step(0.1, 10.0, 0.0);
         st.p_cc = Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-4, 0.0, 0.0));
         for k in 1..=1000 {
             kf.predict(k as f64 * 0.1, &st);
         }
-        assert_abs_diff_eq!(kf.p[(1, 1)].sqrt(), 10.0, epsilon = 1e-6);
-        assert_abs_diff_eq!(kf.p[(0, 0)].sqrt(), 1e-3, epsilon = 1e-6);
+        assert_abs_diff_eq!(kf.position_cov()[(1, 1)].sqrt(), 10.0, epsilon = 1e-6);
+        assert_abs_diff_eq!(kf.position_cov()[(0, 0)].sqrt(), 1e-3, epsilon = 1e-6);
     }
 
     #[test]
     fn gate_rejects_and_history_too_late() {
-        let mut kf = PositionKf::new(true, 0.5);
+        let mut kf = PositionKf::new(true, 0.5, WHITE);
         kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
         for k in 1..=100 {
             kf.predict(k as f64 * 0.01, &step(0.01, 1.0, 0.0));

@@ -9,20 +9,23 @@
 //! with the time since the previous update, never in many small steps — the paper's Q is a
 //! per-update quantity, not a continuous-time density.
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, RowVector3, Vector2, Vector3};
 
 use crate::config::{Mode, SpeedConfig};
 
-/// The 2-state speed filter.
+/// The speed filter: the paper's [v, a] plus, in extended mode, the accelerometer bias b
+/// (a_imu = a + b + noise). In paper mode b is pinned at 0 with zero variance, which makes the
+/// filter exactly the paper's 2-state one.
 #[derive(Debug, Clone)]
 pub struct SpeedKf {
-    /// State [v, a].
-    pub x: Vector2<f64>,
+    /// State [v, a, b].
+    x3: Vector3<f64>,
     /// Covariance.
-    pub p: Matrix2<f64>,
+    p3: Matrix3<f64>,
     delta_a_mps2: f64,
     q_ref_s: f64,
     rate_invariant_q: bool,
+    q_bias: f64,
     low_max_mps: f64,
     normal_max_mps: f64,
     r_low: Matrix2<f64>,
@@ -37,7 +40,8 @@ fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
 impl SpeedKf {
     /// A filter at rest with the configured initial uncertainty.
     pub fn new(cfg: &SpeedConfig, mode: Mode) -> Self {
-        let decorrelate = mode == Mode::Extended && cfg.extended_decorrelate_r;
+        let extended = mode == Mode::Extended;
+        let decorrelate = extended && cfg.extended_decorrelate_r;
         let r = |m: &crate::config::Matrix2| {
             let mut r = m2(m);
             if decorrelate {
@@ -46,21 +50,53 @@ impl SpeedKf {
             }
             r
         };
+        let bias_var = if extended {
+            cfg.accel_bias_initial_sigma_mps2.powi(2)
+        } else {
+            0.0
+        };
         Self {
-            x: Vector2::zeros(),
-            p: Matrix2::from_diagonal(&Vector2::new(
+            x3: Vector3::zeros(),
+            p3: Matrix3::from_diagonal(&Vector3::new(
                 cfg.initial_sigma_speed_mps.powi(2),
                 cfg.initial_sigma_accel_mps2.powi(2),
+                bias_var,
             )),
             delta_a_mps2: cfg.max_accel_change_mps2,
             q_ref_s: cfg.q_reference_period_s,
-            rate_invariant_q: mode == Mode::Extended,
+            rate_invariant_q: extended,
+            q_bias: if extended {
+                cfg.accel_bias_random_walk_mps2_per_sqrt_s.powi(2)
+            } else {
+                0.0
+            },
             low_max_mps: cfg.low_speed_max_mps,
             normal_max_mps: cfg.normal_speed_max_mps,
             r_low: r(&cfg.r_low),
             r_normal: r(&cfg.r_normal),
             r_high: r(&cfg.r_high),
         }
+    }
+
+    /// [v, a].
+    pub fn x(&self) -> Vector2<f64> {
+        self.x3.fixed_rows::<2>(0).into_owned()
+    }
+
+    /// Covariance of [v, a].
+    pub fn p(&self) -> Matrix2<f64> {
+        self.p3.fixed_view::<2, 2>(0, 0).into_owned()
+    }
+
+    /// Accelerometer bias estimate, m/s² (0 in paper mode).
+    pub fn accel_bias_mps2(&self) -> f64 {
+        self.x3[2]
+    }
+
+    /// Set speed and acceleration (initialisation, zero-velocity).
+    pub fn set(&mut self, v_mps: f64, a_mps2: f64) {
+        self.x3[0] = v_mps;
+        self.x3[1] = a_mps2;
     }
 
     /// Transition matrix A(T) (eq. 2).
@@ -97,48 +133,55 @@ impl SpeedKf {
         if t_s <= 0.0 {
             return;
         }
-        let a = Self::transition(t_s);
-        self.x = a * self.x;
-        self.p = a * self.p * a.transpose() + self.process_noise(t_s);
-        symmetrize(&mut self.p);
+        let mut a = Matrix3::identity();
+        a[(0, 1)] = t_s;
+        let mut q = Matrix3::zeros();
+        q.fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&self.process_noise(t_s));
+        q[(2, 2)] = self.q_bias * t_s;
+        self.x3 = a * self.x3;
+        self.p3 = a * self.p3 * a.transpose() + q;
+        self.p3 = (self.p3 + self.p3.transpose()) * 0.5;
     }
 
-    /// Joint update with z = [v_odometer, a_imu] (eq. 5, H = I).
+    /// Joint update with z = [v_odometer, a_imu] (eq. 5: H = I₂ on [v, a]; the IMU also sees b).
     pub fn update_joint(&mut self, v_odo_mps: f64, a_imu_mps2: f64) {
         let r = self.measurement_noise(v_odo_mps);
+        let h = Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 1.0);
         let z = Vector2::new(v_odo_mps, a_imu_mps2);
-        let s = self.p + r;
+        let s = h * self.p3 * h.transpose() + r;
         let Some(s_inv) = s.try_inverse() else { return };
-        let k = self.p * s_inv;
-        self.x += k * (z - self.x);
+        let k = self.p3 * h.transpose() * s_inv;
+        self.x3 += k * (z - h * self.x3);
         // Joseph form keeps P symmetric positive definite with the near-singular paper R.
-        let i_k = Matrix2::identity() - k;
-        self.p = i_k * self.p * i_k.transpose() + k * r * k.transpose();
-        symmetrize(&mut self.p);
+        let i_kh = Matrix3::identity() - k * h;
+        self.p3 = i_kh * self.p3 * i_kh.transpose() + k * r * k.transpose();
+        self.p3 = (self.p3 + self.p3.transpose()) * 0.5;
     }
 
-    /// Update with the odometer only (no IMU): H = [1, 0], R = R_vv of the interval.
+    /// Update with the odometer only (no IMU): H = [1, 0, 0], R = R_vv of the interval.
     pub fn update_speed(&mut self, v_mps: f64, r_vv: Option<f64>) {
         let r = r_vv.unwrap_or_else(|| self.measurement_noise(v_mps)[(0, 0)]);
-        self.scalar_update(0, v_mps, r);
+        self.scalar_update(RowVector3::new(1.0, 0.0, 0.0), v_mps, r);
     }
 
-    /// Update with the IMU acceleration only (odometer silent): H = [0, 1], R = R_aa.
+    /// Update with the IMU acceleration only (odometer silent): H = [0, 1, 1], R = R_aa.
     pub fn update_accel(&mut self, a_mps2: f64) {
-        let r = self.measurement_noise(self.x[0])[(1, 1)];
-        self.scalar_update(1, a_mps2, r);
+        let r = self.measurement_noise(self.x3[0])[(1, 1)];
+        self.scalar_update(RowVector3::new(0.0, 1.0, 1.0), a_mps2, r);
     }
 
-    fn scalar_update(&mut self, i: usize, z: f64, r: f64) {
-        let s = self.p[(i, i)] + r;
+    fn scalar_update(&mut self, h: RowVector3<f64>, z: f64, r: f64) {
+        let ph = self.p3 * h.transpose();
+        let s = (h * ph)[0] + r;
         if s <= 0.0 || !s.is_finite() {
             return;
         }
-        let k = self.p.column(i) / s;
-        self.x += k * (z - self.x[i]);
-        let pi = self.p.row(i).into_owned();
-        self.p -= k * pi;
-        symmetrize(&mut self.p);
+        let k = ph / s;
+        self.x3 += k * (z - (h * self.x3)[0]);
+        let i_kh = Matrix3::identity() - k * h;
+        self.p3 = i_kh * self.p3 * i_kh.transpose() + k * r * k.transpose();
+        self.p3 = (self.p3 + self.p3.transpose()) * 0.5;
     }
 }
 
@@ -198,12 +241,35 @@ mod tests {
             p = a * post * a.transpose() + q;
         }
         let k_riccati = p * (p + r).try_inverse().unwrap();
-        let prior = a * kf.p * a.transpose() + q;
+        let prior = a * kf.p() * a.transpose() + q;
         let k_filter = prior * (prior + r).try_inverse().unwrap();
         assert_relative_eq!(k_filter, k_riccati, epsilon = 1e-9);
         // And the posterior P from the DARE.
         let post = p - p * (p + r).try_inverse().unwrap() * p;
-        assert_relative_eq!(kf.p, post, epsilon = 1e-10);
+        assert_relative_eq!(kf.p(), post, epsilon = 1e-10);
+    }
+
+    #[test]
+    fn accelerometer_bias_is_learned_in_extended_mode() {
+        let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Extended);
+        let bias = 0.05;
+        for k in 1..=3000 {
+            let t = k as f64 * 0.1;
+            let a_true = 0.5 * (t / 5.0).sin();
+            let v_true = 10.0 - 2.5 * (t / 5.0).cos();
+            kf.predict(0.1);
+            kf.update_joint(v_true, a_true + bias);
+        }
+        assert!(
+            (kf.accel_bias_mps2() - bias).abs() < 0.005,
+            "{}",
+            kf.accel_bias_mps2()
+        );
+        // Paper mode has no bias state.
+        let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Paper);
+        kf.predict(0.1);
+        kf.update_joint(1.0, 1.0);
+        assert_eq!(kf.accel_bias_mps2(), 0.0);
     }
 
     #[test]
@@ -215,8 +281,8 @@ mod tests {
             kf.predict(0.1);
             kf.update_joint(a_true * t, a_true);
         }
-        assert_relative_eq!(kf.x[0], a_true * 30.0, epsilon = 1e-3);
-        assert_relative_eq!(kf.x[1], a_true, epsilon = 1e-4);
+        assert_relative_eq!(kf.x()[0], a_true * 30.0, epsilon = 1e-3);
+        assert_relative_eq!(kf.x()[1], a_true, epsilon = 1e-4);
     }
 
     /// Oracle: adskalman with the same A, Q, H, R gives the same x and P (eqs. 2, 5 are linear).
@@ -272,14 +338,14 @@ mod tests {
             r: kf.measurement_noise(12.0),
         };
         let oracle = KalmanFilterNoControl::new(&motion, &obs);
-        let mut est = StateAndCovariance::new(OVector::<f64, U2>::zeros(), kf.p);
+        let mut est = StateAndCovariance::new(OVector::<f64, U2>::zeros(), kf.p());
         for k in 0..50 {
             let z = Vector2::new(12.0 + 0.1 * (k as f64).sin(), 0.05 * (k as f64).cos());
             est = oracle.step(&est, &z).unwrap();
             kf.predict(0.1);
             kf.update_joint(z[0], z[1]);
-            assert_relative_eq!(kf.x, *est.state(), epsilon = 1e-9);
-            assert_relative_eq!(kf.p, *est.covariance(), epsilon = 1e-9);
+            assert_relative_eq!(kf.x(), *est.state(), epsilon = 1e-9);
+            assert_relative_eq!(kf.p(), *est.covariance(), epsilon = 1e-9);
         }
     }
 }
