@@ -272,8 +272,19 @@ fn corrupted_capture_never_yields_a_bad_frame() {
         c[i] ^= 0x04;
     }
     let (m, s) = decode(Format::Ubx, &c);
-    assert!(s.checksum_failures >= 30, "{s:?}");
-    assert!(m.len() < good.len());
+    let flips = (1000..c.len()).step_by(997).count();
+    assert_eq!(flips, 66);
+    // Measured: 64 checksum failures (a flip in a sync or length byte is a skip instead) and
+    // exactly one message lost per flip — the framer resyncs at the very next frame.
+    assert!(
+        s.checksum_failures >= 60 && s.checksum_failures <= flips as u64,
+        "{s:?}"
+    );
+    assert_eq!(
+        good.len() - m.len(),
+        flips,
+        "one lost message per flipped bit"
+    );
     for x in &m {
         assert!(good.contains(x), "corrupted stream produced {x:?}");
     }
