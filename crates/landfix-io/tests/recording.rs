@@ -187,3 +187,88 @@ fn candump_log_with_out_of_order_burst() {
     );
     assert_eq!(out.solutions.len() as u64, report.solutions);
 }
+
+/// Child half of [`kill_9_leaves_a_readable_recording`]: a daemon on a candump log. Ignored:
+/// it is not a test of its own, the parent runs it (`--ignored --exact`) in a process it kills.
+#[test]
+#[ignore = "helper process of kill_9_leaves_a_readable_recording"]
+fn kill_9_child() {
+    let Ok(dir) = std::env::var("LANDFIX_KILL9_CHILD") else {
+        return;
+    };
+    let dir = std::path::PathBuf::from(dir);
+    let text = std::fs::read_to_string(dir.join("cfg.toml")).unwrap();
+    let cfg = DaemonConfig::from_toml_str(&text).unwrap();
+    let mut opts = RunOptions::new(text, Arc::new(AtomicBool::new(false)));
+    opts.record = Some(dir.join("k.mcap"));
+    opts.max_duration = Some(Duration::from_secs(30));
+    run(&cfg, opts).unwrap();
+}
+
+/// A daemon killed with SIGKILL mid-recording leaves a file that reads back up to its last
+/// complete chunk, and the replay of what is there equals the live solutions recorded there.
+#[test]
+fn kill_9_leaves_a_readable_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    // 100 Hz speed frames for 20 s, played at log speed: the daemon is busy when killed.
+    let mut enc =
+        landfix_proto::can::dbc::SignalEncoder::from_dbc_str(DBC, "SPEED", "SPEED").unwrap();
+    let mut text = Vec::new();
+    for i in 0..2000u64 {
+        let f = enc.encode(20.0 + (i % 50) as f64 * 0.1);
+        landfix_proto::can::candump::write_line(
+            &f,
+            1_700_000_000_000_000_000 + i * 10_000_000,
+            "can0",
+            &mut text,
+        );
+    }
+    std::fs::write(dir.path().join("odo.log"), &text).unwrap();
+    std::fs::write(dir.path().join("speed.dbc"), DBC).unwrap();
+    let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let cfg = format!(
+        "[[can]]\nname = \"odo\"\nsource = \"candump_log\"\nfile = \"{}\"\ndbc = \"{}\"\nmessage = \"SPEED\"\nsignal = \"SPEED\"\n\n[udp]\ndestinations = [\"{}\"]\n\n[record]\npath = \"overridden-by-the-child.mcap\"\nflush_s = 0.25\n",
+        dir.path().join("odo.log").display(),
+        dir.path().join("speed.dbc").display(),
+        rx.local_addr().unwrap()
+    );
+    std::fs::write(dir.path().join("cfg.toml"), cfg).unwrap();
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--ignored", "--exact", "kill_9_child", "--nocapture"])
+        .env("LANDFIX_KILL9_CHILD", dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(2000));
+    child.kill().unwrap(); // SIGKILL: no clean-up of any kind
+    let _ = child.wait();
+    let rec = read_recording(&dir.path().join("k.mcap")).unwrap();
+    assert!(
+        rec.truncated.is_some(),
+        "a killed daemon cannot have closed the file"
+    );
+    assert!(rec.header.is_some());
+    // ≈ 2 s of reads at 100 Hz were made; chunks close every 0.25 s; allowing 0.75 s for the
+    // child to start on a busy machine, at least 1 s (100 reads) is in complete chunks.
+    // Measured: 180 reads after 2 s (the last ≈ 0.2 s not yet in a closed chunk).
+    let n = rec.read_order_in_file.len();
+    eprintln!(
+        "kill -9 after 2 s: {n} reads, {} solutions recovered",
+        rec.solutions.len()
+    );
+    assert!(n >= 100, "{n} reads recovered");
+    // What was recovered is the log's beginning, byte for byte.
+    let got = rec.source_bytes(0);
+    assert!(
+        text.starts_with(&got),
+        "recovered bytes are not a prefix of the log"
+    );
+    let out = landfix_io::mcap_replay::replay_recording(&rec).unwrap();
+    assert!(!rec.solutions.is_empty());
+    assert!(
+        out.matches_live(),
+        "first mismatch {:?}",
+        out.first_mismatch()
+    );
+}
