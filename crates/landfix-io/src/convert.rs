@@ -6,7 +6,7 @@
 //! |---|---|---|
 //! | NovAtel BESTPOS | `Gnss` (ellipsoidal height = MSL + undulation; σ from the log; speed and course from a BESTVEL of the same epoch if it came first) | GPS week + TOW of the header, through the [`TimeMapper`] |
 //! | NovAtel PSRDOP | `Dop` | header time |
-//! | NMEA GGA (+ RMC/VTG speed and course of the same second) | `Gnss` | UTC of day + the last RMC date → GPS time, through the mapper; arrival − latency until a date is known |
+//! | NMEA GGA (+ speed and course of an RMC of the same time of day, if it came first) | `Gnss` | UTC of day + the last RMC date → GPS time, through the mapper; arrival − latency until a date is known |
 //! | NMEA HDT | `Heading` | arrival − latency |
 //! | UBX NAV-PVT | `Gnss` with velocity | UTC date/time (when valid) → GPS time, through the mapper |
 //! | UBX NAV-DOP | `Dop` | arrival − latency |
@@ -442,6 +442,120 @@ mod tests {
         // Round trip with the output module's inverse.
         let (d, _) = crate::output::gps_to_utc(gps_of_utc(days_from_civil(2026, 12, 13), 3600.0));
         assert_eq!((d.year, d.month, d.day), (2026, 12, 13));
+    }
+
+    fn spec(format: Format) -> ConverterSpec {
+        ConverterSpec {
+            format,
+            latency_s: 0.01,
+            gyro_sign: -1.0,
+            gyro_period_s: 0.001,
+            can_signal: None,
+            use_log_time: false,
+        }
+    }
+
+    #[test]
+    fn nmea_date_gives_gps_time_and_rmc_speed_joins_gga() {
+        use landfix_proto::nmea::{Gga, Rmc, UtcDate};
+        let mut c = SourceConverter::new(spec(Format::Nmea));
+        let mut out = Vec::new();
+        let gga = Gga {
+            utc_time_s: Some(3600.5),
+            lat_deg: Some(52.5),
+            lon_deg: Some(13.4),
+            fix_quality: WireQuality::Single,
+            height_msl_m: Some(40.0),
+            undulation_m: Some(2.0),
+            ..Gga::default()
+        };
+        // Before any date: arrival − latency, no GPS time.
+        c.convert(&Message::Gga(gga), 100.0, &mut out);
+        assert!(!c.gives_gps_time);
+        assert!((out[0].t_meas_s - 99.99).abs() < 1e-12);
+        let rmc = Rmc {
+            utc_time_s: Some(3601.0),
+            valid: true,
+            speed_mps: Some(4.0),
+            course_deg: Some(90.0),
+            utc_date: Some(UtcDate {
+                year: 2026,
+                month: 12,
+                day: 13,
+            }),
+            ..Rmc::default()
+        };
+        c.convert(&Message::Rmc(rmc), 100.4, &mut out);
+        c.convert(
+            &Message::Gga(Gga {
+                utc_time_s: Some(3601.0),
+                ..gga
+            }),
+            100.5,
+            &mut out,
+        );
+        assert!(c.gives_gps_time);
+        let SensorData::Gnss(g) = out[1].data else {
+            panic!()
+        };
+        assert_eq!(g.speed_mps, Some(4.0));
+        assert_eq!(g.course_deg, Some(90.0));
+        assert!((g.height_m - 42.0).abs() < 1e-12);
+        // First GPS observation: epoch = arrival − latency, and GPS time maps back. GPS seconds
+        // since 1980 are ≈ 1.5e9, where an f64 step is 0.24 µs: that is the mapping's
+        // resolution, so compare to 1 µs.
+        assert!((out[1].t_meas_s - 100.49).abs() < 1e-6);
+        let gps = c.mapper().device_time_of(out[1].t_meas_s).unwrap();
+        assert!((gps - gps_of_utc(days_from_civil(2026, 12, 13), 3601.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn kvh_rate_is_integrated_with_sign_and_xsens_ned_is_turned_to_flu() {
+        use landfix_proto::kvh::{KvhMode, KvhSample};
+        let mut c = SourceConverter::new(spec(Format::KvhBinary));
+        let mut out = Vec::new();
+        for i in 0..3 {
+            let k = KvhSample {
+                mode: KvhMode::Rate,
+                valid: true,
+                rate_radps: Some(0.1),
+                ..KvhSample::default()
+            };
+            c.convert(&Message::Kvh(k), 1.0 + 0.001 * f64::from(i), &mut out);
+        }
+        // Clockwise-positive 0.1 rad/s for 3 ms = −0.3 mrad counter-clockwise.
+        let SensorData::Fog(f) = out[2].data else {
+            panic!()
+        };
+        assert!((f.angle_rad + 0.0003).abs() < 1e-12);
+        // An invalid record is not fused.
+        c.convert(&Message::Kvh(KvhSample::default()), 1.01, &mut out);
+        assert_eq!(out.len(), 3);
+        assert_eq!(c.unusable, 1);
+
+        let mut x = SourceConverter::new(spec(Format::Xsens));
+        let m = landfix_proto::xsens::MtData {
+            acceleration_mps2: Some([1.0, 2.0, -9.8]),
+            rate_of_turn_radps: Some([0.1, 0.2, 0.3]),
+            euler_deg: Some([10.0, 5.0, 0.0]),
+            frame: landfix_proto::xsens::CoordFrame::Ned,
+            ..Default::default()
+        };
+        x.convert(&Message::XsensData(m), 2.0, &mut out);
+        let SensorData::Imu(i) = out[3].data else {
+            panic!()
+        };
+        assert_eq!(
+            (i.accel_fwd_mps2, i.accel_left_mps2, i.accel_up_mps2),
+            (1.0, -2.0, 9.8)
+        );
+        assert_eq!(
+            (i.gyro_fwd_radps, i.gyro_left_radps, i.gyro_up_radps),
+            (0.1, -0.2, -0.3)
+        );
+        // NED pitch is nose-up positive already; roll right-side-down positive in both.
+        assert!((i.pitch_rad.unwrap() - 5f64.to_radians()).abs() < 1e-12);
+        assert!((i.roll_rad.unwrap() - 10f64.to_radians()).abs() < 1e-12);
     }
 
     #[test]

@@ -201,8 +201,12 @@ pub fn candump_log_reader(ctx: ReaderContext, text: String, rate: f64) {
             let t0 = *t0_log.get_or_insert(t);
             // Pace by the log's clock; an out-of-order (earlier) stamp is sent at once.
             let due = Duration::from_secs_f64(((t - t0) / rate).max(0.0));
-            if let Some(wait) = due.checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
+            // Sleep in short steps so a stop request is seen during long gaps in the log.
+            while let Some(wait) = due.checked_sub(start.elapsed()) {
+                if ctx.stopped() {
+                    break;
+                }
+                std::thread::sleep(wait.min(READ_TIMEOUT));
             }
         }
         let mut l = line.as_bytes().to_vec();
