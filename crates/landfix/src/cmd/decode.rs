@@ -10,6 +10,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
+use landfix_proto::can::dbc::SignalDecoder;
 use landfix_proto::kvh::KvhMode;
 use landfix_proto::xsens::LegacyConfig;
 use landfix_proto::{DecoderOptions, FormatChoice, Message, StreamDecoder};
@@ -45,6 +46,16 @@ pub struct DecodeArgs {
     /// Xsens legacy MTData: OutputSettings (e.g. 0x00000005).
     #[arg(long, value_parser = parse_u32, default_value = "0x00000001")]
     pub xsens_output_settings: u32,
+    /// CAN: a DBC file; with --dbc-message and --dbc-signal, CAN frames of that message get a
+    /// `signal` field (physical value and unit) or a `signal_error` (checksum, counter jump).
+    #[arg(long, requires_all = ["dbc_message", "dbc_signal"])]
+    pub dbc: Option<PathBuf>,
+    /// CAN: DBC message name (e.g. VEHICLE_SPEED).
+    #[arg(long)]
+    pub dbc_message: Option<String>,
+    /// CAN: DBC signal name (e.g. SPEED).
+    #[arg(long)]
+    pub dbc_signal: Option<String>,
 }
 
 fn parse_u32(s: &str) -> Result<u32, String> {
@@ -60,18 +71,41 @@ struct Printer<W: Write> {
     counts: BTreeMap<String, u64>,
     err: Option<anyhow::Error>,
     summary: bool,
+    signal: Option<SignalDecoder>,
+    signal_errors: BTreeMap<String, u64>,
 }
 
 impl<W: Write> Printer<W> {
     /// Prints one message as a JSON line (type, units-named fields, plus a readable `name`).
     fn handle(&mut self, m: Message) {
         let name = m.type_name();
+        // DBC signal of a CAN frame of the chosen message (checked: checksum, counter).
+        let mut signal = None;
+        if let (Message::Can(f), Some(d)) = (&m, self.signal.as_mut())
+            && f.id == d.message_id()
+        {
+            let r = d.decode_checked(f);
+            if let Err(e) = &r {
+                *self.signal_errors.entry(e.to_string()).or_insert(0) += 1;
+            }
+            signal = Some((r, d.spec.name.clone(), d.unit().to_string()));
+        }
         if !self.summary && self.err.is_none() {
             let r = serde_json::to_value(m)
                 .map_err(anyhow::Error::from)
                 .and_then(|mut v| {
                     if let Some(o) = v.as_object_mut() {
                         o.insert("name".into(), name.clone().into());
+                        match signal {
+                            Some((Ok(x), n, u)) => {
+                                let j = serde_json::json!({"name": n, "value": x, "unit": u});
+                                o.insert("signal".into(), j);
+                            }
+                            Some((Err(e), _, _)) => {
+                                o.insert("signal_error".into(), e.to_string().into());
+                            }
+                            None => {}
+                        }
                     }
                     serde_json::to_writer(&mut self.out, &v)?;
                     self.out.write_all(b"\n")?;
@@ -144,11 +178,21 @@ fn decode<W: Write>(a: DecodeArgs, out: W) -> Result<()> {
         },
     };
     let mut dec = StreamDecoder::with_options(format, opts);
+    let signal = match (&a.dbc, &a.dbc_message, &a.dbc_signal) {
+        (Some(path), Some(msg), Some(sig)) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("read {}", path.display()))?;
+            Some(SignalDecoder::from_dbc_str(&text, msg, sig)?)
+        }
+        _ => None,
+    };
     let mut p = Printer {
         out,
         counts: BTreeMap::new(),
         err: None,
         summary: a.summary,
+        signal,
+        signal_errors: BTreeMap::new(),
     };
     let mut total_bytes = prefix.len() as u64;
     dec.feed(&prefix, &mut |m| p.handle(m));
@@ -170,7 +214,7 @@ fn decode<W: Write>(a: DecodeArgs, out: W) -> Result<()> {
     if let Some(e) = p.err.take() {
         return Err(e);
     }
-    let (mut out, counts, summary) = (p.out, p.counts, p.summary);
+    let (mut out, counts, summary, signal_errors) = (p.out, p.counts, p.summary, p.signal_errors);
     if summary {
         let s = dec.stats();
         let v = serde_json::json!({
@@ -181,6 +225,7 @@ fn decode<W: Write>(a: DecodeArgs, out: W) -> Result<()> {
             "counts": counts,
             "framing": s,
             "incomplete_tail_bytes": pending_at_eof,
+            "signal_errors": signal_errors,
         });
         serde_json::to_writer_pretty(&mut out, &v)?;
         out.write_all(b"\n")?;
@@ -201,6 +246,9 @@ mod tests {
             kvh_mode: KvhModeArg::Rate,
             xsens_output_mode: 4,
             xsens_output_settings: 1,
+            dbc: None,
+            dbc_message: None,
+            dbc_signal: None,
         }
     }
 
@@ -242,6 +290,38 @@ mod tests {
                 .is_some_and(|x| (x - 48.741).abs() < 0.001)
         );
         assert!(pvt["height_msl_m"].is_number());
+    }
+
+    #[test]
+    fn dbc_signal_is_added_to_can_frames() {
+        let dir = std::env::temp_dir();
+        let log = dir.join("landfix-decode-test.candump");
+        // The comma2k19 0xB4 frame (29.38 km/h) and the same frame with a broken checksum.
+        std::fs::write(
+            &log,
+            "(46408.584954) can0 0B4#000000001D0B7A5E\n(46408.609000) can0 0B4#000000001D0B7A00\n",
+        )
+        .expect("write");
+        let dbc = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../landfix-proto/data/landfix-vehicle.dbc"
+        );
+        let mut a = args("candump", log.to_str().unwrap(), false);
+        a.dbc = Some(dbc.into());
+        a.dbc_message = Some("VEHICLE_SPEED".into());
+        a.dbc_signal = Some("SPEED".into());
+        let mut out = Vec::new();
+        decode(a, &mut out).expect("decode");
+        let lines: Vec<serde_json::Value> = String::from_utf8(out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert!(lines[0]["signal"].is_object(), "{lines:?}");
+        assert!((lines[0]["signal"]["value"].as_f64().unwrap() - 29.38).abs() < 1e-9);
+        assert_eq!(lines[0]["signal"]["unit"], "km/h");
+        assert_eq!(lines[1]["signal_error"], "checksum mismatch");
     }
 
     #[test]
