@@ -93,7 +93,7 @@ reorder_window_s = 0.0
         landfix_proto::can::dbc::SignalEncoder::from_dbc_str(DBC, "SPEED", "SPEED").unwrap();
     let mut buf = [0u8; 512];
     let mut lat_us: Vec<f64> = Vec::with_capacity(n);
-    let (mut missed, mut gps_n, mut odo_n) = (0usize, 0usize, 0usize);
+    let (mut missed, mut missed_gps, mut gps_n, mut odo_n) = (0usize, 0usize, 0usize, 0usize);
     let (mut last_epoch_s, mut non_increasing, mut packets) = (f64::NEG_INFINITY, 0u64, 0u64);
     let t0 = Instant::now();
     let warmup = 200;
@@ -155,6 +155,7 @@ reorder_window_s = 0.0
             Err(_) => {
                 if i >= warmup {
                     missed += 1;
+                    missed_gps += usize::from(is_gps);
                 }
             }
         }
@@ -164,7 +165,7 @@ reorder_window_s = 0.0
     lat_us.sort_by(f64::total_cmp);
     let q = |p: f64| lat_us[((lat_us.len() as f64 - 1.0) * p).round() as usize];
     println!(
-        "latency pty→UDP over {} messages ({gps_n} GPS, {odo_n} odometer; {missed} without a packet within 50 ms):",
+        "latency pty→UDP over {} messages ({gps_n} GPS, {odo_n} odometer; {missed} without a packet within 50 ms, {missed_gps} of them GPS):",
         lat_us.len()
     );
     println!(
