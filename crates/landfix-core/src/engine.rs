@@ -79,6 +79,7 @@ pub struct Engine {
     heading_rejects: u32,
     fog_seen: bool,
     gyro_model: HeadingSource,
+    fog_tilt_factor: f64,
 
     pos: PositionKf,
     datum: Option<Datum>,
@@ -181,6 +182,7 @@ impl Engine {
             heading_rejects: 0,
             fog_seen: false,
             gyro_model: HeadingSource::None,
+            fog_tilt_factor: 1.0,
             pos,
             datum,
             up_m: 0.0,
@@ -265,14 +267,7 @@ impl Engine {
         let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
         *seen = seen.max(t);
         self.fog_seen = true;
-        // Extended: tilt compensation with the IMU attitude (the paper mounts the FOG level and
-        // ignores slopes).
-        let tilt = if self.extended {
-            1.0 / (self.pitch_rad.cos() * self.roll_rad.cos()).max(0.5)
-        } else {
-            1.0
-        };
-        self.raw.on_fog(t, angle_rad, tilt);
+        self.raw.on_fog(t, angle_rad, self.fog_tilt_factor);
         self.check_gyro_source();
     }
 
@@ -465,6 +460,11 @@ impl Engine {
         }
         if let Some(r) = imu.roll_rad {
             self.roll_rad = r;
+        }
+        // Extended: FOG tilt compensation with the IMU attitude (the paper mounts the FOG level
+        // and ignores slopes). Computed here at the IMU rate, not per FOG sample.
+        if self.extended {
+            self.fog_tilt_factor = 1.0 / (self.pitch_rad.cos() * self.roll_rad.cos()).max(0.5);
         }
         let along_track = if self.cfg.imu.remove_gravity_with_pitch {
             imu.accel_fwd_mps2 - GRAVITY_MPS2 * self.pitch_rad.sin()

@@ -34,8 +34,9 @@ pub struct RawHeading {
     pub t_s: f64,
     /// Current source.
     pub source: HeadingSource,
-    /// Smoothed raw yaw rate, rad/s.
+    /// Raw yaw rate over the last 50 ms, rad/s.
     pub rate_radps: f64,
+    samples: u64,
     fog_drift_radps: f64,
     fog_timeout_s: f64,
     last_fog: Option<(f64, f64)>,
@@ -46,8 +47,8 @@ pub struct RawHeading {
     pub switches: u32,
 }
 
-/// Smoothing time constant of the rate estimate, s.
-const RATE_TAU_S: f64 = 0.05;
+/// Window of the raw yaw-rate estimate, s.
+const RATE_WINDOW_S: f64 = 0.05;
 
 impl RawHeading {
     /// A new integrator.
@@ -57,6 +58,7 @@ impl RawHeading {
             t_s: f64::NEG_INFINITY,
             source: HeadingSource::None,
             rate_radps: 0.0,
+            samples: 0,
             fog_drift_radps: fog_drift_degps.to_radians(),
             fog_timeout_s,
             last_fog: None,
@@ -68,12 +70,6 @@ impl RawHeading {
     }
 
     fn advance(&mut self, t_s: f64, d_rad: f64) {
-        let dt = t_s - self.t_s;
-        if dt > 0.0 && dt.is_finite() {
-            let inst = d_rad / dt;
-            let alpha = (dt / RATE_TAU_S).min(1.0);
-            self.rate_radps += alpha * (inst - self.rate_radps);
-        }
         self.raw_rad += d_rad;
         self.t_s = t_s;
         self.history.push_back((t_s, self.raw_rad));
@@ -82,6 +78,18 @@ impl RawHeading {
                 self.history.pop_front();
             } else {
                 break;
+            }
+        }
+        // Rate over the last RATE_WINDOW_S, refreshed every few samples (cheap at 1 kHz).
+        self.samples += 1;
+        if self.samples % 8 == 0 || self.source != HeadingSource::Fog {
+            let i = self
+                .history
+                .partition_point(|&(t, _)| t < t_s - RATE_WINDOW_S)
+                .min(self.history.len() - 1);
+            let (t0, r0) = self.history[i];
+            if t_s > t0 {
+                self.rate_radps = (self.raw_rad - r0) / (t_s - t0);
             }
         }
     }
@@ -234,8 +242,8 @@ mod tests {
             g.on_fog(t, wrap_pi(3.0 + t), 1.0);
         }
         assert_abs_diff_eq!(g.raw_rad, 0.5, epsilon = 1e-9);
-        // The rate estimate starts at 0 and converges as exp(−t/τ): e^(−0.5/0.05) = 4.5e-5.
-        assert_abs_diff_eq!(g.rate_radps, 1.0, epsilon = 1e-4);
+        // Rate over the last 50 ms of a constant 1 rad/s turn.
+        assert_abs_diff_eq!(g.rate_radps, 1.0, epsilon = 1e-9);
     }
 
     #[test]
@@ -265,8 +273,8 @@ mod tests {
         }
         assert!(switched);
         assert_eq!(g.source, HeadingSource::ImuGyro);
-        // ψ_raw keeps tracking 0.1 rad/s across the hand-over (the rate estimate is converged to
-        // 1 − e^(−0.1/0.05) = 86 %, so the bridged 60 ms gap loses < 1e-3 rad).
+        // ψ_raw keeps tracking 0.1 rad/s across the hand-over (the 60 ms gap is bridged with the
+        // rate of the last 50 ms).
         assert_abs_diff_eq!(g.raw_rad, 0.1 * (0.1 + 99.0 * 0.02), epsilon = 1e-3);
     }
 

@@ -243,11 +243,9 @@ impl PositionKf {
         }
         let mut m = Matrix3::identity();
         m.fixed_view_mut::<2, 2>(0, 0).copy_from(i_kh);
-        let mt = m.transpose();
-        self.p_sc *= mt;
-        for past in self.history.iter_mut() {
-            past.p_sc *= mt;
-        }
+        // The history keeps its cross-covariances: a late fix then uses a slightly stale P_sc,
+        // which only shapes the consider correlation (cost: O(history) per course otherwise).
+        self.p_sc *= m.transpose();
     }
 
     /// The scale estimator fused a measurement: e_s → factor·e_s.
@@ -350,7 +348,9 @@ impl PositionKf {
         let apply =
             |dt: f64, s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
                 let phi = if gm.correlated_fraction > 0.0 {
-                    (-dt.max(0.0) / gm.correlation_time_s).exp()
+                    // exp(−x) to 3rd order: x = dt/τ ≤ history/τ (0.05 by default), error < x⁴/24.
+                    let x = dt.max(0.0) / gm.correlation_time_s;
+                    1.0 - x * (1.0 - x * (0.5 - x / 6.0))
                 } else {
                     0.0
                 };
