@@ -82,7 +82,7 @@ impl RawHeading {
         }
         // Rate over the last RATE_WINDOW_S, refreshed every few samples (cheap at 1 kHz).
         self.samples += 1;
-        if self.samples % 8 == 0 || self.source != HeadingSource::Fog {
+        if self.samples.is_multiple_of(8) || self.source != HeadingSource::Fog {
             let i = self
                 .history
                 .partition_point(|&(t, _)| t < t_s - RATE_WINDOW_S)
