@@ -20,6 +20,9 @@ use std::time::{Duration, Instant};
 struct Live {
     report: RunReport,
     packets: Vec<(Instant, PosePacket)>,
+    /// NMEA and JSON Lines datagrams (when `Script::text_outputs`).
+    nmea: Vec<Vec<u8>>,
+    jsonl: Vec<Vec<u8>>,
     written: Vec<Vec<u8>>,
     recording: PathBuf,
     _dir: tempfile::TempDir,
@@ -38,6 +41,26 @@ struct Script {
     garbage: Option<(usize, usize)>,
     /// Keep the daemon running this long after the last write.
     linger: Duration,
+    /// Also send NMEA (every 10th solution) and JSON Lines (every solution) to loopback.
+    text_outputs: bool,
+}
+
+/// Collect datagrams on `sock` until `done` is set and the socket has been quiet for 50 ms.
+fn collect(sock: UdpSocket, done: Arc<AtomicBool>) -> std::thread::JoinHandle<Vec<Vec<u8>>> {
+    sock.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    std::thread::spawn(move || {
+        let mut got = Vec::new();
+        let mut buf = vec![0u8; 65_536];
+        loop {
+            match sock.recv(&mut buf) {
+                Ok(n) => got.push(buf[..n].to_vec()),
+                Err(_) if done.load(Ordering::Relaxed) => break,
+                Err(_) => {}
+            }
+        }
+        got
+    })
 }
 
 fn wait_connected(c: &[Arc<SourceCounters>], dev: usize, opens: u64) {
@@ -67,7 +90,18 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     rx.set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
     let port = rx.local_addr().unwrap().port();
-    let text = config_toml(&links, &dbc, port, "");
+    let nmea_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let jsonl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let extra = if script.text_outputs {
+        format!(
+            "\n[nmea]\ndestinations = [\"{}\"]\ndecimate = 10\n\n[jsonl]\ndestinations = [\"{}\"]\n",
+            nmea_rx.local_addr().unwrap(),
+            jsonl_rx.local_addr().unwrap()
+        )
+    } else {
+        String::new()
+    };
+    let text = config_toml(&links, &dbc, port, &extra);
     let cfg = DaemonConfig::from_toml_str(&text).unwrap();
     let recording = dir.path().join("live.mcap");
 
@@ -79,6 +113,8 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     let daemon = std::thread::spawn(move || run(&cfg, opts).unwrap());
 
     let done = Arc::new(AtomicBool::new(false));
+    let nmea_h = collect(nmea_rx, done.clone());
+    let jsonl_h = collect(jsonl_rx, done.clone());
     let d2 = done.clone();
     let receiver = std::thread::spawn(move || {
         let mut got = Vec::new();
@@ -152,10 +188,14 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     let report = daemon.join().unwrap();
     done.store(true, Ordering::Relaxed);
     let packets = receiver.join().unwrap();
+    let nmea = nmea_h.join().unwrap();
+    let jsonl = jsonl_h.join().unwrap();
     drop(masters);
     Live {
         report,
         packets,
+        nmea,
+        jsonl,
         written,
         recording,
         _dir: dir,
@@ -319,6 +359,7 @@ fn accelerated_drive_is_lossless_and_replays_exactly() {
         Script {
             speed: 8.0,
             linger: Duration::from_millis(300),
+            text_outputs: true,
             ..Script::default()
         },
     );
@@ -327,6 +368,39 @@ fn accelerated_drive_is_lossless_and_replays_exactly() {
     }
     assert!(live.report.solutions > 100);
     check_recording_and_replay(&live);
+    // JSON Lines: one datagram per solution, each the recorded solution exactly. Loopback UDP
+    // may drop a datagram if this test's receiver is descheduled, so allow 1 % loss (measured:
+    // none) and match by epoch.
+    let rec = landfix_io::mcap_replay::read_recording(&live.recording).unwrap();
+    assert!(
+        live.jsonl.len() * 100 >= rec.solutions.len() * 99,
+        "{} of {}",
+        live.jsonl.len(),
+        rec.solutions.len()
+    );
+    let by_t: std::collections::HashMap<u64, &landfix_core::Solution> =
+        rec.solutions.iter().map(|s| (s.t_s.to_bits(), s)).collect();
+    for d in &live.jsonl {
+        let j: landfix_core::Solution = serde_json::from_slice(d).unwrap();
+        assert!(landfix_io::mcap_replay::solutions_bit_equal(
+            &j,
+            by_t[&j.t_s.to_bits()]
+        ));
+    }
+    // NMEA: every 10th solution as GGA + RMC + VTG + HDT, all checksum-valid.
+    let mut dec = landfix_proto::StreamDecoder::new(landfix_proto::Format::Nmea);
+    let mut n = 0;
+    for d in &live.nmea {
+        dec.feed(d, &mut |_| n += 1);
+    }
+    assert_eq!(dec.stats().checksum_failures, 0);
+    let want = rec.solutions.len().div_ceil(10);
+    assert!(
+        live.nmea.len() * 100 >= want * 99 && live.nmea.len() <= want,
+        "{} of {want}",
+        live.nmea.len()
+    );
+    assert_eq!(n, 4 * live.nmea.len());
 }
 
 #[test]
