@@ -253,10 +253,32 @@ pub fn socketcan_reader(ctx: ReaderContext, interface: String) {
                 Ok(frame) => {
                     let t = ctx.clock.now_ns();
                     line.clear();
-                    let id = frame.raw_id();
-                    let ext = frame.is_extended();
-                    let data = frame.data();
-                    format_candump_line(&mut line, t, &interface, id, ext, data);
+                    if frame.is_error_frame() {
+                        // candump's form for error frames: the id with the error flag, 8 digits.
+                        let id = frame.raw_id() | 0x2000_0000;
+                        format_candump_line(&mut line, t, &interface, id, true, frame.data());
+                    } else if frame.is_remote_frame() {
+                        format_candump_line(
+                            &mut line,
+                            t,
+                            &interface,
+                            frame.raw_id(),
+                            frame.is_extended(),
+                            &[],
+                        );
+                        // `ID#R`: a remote request, no data.
+                        line.insert(line.len() - 1, 'R');
+                    } else {
+                        let id = frame.raw_id();
+                        format_candump_line(
+                            &mut line,
+                            t,
+                            &interface,
+                            id,
+                            frame.is_extended(),
+                            frame.data(),
+                        );
+                    }
                     ctx.dispatch_at(line.as_bytes(), t);
                 }
                 Err(e)
