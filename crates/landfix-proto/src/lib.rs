@@ -466,7 +466,12 @@ impl StreamDecoder {
                 &opts.xsens_legacy
             ))),
             (_, Format::Candump) => {
-                go!(can::candump::scan, |f: &[u8]| out(can::candump::decode(f)))
+                // Parse each line once: the scanner leaves it in the cell for the decoder.
+                let cache = std::cell::Cell::new(None);
+                go!(
+                    |d: &[u8]| can::candump::scan_cached(d, &cache),
+                    |f: &[u8]| out(can::candump::decode_cached(f, &cache))
+                )
             }
             (_, Format::Slcan) => go!(can::slcan::scan, |f: &[u8]| out(can::slcan::decode(f))),
         }

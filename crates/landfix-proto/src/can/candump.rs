@@ -15,7 +15,8 @@ use crate::text::ShortStr;
 /// Longest line accepted.
 pub const MAX_LINE_BYTES: usize = 256;
 
-pub(crate) fn scan(d: &[u8]) -> Scan {
+/// Scanner that also leaves the parsed line in `cache` for [`decode_cached`] (parse once).
+pub(crate) fn scan_cached(d: &[u8], cache: &std::cell::Cell<Option<Line>>) -> Scan {
     if d[0] == b'\n' || d[0] == b'\r' {
         return Scan::Ignore(1);
     }
@@ -26,16 +27,38 @@ pub(crate) fn scan(d: &[u8]) -> Scan {
         Some(end) => {
             let line = &d[..end];
             let line = line.strip_suffix(b"\r").unwrap_or(line);
-            if parse_line(line).is_some() {
-                Scan::Frame(end)
-            } else {
-                Scan::skip(end)
+            match parse_line(line) {
+                Some(l) => {
+                    cache.set(Some(l));
+                    Scan::Frame(end)
+                }
+                None => Scan::skip(end),
             }
         }
     }
 }
 
+/// Decodes the line [`scan_cached`] just accepted (re-parses if the cache is empty).
+pub(crate) fn decode_cached(frame: &[u8], cache: &std::cell::Cell<Option<Line>>) -> Message {
+    match cache.take() {
+        Some(l) => line_message(l),
+        None => decode(frame),
+    }
+}
+
+fn line_message(l: Line) -> Message {
+    match l {
+        Line::Classic(f) => Message::Can(f),
+        Line::Fd { id, len } => Message::Other {
+            format: crate::Format::Candump,
+            id,
+            len_bytes: len as u32,
+        },
+    }
+}
+
 /// What a line holds.
+#[derive(Debug, Clone, Copy)]
 pub(crate) enum Line {
     Classic(CanFrame),
     Fd { id: u32, len: usize },
@@ -137,12 +160,7 @@ pub(crate) fn parse_line(line: &[u8]) -> Option<Line> {
 pub(crate) fn decode(frame: &[u8]) -> Message {
     let line = frame.strip_suffix(b"\r").unwrap_or(frame);
     match parse_line(line) {
-        Some(Line::Classic(f)) => Message::Can(f),
-        Some(Line::Fd { id, len }) => Message::Other {
-            format: crate::Format::Candump,
-            id,
-            len_bytes: len as u32,
-        },
+        Some(l) => line_message(l),
         None => Message::Malformed {
             format: crate::Format::Candump,
             id: 0,
