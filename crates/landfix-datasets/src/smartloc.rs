@@ -235,6 +235,87 @@ pub fn odometry_samples(raw: &SmartLocRaw) -> Vec<Sample> {
     out
 }
 
+/// Live heading samples from the SPP track: every `step_s`, the rotation that best fits the
+/// odometry-integrated track of the last `window_s` onto the SPP fixes of that window (robust
+/// 2-D Procrustes, [`crate::tight::fit_track`]), turned into the current ENU yaw. This is a
+/// course-over-ground substitute for a receiver without Doppler (smartLoc has none): the engine's
+/// heading filter is otherwise never initialised from these fixes. Only past data is used.
+///
+/// σ: the least-squares standard error of the rotation, `rms / √Σ|dᵢ − d̄|²`, inflated by √15
+/// (measured: the plain standard error is ~1.8× optimistic on smartLoc, mean z² = 3.1) because
+/// consecutive SPP errors are strongly correlated (5 Hz fixes, multipath lasting seconds),
+/// floored at 1°.
+pub fn spp_track_headings(
+    raw: &SmartLocRaw,
+    fixes: &[(f64, SppFix)],
+    window_s: f64,
+    step_s: f64,
+    min_distance_m: f64,
+) -> Vec<Sample> {
+    use landfix_core::geodesy::Datum;
+    use landfix_core::{HeadingSample, SensorData};
+    let mut out = Vec::new();
+    let Some((_, f0)) = fixes.first() else {
+        return out;
+    };
+    let d = Datum::new(f0.lat_deg, f0.lon_deg, f0.height_m);
+    let enu: Vec<(f64, [f64; 2])> = fixes
+        .iter()
+        .map(|(t, f)| {
+            let p = d.ecef_to_enu(f.ecef_m);
+            (*t, [p[0], p[1]])
+        })
+        .collect();
+    let mut t_next = fixes[0].0 + window_s;
+    for (k, &(t, _)) in enu.iter().enumerate() {
+        if t < t_next {
+            continue;
+        }
+        t_next = t + step_s;
+        let lo = enu.partition_point(|e| e.0 < t - window_s);
+        let win = &enu[lo..=k];
+        let times: Vec<f64> = win.iter().map(|e| e.0).collect();
+        let dr = crate::tight::dead_reckon(&raw.odom, &times);
+        let dist: f64 = dr
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum();
+        if dist < min_distance_m {
+            continue;
+        }
+        let pts: Vec<[f64; 2]> = win.iter().map(|e| e.1).collect();
+        let Some((th, _, rms)) = crate::tight::fit_track(&dr, &pts, 15.0, 10) else {
+            continue;
+        };
+        // DR yaw at the window end (relative to its start) + fitted rotation = ENU yaw now.
+        let mut psi = 0.0;
+        let lo_o = raw.odom.partition_point(|o| o.t_s < times[0]);
+        let hi_o = raw.odom.partition_point(|o| o.t_s < t);
+        for j in lo_o..hi_o {
+            let t_a = raw.odom[j].t_s.max(times[0]);
+            let t_b = raw.odom.get(j + 1).map(|o| o.t_s).unwrap_or(t).min(t);
+            psi += raw.odom[j].yaw_rate_radps * (t_b - t_a).max(0.0);
+        }
+        let (mx, my) = (
+            dr.iter().map(|p| p[0]).sum::<f64>() / dr.len() as f64,
+            dr.iter().map(|p| p[1]).sum::<f64>() / dr.len() as f64,
+        );
+        let spread: f64 = dr
+            .iter()
+            .map(|p| (p[0] - mx).powi(2) + (p[1] - my).powi(2))
+            .sum();
+        let sigma = (rms / spread.max(1e-6).sqrt() * 15f64.sqrt()).max(1f64.to_radians());
+        out.push(Sample::at(
+            t,
+            SensorData::Heading(HeadingSample {
+                yaw_rad: landfix_core::geodesy::wrap_pi(th + psi),
+                sigma_rad: Some(sigma),
+            }),
+        ));
+    }
+    out
+}
+
 /// Convert: odometry samples + SPP GNSS samples, and the GT reference.
 pub fn load(dir: &Path, spp_cfg: &SppConfig) -> Result<(Dataset, SmartLocRaw), DatasetError> {
     let raw = SmartLocRaw::read(dir)?;
@@ -248,6 +329,9 @@ pub fn dataset_from_raw(raw: &SmartLocRaw, spp_cfg: &SppConfig) -> Dataset {
     let fixes = raw.spp_fixes(spp_cfg);
     let n_fix = fixes.len();
     samples.extend(fixes.iter().map(|(t, f)| fix_to_sample(*t, f)));
+    let headings = spp_track_headings(raw, &fixes, 20.0, 1.0, 40.0);
+    let n_head = headings.len();
+    samples.extend(headings);
     sort_by_arrival(&mut samples);
     Dataset {
         name: "smartloc".into(),
@@ -258,6 +342,7 @@ pub fn dataset_from_raw(raw: &SmartLocRaw, spp_cfg: &SppConfig) -> Dataset {
             "time axis: seconds from the start of the sequence (shared by odometry, pseudoranges, GT); arrival = measurement".into(),
             format!("GNSS: {n_fix} of {} epochs solved by WLS SPP (Sagnac, per-constellation clocks, fault exclusion)", raw.epochs.len()),
             "IMU accel_fwd synthesised as the causal odometer speed difference (no accelerometer in the data)".into(),
+            format!("{n_head} heading samples (1 Hz) from the SPP track fitted to the last 20 s of odometry (no Doppler course in the data); GNSS-derived, so outage injection must drop them too"),
         ],
     }
 }

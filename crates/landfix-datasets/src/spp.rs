@@ -155,6 +155,22 @@ pub struct SppConfig {
     pub max_exclusions: usize,
     /// Scale the covariance by the a-posteriori variance factor when > 1.
     pub scale_by_variance_factor: bool,
+    /// NLOS-aware asymmetric re-weighting after fault exclusion (see [`AsymmetricHuber`]).
+    pub asymmetric: Option<AsymmetricHuber>,
+}
+
+/// Asymmetric Huber re-weighting: a post-fit residual `z = v/σ` beyond `k_pos` (measured range
+/// longer than predicted, the NLOS side) gets weight `k_pos/z`, beyond `−k_neg` weight `k_neg/|z|`.
+/// With a small `k_pos` the fit tracks the *lower envelope* of the ranges; the receiver clock
+/// absorbs the common offset that this implies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AsymmetricHuber {
+    /// Threshold on the positive side, σ.
+    pub k_pos: f64,
+    /// Threshold on the negative side, σ.
+    pub k_neg: f64,
+    /// Re-weighting rounds.
+    pub iterations: usize,
 }
 
 impl Default for SppConfig {
@@ -166,6 +182,7 @@ impl Default for SppConfig {
             p_false_alarm: 1e-3,
             max_exclusions: 4,
             scale_by_variance_factor: true,
+            asymmetric: None,
         }
     }
 }
@@ -352,8 +369,39 @@ pub fn solve(
             excluded.push(active.remove(worst));
             continue;
         }
+        let sol = match cfg.asymmetric {
+            Some(a) => asymmetric_refit(obs, &active, &systems, cfg, sol, a)?,
+            None => sol,
+        };
         return Ok(finish(obs, &active, &systems, cfg, sol, dof, excluded));
     }
+}
+
+fn asymmetric_refit(
+    obs: &[Pseudorange],
+    active: &[usize],
+    systems: &[Constellation],
+    cfg: &SppConfig,
+    mut sol: Lsq,
+    a: AsymmetricHuber,
+) -> Result<Lsq, SppError> {
+    let mut xw = vec![1.0f64; active.len()];
+    for _ in 0..a.iterations {
+        // std_res is v·√w with w = xw/σ², so z = v/σ = std_res/√xw.
+        for (i, r) in sol.std_res.iter().enumerate() {
+            let z = r / xw[i].sqrt();
+            xw[i] = if z > a.k_pos {
+                a.k_pos / z
+            } else if z < -a.k_neg {
+                a.k_neg / -z
+            } else {
+                1.0
+            };
+        }
+        let x0 = [sol.x[0], sol.x[1], sol.x[2]];
+        sol = gauss_newton_w(obs, active, systems, cfg, x0, Some(&xw))?;
+    }
+    Ok(sol)
 }
 
 fn systems_of(obs: &[Pseudorange], active: &[usize]) -> Vec<Constellation> {
@@ -369,6 +417,18 @@ fn gauss_newton(
     systems: &[Constellation],
     cfg: &SppConfig,
     x0: [f64; 3],
+) -> Result<Lsq, SppError> {
+    gauss_newton_w(obs, active, systems, cfg, x0, None)
+}
+
+/// Gauss–Newton with optional extra per-measurement weight factors (robust re-weighting).
+fn gauss_newton_w(
+    obs: &[Pseudorange],
+    active: &[usize],
+    systems: &[Constellation],
+    cfg: &SppConfig,
+    x0: [f64; 3],
+    extra_w: Option<&[f64]>,
 ) -> Result<Lsq, SppError> {
     let m = 3 + systems.len();
     let n = active.len();
@@ -398,7 +458,7 @@ fn gauss_newton(
                 .map(f64::to_radians)
                 .unwrap_or_else(|| elevation_rad(rx, los));
             w[row] = if weighted {
-                1.0 / cfg.weights.variance_m2(o, el)
+                extra_w.map(|e| e[row]).unwrap_or(1.0) / cfg.weights.variance_m2(o, el)
             } else {
                 1.0
             };
@@ -619,6 +679,43 @@ mod tests {
         assert!(err < 20.0, "error {err} m");
         let sig3 = (f.sigma_enu_m.iter().map(|s| s * s).sum::<f64>()).sqrt();
         assert!(sig3 > 1.0 && sig3 < 30.0, "σ3d {sig3}");
+    }
+
+    #[test]
+    fn asymmetric_weighting_resists_positive_nlos_delays() {
+        // The four lowest satellites (15–30° elevation) carry NLOS delays of 30–50 m on top of
+        // 1 m noise — the urban-canyon pattern that pushes SPP heights up; fault exclusion off so
+        // only the weighting acts.
+        let rx = geodetic_to_ecef(52.51, 13.37, 40.0);
+        let mut obs = sky(rx, [10.0, 20.0], 1.0, 9);
+        for (i, d) in [(3, 40.0), (5, 30.0), (7, 50.0), (9, 35.0)] {
+            obs[i].pr_m += d;
+            obs[i].var_m2 = Some(25.0); // the provider's σ (5 m) does not flag them
+        }
+        let err = |f: &SppFix| {
+            ((f.ecef_m[0] - rx[0]).powi(2)
+                + (f.ecef_m[1] - rx[1]).powi(2)
+                + (f.ecef_m[2] - rx[2]).powi(2))
+            .sqrt()
+        };
+        let plain = SppConfig {
+            fault_exclusion: false,
+            ..Default::default()
+        };
+        let asym = SppConfig {
+            asymmetric: Some(AsymmetricHuber {
+                k_pos: 0.1,
+                k_neg: 2.0,
+                iterations: 10,
+            }),
+            ..plain
+        };
+        let (e0, e1) = (
+            err(&solve(&obs, &plain, None).unwrap()),
+            err(&solve(&obs, &asym, None).unwrap()),
+        );
+        // Measured: least squares 10.4 m, asymmetric 6.3 m. Claim: at least 30 % better.
+        assert!(e1 < 0.7 * e0, "plain {e0:.1} m, asymmetric {e1:.1} m");
     }
 
     #[test]

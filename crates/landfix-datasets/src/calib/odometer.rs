@@ -110,6 +110,9 @@ impl OdometerCalib {
         if let Some(k) = self.decelerating.map(|s| s.k).or(fallback) {
             t += &format!("scale_decelerating = {k:.5}\n");
         }
+        if let Some(k) = self.cruising.map(|s| s.k).or(fallback) {
+            t += &format!("scale_cruising = {k:.5}\n");
+        }
         if let Some(s) = self.all {
             t += &format!("scale_initial_sigma = {:.5}\n", s.sigma.max(1e-4));
         }
