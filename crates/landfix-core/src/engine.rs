@@ -312,6 +312,11 @@ impl Engine {
         while let Some(s) = self.buffer.pop_front() {
             self.process(&s, out);
         }
+        // FOG samples bypass the buffer; the output covers them too.
+        let t_fog = self.last_seen[SensorKind::Fog.bit() as usize];
+        if self.started && t_fog > self.t_s {
+            self.advance(t_fog, false, out);
+        }
     }
 
     fn process(&mut self, s: &Sample, out: &mut Vec<Solution>) {
