@@ -51,6 +51,9 @@ pub struct RunOptions {
     /// Receives the per-source reader counters once the readers are started (monitoring,
     /// tests).
     pub observer: Option<crossbeam_channel::Sender<Vec<Arc<SourceCounters>>>>,
+    /// Fault injection: while set, the estimator thread consumes nothing (a stalled estimator;
+    /// tests use it to show that readers and the recorder carry on).
+    pub stall: Option<Arc<AtomicBool>>,
 }
 
 impl RunOptions {
@@ -64,6 +67,7 @@ impl RunOptions {
             clock: MonoClock::new(),
             config_text,
             observer: None,
+            stall: None,
         }
     }
 }
@@ -268,6 +272,14 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
             || opts.max_duration.is_some_and(|m| started.elapsed() >= m)
         {
             break;
+        }
+        if opts
+            .stall
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+        {
+            std::thread::sleep(Duration::from_millis(1));
+            continue;
         }
         match est_rx.recv_timeout(poll) {
             Ok(first) => {

@@ -43,6 +43,10 @@ struct Script {
     linger: Duration,
     /// Also send NMEA (every 10th solution) and JSON Lines (every solution) to loopback.
     text_outputs: bool,
+    /// Extra daemon configuration (TOML tables).
+    extra: String,
+    /// Stall the estimator at this sim time for this long.
+    stall: Option<(f64, Duration)>,
 }
 
 /// Collect datagrams on `sock` until `done` is set and the socket has been quiet for 50 ms.
@@ -92,7 +96,7 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     let port = rx.local_addr().unwrap().port();
     let nmea_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let jsonl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let extra = if script.text_outputs {
+    let mut extra = if script.text_outputs {
         format!(
             "\n[nmea]\ndestinations = [\"{}\"]\ndecimate = 10\n\n[jsonl]\ndestinations = [\"{}\"]\n",
             nmea_rx.local_addr().unwrap(),
@@ -101,6 +105,7 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     } else {
         String::new()
     };
+    extra.push_str(&script.extra);
     let text = config_toml(&links, &dbc, port, &extra);
     let cfg = DaemonConfig::from_toml_str(&text).unwrap();
     let recording = dir.path().join("live.mcap");
@@ -110,6 +115,9 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
     let mut opts = RunOptions::new(text, stop.clone());
     opts.record = Some(recording.clone());
     opts.observer = Some(obs_tx);
+    let stall = Arc::new(AtomicBool::new(false));
+    opts.stall = Some(stall.clone());
+    let mut stalled = false;
     let daemon = std::thread::spawn(move || run(&cfg, opts).unwrap());
 
     let done = Arc::new(AtomicBool::new(false));
@@ -155,6 +163,18 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
             masters[dev] = Some(pty_behind(&links[dev]));
             wait_connected(&counters, dev, 2);
             pause += t_unplug.elapsed();
+        }
+        if let Some((t, d)) = script.stall
+            && !stalled
+            && e.t_s >= t
+        {
+            stalled = true;
+            stall.store(true, Ordering::Relaxed);
+            let s2 = stall.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(d);
+                s2.store(false, Ordering::Relaxed);
+            });
         }
         let due = start + pause + Duration::from_secs_f64(e.t_s / script.speed);
         if let Some(w) = due.checked_duration_since(Instant::now()) {
@@ -514,5 +534,57 @@ fn garbage_and_a_silent_sensor_do_not_crash_and_show_in_status() {
     );
     // Without the FOG the estimator falls back to the IMU gyro: the pose stays usable.
     assert!(last.status <= 2, "status {}", last.status);
+    check_recording_and_replay(&live);
+}
+
+/// A stalled estimator (300 ms, queue of 64 reads, writes at 4×: ≈ 1,300 reads arrive meanwhile):
+/// the reads it misses are counted and flagged in the packets, the recording still holds every
+/// byte, and the replay (which follows what the estimator actually consumed) equals the live
+/// output.
+#[test]
+fn stalled_estimator_is_counted_flagged_and_costs_no_recorded_byte() {
+    let sim = simulate();
+    let samples: Vec<_> = sim
+        .samples
+        .iter()
+        .filter(|s| s.t_arrival_s < 8.0)
+        .copied()
+        .collect();
+    let events = wire_events(&samples);
+    let live = live_run(
+        &events,
+        Script {
+            speed: 4.0,
+            linger: Duration::from_millis(300),
+            extra: "\n[queues]\nestimator = 64\n".to_string(),
+            stall: Some((4.0, Duration::from_millis(300))),
+            ..Script::default()
+        },
+    );
+    let overflow: u64 = live
+        .report
+        .sources
+        .iter()
+        .map(|s| s.counters.estimator_overflow)
+        .sum();
+    let recorder: u64 = live
+        .report
+        .sources
+        .iter()
+        .map(|s| s.counters.recorder_overflow)
+        .sum();
+    eprintln!(
+        "stalled estimator: {overflow} reads skipped, {} consumed",
+        live.report.reads_consumed
+    );
+    // 300 ms at 4× the paper's rates ≈ 1,300 reads against a 64-read queue.
+    assert!(overflow > 500, "{overflow} skipped");
+    assert_eq!(recorder, 0);
+    assert!(
+        live.packets
+            .iter()
+            .any(|(_, p)| p.flags & landfix_io::pose_packet::FLAG_INPUT_OVERFLOW != 0),
+        "no packet reported the overflow"
+    );
     check_recording_and_replay(&live);
 }
