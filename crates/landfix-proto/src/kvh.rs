@@ -84,8 +84,9 @@ pub const MAX_ASCII_RECORD_BYTES: usize = 64;
 
 // ---------------------------------------------------------------- ASCII
 
-/// Scanner for the ASCII variant: one record per line.
-pub(crate) fn scan_ascii(d: &[u8]) -> Scan {
+/// Scanner for the ASCII variant: one record per line. The parsed record is left in `cache` for
+/// [`decode_ascii_cached`] so each line is parsed once.
+pub(crate) fn scan_ascii_cached(d: &[u8], cache: &std::cell::Cell<Option<(f64, bool)>>) -> Scan {
     if d[0] == b'\r' || d[0] == b'\n' {
         return Scan::Ignore(1);
     }
@@ -93,13 +94,24 @@ pub(crate) fn scan_ascii(d: &[u8]) -> Scan {
     match d[..limit].iter().position(|&b| b == b'\n' || b == b'\r') {
         None if d.len() >= MAX_ASCII_RECORD_BYTES => Scan::skip(MAX_ASCII_RECORD_BYTES),
         None => Scan::Need,
-        Some(end) => {
-            if parse_ascii(&d[..end]).is_some() {
+        Some(end) => match parse_ascii(&d[..end]) {
+            Some(r) => {
+                cache.set(Some(r));
                 Scan::Frame(end)
-            } else {
-                Scan::skip(end)
             }
-        }
+            None => Scan::skip(end),
+        },
+    }
+}
+
+pub(crate) fn decode_ascii_cached(
+    frame: &[u8],
+    mode: KvhMode,
+    cache: &std::cell::Cell<Option<(f64, bool)>>,
+) -> Message {
+    match cache.take() {
+        Some((v, valid)) => ascii_sample(v, valid, mode),
+        None => decode_ascii(frame, mode),
     }
 }
 
@@ -121,6 +133,10 @@ fn parse_ascii(line: &[u8]) -> Option<(f64, bool)> {
 
 pub(crate) fn decode_ascii(frame: &[u8], mode: KvhMode) -> Message {
     let (v, valid) = parse_ascii(frame).unwrap_or((0.0, false));
+    ascii_sample(v, valid, mode)
+}
+
+fn ascii_sample(v: f64, valid: bool, mode: KvhMode) -> Message {
     let mut s = KvhSample {
         mode,
         valid,

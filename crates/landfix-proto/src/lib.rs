@@ -456,10 +456,14 @@ impl StreamDecoder {
             (_, Format::Novatel) => go!(novatel::scan, |f: &[u8]| novatel::decode(f, out)),
             (_, Format::Nmea) => go!(nmea::scan_stream, |f: &[u8]| nmea::decode(f, out)),
             (_, Format::Ubx) => go!(ubx::scan, |f: &[u8]| ubx::decode(f, out)),
-            (_, Format::KvhAscii) => go!(kvh::scan_ascii, |f: &[u8]| out(kvh::decode_ascii(
-                f,
-                opts.kvh_ascii_mode
-            ))),
+            (_, Format::KvhAscii) => {
+                let cache = std::cell::Cell::new(None);
+                let mode = opts.kvh_ascii_mode;
+                go!(
+                    |d: &[u8]| kvh::scan_ascii_cached(d, &cache),
+                    |f: &[u8]| out(kvh::decode_ascii_cached(f, mode, &cache))
+                )
+            }
             (_, Format::KvhBinary) => {}
             (_, Format::Xsens) => go!(xsens::scan, |f: &[u8]| out(xsens::decode(
                 f,
