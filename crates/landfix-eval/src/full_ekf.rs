@@ -68,6 +68,8 @@ pub struct FullEkfConfig {
     pub initial_bias_radps: f64,
     /// Initial bias 1σ, rad/s.
     pub sigma_bias_radps: f64,
+    /// Initial odometer scale (reading = scale × true speed).
+    pub initial_scale: f64,
     /// Initial odometer scale 1σ.
     pub sigma_scale: f64,
     /// Gate for 2-dof innovations (χ² 99.9 %).
@@ -96,6 +98,7 @@ impl Default for FullEkfConfig {
             gnss_sigma_factor: 1.0,
             initial_bias_radps: (-0.005f64).to_radians(),
             sigma_bias_radps: (0.0005f64).to_radians(),
+            initial_scale: 1.0,
             sigma_scale: 0.03,
             gate_2dof: 13.82,
             gate_1dof: 10.83,
@@ -133,7 +136,7 @@ impl FullEkf {
     /// A filter with this tuning.
     pub fn new(c: FullEkfConfig) -> Self {
         let mut x = V7::zeros();
-        x[K] = 1.0;
+        x[K] = c.initial_scale;
         x[BG] = c.initial_bias_radps;
         Self {
             c,

@@ -1,14 +1,14 @@
 //! Evaluating a simulation from `landfix-sim`: the reference is its truth, the outages are its
-//! true GNSS outages (labelled `garage` / `dropout`), and the odometer is calibrated over the
-//! initial open-ground stretch against the truth, as the paper calibrates it with DGPS (§3.4),
-//! before the estimators run. Used by `landfix demo`, the end-to-end tests and the seeds example.
+//! true GNSS outages (labelled `garage` / `dropout`), and before the estimators run the odometer
+//! coefficients and the speed filter's R are calibrated over the initial open-ground stretch
+//! against the truth, as the paper calibrates them with DGPS (§3.4, §4.1.2). Used by `landfix demo`, the end-to-end tests and the seeds example.
 
 use landfix_core::Sample;
 use landfix_core::config::Config;
 use landfix_sim::{SimOutput, Zone};
 
 use crate::EvalError;
-use crate::calibration::calibrate_odometer;
+use crate::calibration::{calibrate_odometer, calibrate_speed_noise};
 use crate::outage::OutageWindow;
 use crate::reference::{Reference, ReferencePoint};
 use crate::run::{Evaluation, RunAllOptions, run_all};
@@ -38,38 +38,79 @@ pub fn outages_of(sim: &SimOutput) -> Vec<OutageWindow> {
         .collect()
 }
 
-/// Set both odometer coefficients of `cfg` from a calibration over `[t0_s, t1_s]`; returns a
-/// note for the report.
+/// Calibrate `cfg` against the reference over `[t0_s, t1_s]` as the paper does with DGPS: the
+/// three odometer coefficients (§3.4) and the speed filter's R per speed interval (§4.1.2; an
+/// interval without enough data keeps its configured R). Returns notes for the report.
 pub fn calibrate(
     cfg: &mut Config,
     samples: &[Sample],
     reference: &Reference,
     t0_s: f64,
     t1_s: f64,
-) -> String {
-    match calibrate_odometer(
+) -> Vec<String> {
+    let Some(c) = calibrate_odometer(
         samples,
         reference,
         t0_s,
         t1_s,
         cfg.odometer.accel_threshold_mps2,
         1.0,
-    ) {
-        Some(c) => {
-            cfg.odometer.scale_accelerating = c.scale_accelerating;
-            cfg.odometer.scale_decelerating = c.scale_decelerating;
-            format!(
-                "odometer calibrated against the reference over {t0_s:.1}–{t1_s:.1} s (paper §3.4): accelerating {:.5} ({} samples), decelerating {:.5} ({} samples)",
-                c.scale_accelerating,
-                c.samples_accelerating,
-                c.scale_decelerating,
-                c.samples_decelerating
-            )
+    ) else {
+        return vec![format!(
+            "calibration over {t0_s:.1}–{t1_s:.1} s skipped: too few accelerating/cruising/decelerating odometer samples"
+        )];
+    };
+    cfg.odometer.scale_accelerating = c.scale_accelerating;
+    cfg.odometer.scale_decelerating = c.scale_decelerating;
+    cfg.odometer.scale_cruising = c.scale_cruising;
+    let mut notes = vec![format!(
+        "odometer calibrated against the reference over {t0_s:.1}–{t1_s:.1} s (paper §3.4): accelerating {:.5} ({} samples), cruising {:.5} ({}), decelerating {:.5} ({})",
+        c.scale_accelerating,
+        c.samples_accelerating,
+        c.scale_cruising,
+        c.samples_cruising,
+        c.scale_decelerating,
+        c.samples_decelerating
+    )];
+    let sn = calibrate_speed_noise(
+        samples,
+        reference,
+        t0_s,
+        t1_s,
+        &c,
+        cfg.speed.low_speed_max_mps,
+        cfg.speed.normal_speed_max_mps,
+    );
+    let slots = [
+        &mut cfg.speed.r_low,
+        &mut cfg.speed.r_normal,
+        &mut cfg.speed.r_high,
+    ];
+    let mut parts = Vec::new();
+    for ((slot, r), (name, n)) in slots
+        .into_iter()
+        .zip(sn.r)
+        .zip(["low", "normal", "high"].into_iter().zip(sn.samples))
+    {
+        match r {
+            Some(r) => {
+                *slot = r;
+                parts.push(format!(
+                    "{name} σv {:.4} m/s σa {:.4} m/s² ({}/{} samples)",
+                    r[0][0].sqrt(),
+                    r[1][1].sqrt(),
+                    n.0,
+                    n.1
+                ));
+            }
+            None => parts.push(format!("{name}: too few samples, configured R kept")),
         }
-        None => format!(
-            "odometer calibration over {t0_s:.1}–{t1_s:.1} s skipped: too few accelerating/decelerating samples"
-        ),
     }
+    notes.push(format!(
+        "speed KF R calibrated per speed interval (paper §4.1.2): {}",
+        parts.join("; ")
+    ));
+    notes
 }
 
 /// Calibrate on the open-ground start, run everything, evaluate. Returns the evaluation and the
@@ -85,13 +126,25 @@ pub fn evaluate_simulation(
         .iter()
         .find(|p| p.zone != Zone::Open)
         .map_or(sim.stats.duration_s, |p| p.t_s);
-    notes.push(calibrate(
+    let before = opt.config.clone();
+    notes.extend(calibrate(
         &mut opt.config,
         &sim.samples,
         &reference,
         0.0,
         open_end_s,
     ));
+    // The full EKF gets the same calibration: its odometer-scale prior and its odometer and
+    // accelerometer σ (mean over the speed intervals).
+    if opt.config != before
+        && let Some(fc) = opt.full_ekf.as_mut()
+    {
+        let sp = &opt.config.speed;
+        let rs = [sp.r_low, sp.r_normal, sp.r_high];
+        fc.initial_scale = 1.0 / opt.config.odometer.scale_cruising;
+        fc.sigma_odo_mps = (rs.iter().map(|r| r[0][0]).sum::<f64>() / 3.0).sqrt();
+        fc.sigma_accel_mps2 = (rs.iter().map(|r| r[1][1]).sum::<f64>() / 3.0).sqrt();
+    }
     let ev = run_all(&sim.samples, &reference, &outages_of(sim), notes, &opt)?;
     Ok((ev, reference))
 }

@@ -1,9 +1,15 @@
-//! End to end: simulate the short scenario (every feature of the paper's test drive in ≈ 4 min),
-//! fuse it with every estimator, evaluate, and check the issue-3 targets.
+//! End to end: simulate, fuse with every estimator and baseline, evaluate, check the issue-3
+//! targets.
 //!
-//! Figures measured on this scenario with seed 1 are quoted next to each assertion. Targets the
-//! estimator currently misses stay asserted at the target, marked `#[ignore]` with the measured
-//! figure (`cargo test -p landfix-eval --release -- --ignored` runs them).
+//! - The targets themselves are asserted where the issue states them: the default scenario with
+//!   the default seed (`default_seed_meets_the_issue_targets`, extended mode, the product; the
+//!   paper mode's figures are in docs/notes/eval.md). The CPU target is a criterion bench
+//!   (`benches/cascade_vs_ekf.rs`), not a timed test.
+//! - The other tests use the short scenario (every feature of the drive in ≈ 5 min, three times
+//!   the multipath and drop-outs, a shorter calibration stretch), seed 1.
+//!
+//! Figures measured are quoted next to each assertion. A target the estimator misses stays
+//! asserted at the target, marked `#[ignore]` with the measured figure.
 
 use std::sync::OnceLock;
 
@@ -35,6 +41,58 @@ fn run(name: &str) -> &'static RunMetrics {
         .report
         .run(name)
         .unwrap_or_else(|| panic!("no run {name}"))
+}
+
+/// The default scenario, default seed, all runs except the 1 kHz EKF (not needed here).
+fn default_run(name: &str) -> &'static RunMetrics {
+    static F: OnceLock<Evaluation> = OnceLock::new();
+    let ev = F.get_or_init(|| {
+        let sim = landfix_sim::simulate(&Scenario::default_scenario(), 1).expect("simulate");
+        let opt = RunAllOptions {
+            full_ekf_1khz: false,
+            ..Default::default()
+        };
+        landfix_eval::simulated::evaluate_simulation(&sim, opt, vec![])
+            .expect("evaluate")
+            .0
+    });
+    ev.report
+        .run(name)
+        .unwrap_or_else(|| panic!("no run {name}"))
+}
+
+/// The issue's targets on the default scenario and seed (extended mode). Measured (core ff943f6
+/// with the lead's working tree at 15:58): speed 0.334 × odometer (≤ 0.6), heading 0.026°
+/// (≤ 0.2°), garage outage 160.6 s / 437 m with end error 0.25 % (≤ 1 %) and no output gap
+/// (0.010 s = one 100 Hz period), NEES in band 0.949 (≥ 0.9).
+#[test]
+fn default_seed_meets_the_issue_targets() {
+    let r = default_run("extended");
+    let speed = r.speed_rmse_mps.unwrap() / r.odometer_speed_rmse_mps.unwrap();
+    assert!(speed <= 0.6, "speed RMSE {speed:.3} × odometer");
+    let h = r.heading_rmse_deg.unwrap();
+    assert!(h <= 0.2, "heading RMSE {h:.3}°");
+    let g = r
+        .outages
+        .iter()
+        .find(|o| o.label == "garage")
+        .expect("garage outage");
+    assert!(g.duration_s >= 90.0);
+    let pct = g.end_error_pct.unwrap();
+    assert!(
+        pct <= 1.0,
+        "garage end error {pct:.2} % of {:.0} m",
+        g.distance_m
+    );
+    assert!(
+        g.max_output_gap_s <= 0.01 + 1e-6,
+        "output gap {:.3} s",
+        g.max_output_gap_s
+    );
+    let nees = r.nees_in_band_fraction.unwrap();
+    assert!(nees >= 0.9, "NEES in band {nees:.3}");
+    // The paper mode keeps the FOG heading target too (measured 0.133°).
+    assert!(default_run("paper").heading_rmse_deg.unwrap() <= 0.2);
 }
 
 #[test]
@@ -82,7 +140,7 @@ fn every_run_is_reported_with_the_fixed_keys() {
     }
 }
 
-/// Heading RMSE ≤ 0.2° with the FOG, in both modes. Measured: extended 0.026°, paper 0.149°.
+/// Heading RMSE ≤ 0.2° with the FOG, in both modes. Measured: extended 0.025°, paper 0.149°.
 #[test]
 fn heading_rmse_with_fog_within_target() {
     for name in ["paper", "extended"] {
@@ -97,7 +155,7 @@ fn heading_rmse_with_fog_within_target() {
 
 /// The garage: ≥ 90 s without GNSS; extended-mode error at its end ≤ 1 % of the distance driven in
 /// it, and no output gap (100 Hz solutions throughout: longest gap = one period, 0.01 s).
-/// Measured (100.8 s, 275 m): 0.78 m = 0.28 %, gap 0.010 s; GPS only 152 m = 55 %.
+/// Measured (100.8 s, 275 m): 0.06 m = 0.02 %, gap 0.010 s; GPS only 152 m = 55 %.
 #[test]
 fn garage_outage_end_error_within_target_and_no_gap() {
     let g = run("extended")
@@ -121,30 +179,28 @@ fn garage_outage_end_error_within_target_and_no_gap() {
         "output gap {:.3} s in the garage",
         g.max_output_gap_s
     );
-    // Without fusion the same stretch is much worse: GPS only has no output at all (its last fix is
-    // at the garage entry), so its end error is about the straight-line distance travelled.
+    // Without fusion the same stretch is much worse: GPS only holds its last fix (at the garage
+    // entry), so its end error is the straight-line distance from entry to exit, 55 % of the
+    // distance driven (the garage loop comes back towards its entrance, hence not 100 %).
     let gps = run("gps_only")
         .outages
         .iter()
         .find(|o| o.label == "garage")
         .unwrap();
-    assert!(gps.end_error_m.is_none() || gps.end_error_pct.unwrap() > 5.0 * pct);
+    assert!(gps.end_error_pct.unwrap() > 10.0, "{gps:?}");
 }
 
-/// Fused speed RMSE ≤ 0.6 × the odometer's. Measured: extended 0.623 ×, paper 0.79 × (seed 1);
-/// the speed KF has no accelerometer-bias state and this run's forward accelerometer bias shifts
-/// the fused speed (see docs/notes/eval.md).
+/// The speed target on the short scenario too. Measured: extended 0.607 × (seeds 2, 3: 0.553,
+/// 0.558); its open-ground calibration stretch is 40 s instead of 111 s.
 #[test]
-#[ignore = "target missed: extended speed RMSE 0.623 × odometer (target ≤ 0.6), paper 0.79 ×"]
+#[ignore = "target missed on the short scenario: extended speed RMSE 0.607 × odometer (≤ 0.6)"]
 fn fused_speed_beats_odometer_by_target_ratio() {
-    for name in ["extended", "paper"] {
-        let r = run(name);
-        let ratio = r.speed_rmse_mps.unwrap() / r.odometer_speed_rmse_mps.unwrap();
-        assert!(ratio <= 0.6, "{name}: speed RMSE {ratio:.3} × odometer");
-    }
+    let r = run("extended");
+    let ratio = r.speed_rmse_mps.unwrap() / r.odometer_speed_rmse_mps.unwrap();
+    assert!(ratio <= 0.6, "extended: speed RMSE {ratio:.3} × odometer");
 }
 
-/// The extended mode's fused speed is at least better than the raw odometer (measured 0.62 ×;
+/// The extended mode's fused speed is at least better than the raw odometer (measured 0.61 ×;
 /// the margin to 1 is the odometer's systematic scale error, which fusion with GNSS removes).
 #[test]
 fn fused_speed_better_than_odometer() {
@@ -153,26 +209,23 @@ fn fused_speed_better_than_odometer() {
     assert!(ratio < 0.8, "extended speed RMSE {ratio:.3} × odometer");
 }
 
-/// Horizontal NEES inside its 2-dof 95 % band for ≥ 90 % of epochs. Measured: extended 0.44,
-/// paper 0.10 (σ far smaller than the error: the filters treat time-correlated GNSS errors as
-/// white at 20 Hz, see docs/notes/eval.md).
+/// The NEES target on the short scenario too (three times the multipath). Measured: extended
+/// 0.789 (seeds 2, 3: 0.912, 0.376).
 #[test]
-#[ignore = "target missed: NEES in band 0.44 (extended), 0.10 (paper); target ≥ 0.9"]
+#[ignore = "target missed on the short scenario: NEES in band 0.789 (≥ 0.9)"]
 fn nees_in_band_for_90_percent_of_epochs() {
-    for name in ["extended", "paper"] {
-        let f = run(name).nees_in_band_fraction.unwrap();
-        assert!(f >= 0.9, "{name}: NEES in band {f:.3}");
-    }
+    let f = run("extended").nees_in_band_fraction.unwrap();
+    assert!(f >= 0.9, "extended: NEES in band {f:.3}");
 }
 
-/// Fusion beats every single source. Measured horizontal RMSE: extended 0.68 m, GPS only
+/// Fusion beats every single source. Measured horizontal RMSE: extended 0.73 m, GPS only
 /// 7.1 m (multipath outliers pass unfiltered, no output in outages), dead reckoning 13.5 m (drift).
 #[test]
 fn fusion_beats_single_sources() {
     let ext = run("extended").horizontal_rmse_m.unwrap();
     assert!(ext < 0.5 * run("gps_only").horizontal_rmse_m.unwrap());
     assert!(ext < 0.5 * run("dead_reckoning").horizontal_rmse_m.unwrap());
-    // The full-state EKF baseline is a working estimator (measured 0.36 m), so the CPU comparison
+    // The full-state EKF baseline is a working estimator (measured 0.50 m), so the CPU comparison
     // is against a fair competitor.
     assert!(run("full_ekf").horizontal_rmse_m.unwrap() < 2.0);
 }

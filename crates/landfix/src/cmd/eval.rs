@@ -171,7 +171,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         notes.push(format!("{} injected GNSS outages", injected.len()));
     }
     if let Some(n) = a.calibrate_odometer_s {
-        notes.push(landfix_eval::simulated::calibrate(
+        notes.extend(landfix_eval::simulated::calibrate(
             &mut cfg,
             &samples,
             &reference,
