@@ -16,7 +16,9 @@ use std::collections::VecDeque;
 use nalgebra::{Matrix2, Matrix3, Vector2};
 
 use crate::config::{Config, ConfigError, Mode};
-use crate::geodesy::{Datum, GRAVITY_MPS2, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg};
+use crate::geodesy::{
+    Datum, GRAVITY_MPS2, GeodeticTrack, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg,
+};
 use crate::gyro::{HeadingSource, RawHeading, vertical_rate_radps};
 use crate::heading_kf::{HeadingKf, Update};
 use crate::odometer_scale::{Motion, OdometerScale};
@@ -80,6 +82,7 @@ pub struct Engine {
     fog_seen: bool,
     gyro_model: HeadingSource,
     fog_tilt_factor: f64,
+    geodetic: GeodeticTrack,
 
     pos: PositionKf,
     datum: Option<Datum>,
@@ -183,6 +186,7 @@ impl Engine {
             fog_seen: false,
             gyro_model: HeadingSource::None,
             fog_tilt_factor: 1.0,
+            geodetic: GeodeticTrack::default(),
             pos,
             datum,
             up_m: 0.0,
@@ -811,7 +815,7 @@ impl Engine {
         t - self.last_seen[kind.bit() as usize] <= timeout
     }
 
-    fn solution(&self, t: f64) -> Solution {
+    fn solution(&mut self, t: f64) -> Solution {
         let mut health_mask = 0u8;
         for k in SensorKind::ALL {
             if self.healthy(k, t) {
@@ -837,7 +841,7 @@ impl Engine {
         let e = self.pos.position() + self.blend_offset;
         let p = self.pos.position_cov() + self.blend_offset * self.blend_offset.transpose();
         let (lat, lon, h) = match &self.datum {
-            Some(d) => d.enu_to_geodetic([e[0], e[1], self.up_m]),
+            Some(d) => self.geodetic.to_geodetic(d, [e[0], e[1], self.up_m]),
             None => (0.0, 0.0, 0.0),
         };
         let outage_s = match self.last_fix_s {

@@ -103,6 +103,61 @@ impl Datum {
     }
 }
 
+/// Fast ENU → geodetic for a moving point near its previous position: exact at a reference point,
+/// first order (with the exact Jacobian) within [`GeodeticTrack::REFRESH_M`] of it. The neglected
+/// second-order term is ≈ d²/(2R) ≈ 0.2 mm at 50 m; the exact conversion costs ~1000
+/// instructions and runs at the output rate otherwise.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GeodeticTrack {
+    reference: Option<([f64; 3], [f64; 3], [[f64; 3]; 3])>,
+}
+
+impl GeodeticTrack {
+    /// Distance from the reference beyond which the conversion is redone exactly, m.
+    pub const REFRESH_M: f64 = 50.0;
+
+    /// ENU (about `datum`) → (lat_deg, lon_deg, height_m).
+    pub fn to_geodetic(&mut self, datum: &Datum, enu_m: [f64; 3]) -> (f64, f64, f64) {
+        if let Some((enu0, geo0, j)) = &self.reference {
+            let d = [enu_m[0] - enu0[0], enu_m[1] - enu0[1], enu_m[2] - enu0[2]];
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= Self::REFRESH_M * Self::REFRESH_M {
+                let f = |r: usize| geo0[r] + j[r][0] * d[0] + j[r][1] * d[1] + j[r][2] * d[2];
+                return (f(0), f(1), f(2));
+            }
+        }
+        let (lat, lon, h) = datum.enu_to_geodetic(enu_m);
+        // ∂(lat, lon, h)/∂ECEF at the point: rows north/(M+h), east/((N+h)cos φ), up; then the
+        // datum's ENU → ECEF rotation (the transpose of its rows).
+        let (sp, cp) = lat.to_radians().sin_cos();
+        let (sl, cl) = lon.to_radians().sin_cos();
+        const A: f64 = 6_378_137.0;
+        const E2: f64 = 0.006_694_379_990_141;
+        let w = (1.0 - E2 * sp * sp).sqrt();
+        let n_rad = A / w;
+        let m_rad = A * (1.0 - E2) / (w * w * w);
+        let rows = [
+            [-sp * cl, -sp * sl, cp].map(|x| x / (m_rad + h)),
+            [-sl, cl, 0.0].map(|x| x / ((n_rad + h) * cp.max(1e-9))),
+            [cp * cl, cp * sl, sp],
+        ];
+        let mut j = [[0.0; 3]; 3];
+        for (r, row) in rows.iter().enumerate() {
+            for (c, jc) in j[r].iter_mut().enumerate() {
+                // ECEF column c of the datum's ENU axis c: rot[c] (row c of rot).
+                *jc =
+                    row[0] * datum.rot[c][0] + row[1] * datum.rot[c][1] + row[2] * datum.rot[c][2];
+            }
+        }
+        for row in j.iter_mut().take(2) {
+            for jc in row.iter_mut() {
+                *jc = jc.to_degrees();
+            }
+        }
+        self.reference = Some((enu_m, [lat, lon, h], j));
+        (lat, lon, h)
+    }
+}
+
 /// Wrap an angle to (−π, π].
 pub fn wrap_pi(a_rad: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
@@ -191,6 +246,21 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn geodetic_track_matches_exact(lat in -70.0f64..70.0, lon in -180.0f64..180.0,
+                                        e in -5000.0f64..5000.0, n in -5000.0f64..5000.0,
+                                        de in -50.0f64..50.0, dn in -35.0f64..35.0) {
+            let d = Datum::new(lat, lon, 100.0);
+            let mut track = GeodeticTrack::default();
+            track.to_geodetic(&d, [e, n, 3.0]);
+            let p = [e + de, n + dn, 3.5];
+            let (la, lo, h) = track.to_geodetic(&d, p);
+            let back = d.geodetic_to_enu(la, lo, h);
+            // Second-order residual d²/(2R) with d ≤ 61 m: ≤ 0.3 mm; allow 1 mm.
+            prop_assert!((back[0] - p[0]).abs() < 1e-3 && (back[1] - p[1]).abs() < 1e-3 && (back[2] - p[2]).abs() < 1e-3,
+                "{back:?} vs {p:?}");
+        }
+
         #[test]
         fn geodetic_ecef_round_trip(lat in -89.9f64..89.9, lon in -180.0f64..180.0, h in -100.0f64..10_000.0) {
             let (la, lo, hh) = ecef_to_geodetic(geodetic_to_ecef(lat, lon, h));
