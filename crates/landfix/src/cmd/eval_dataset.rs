@@ -865,12 +865,19 @@ fn run_smartloc(a: &EvalDatasetArgs, cfg: &Config) -> Result<Value> {
         extra.push((name.clone(), serde_json::to_value(st)?));
         metrics.push(m);
         if suffix.is_empty() {
-            export_runs.push((name, sols));
+            let mut ev = ev;
             export_runs.extend(
                 ev.runs
                     .iter()
                     .map(|r| (r.name.clone(), r.solutions.clone())),
             );
+            // The tight run joins the evaluation's runs only for plotting (OUT/tight/).
+            ev.runs.push(landfix_eval::RunSeries {
+                name: name.clone(),
+                solutions: sols.clone(),
+                cpu_s: 0.0,
+            });
+            export_runs.push((name, sols));
             first_eval = Some((ev, samples));
         }
     }
@@ -912,6 +919,11 @@ fn run_smartloc(a: &EvalDatasetArgs, cfg: &Config) -> Result<Value> {
     {
         files.extend(landfix_eval::plots::write_plots(
             ev, &reference, samples, "extended", &a.out,
+        )?);
+        let tight_dir = a.out.join("tight");
+        std::fs::create_dir_all(&tight_dir)?;
+        files.extend(landfix_eval::plots::write_plots(
+            ev, &reference, samples, "tight", &tight_dir,
         )?);
     }
     let runs: Vec<(String, &[Solution])> = export_runs
