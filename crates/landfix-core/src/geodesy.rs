@@ -109,8 +109,11 @@ impl Datum {
 /// instructions and runs at the output rate otherwise.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GeodeticTrack {
-    reference: Option<([f64; 3], [f64; 3], [[f64; 3]; 3])>,
+    reference: Option<TrackReference>,
 }
+
+/// (ENU m, (lat°, lon°, h m), ∂(lat°, lon°, h)/∂ENU) at the last exact conversion.
+type TrackReference = ([f64; 3], [f64; 3], [[f64; 3]; 3]);
 
 impl GeodeticTrack {
     /// Distance from the reference beyond which the conversion is redone exactly, m.
