@@ -419,7 +419,6 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
     // --- initialisation: SPP fixes as output, buffer until the window is long enough.
     let mut prior = None;
     let mut spp_fixes: Vec<(usize, spp::SppFix)> = Vec::new();
-    let mut start: Option<usize> = None;
     let mut datum: Option<Datum> = None;
     for (k, e) in epochs.iter().enumerate() {
         let fix = spp::solve(&e.obs, &spp_cfg, prior).ok();
@@ -520,7 +519,6 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
         ] {
             p[(i, i)] = s * s;
         }
-        start = Some(spp_fixes[0].0);
         let mut filt = TightFilter::new(*cfg, d, x, p, t_first);
         // Replay the buffer from the window start to now (replaces nothing already output).
         replay(&mut filt, odom, &epochs[spp_fixes[0].0..=k], None);
@@ -530,7 +528,6 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
         out.extend(live);
         break;
     }
-    let _ = start;
     out
 }
 
@@ -552,17 +549,14 @@ fn replay(
             filt.set_odometry(*o);
         }
         filt.predict_to(e.t_s);
+        let counts = filt.update(&e.obs);
+        // Odometry stamped at the epoch is held for the next interval (after the update, so the
+        // update sees the state predicted with the previous sample).
         if let Some(o) = odom.get(hi).filter(|o| o.t_s == e.t_s) {
-            let counts = filt.update(&e.obs);
             filt.set_odometry(*o);
-            if let Some(v) = out.as_deref_mut() {
-                v.push(filt.estimate(e.t_s, counts));
-            }
-        } else {
-            let counts = filt.update(&e.obs);
-            if let Some(v) = out.as_deref_mut() {
-                v.push(filt.estimate(e.t_s, counts));
-            }
+        }
+        if let Some(v) = out.as_deref_mut() {
+            v.push(filt.estimate(e.t_s, counts));
         }
     }
 }
