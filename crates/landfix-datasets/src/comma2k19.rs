@@ -67,9 +67,9 @@ pub fn gps_minus_utc_s(unix_s: f64) -> Option<f64> {
 pub struct Comma2k19Raw {
     /// CAN speed: (t_boot_s, speed_mps).
     pub can_speed: Vec<(f64, f64)>,
-    /// IMU: (t_boot_s, accel [fwd,right,down] m/s², gyro [fwd,right,down] rad/s).
+    /// IMU: (t_boot_s, accel (fwd, right, down) m/s², gyro (fwd, right, down) rad/s).
     pub imu: Vec<(f64, [f64; 3], [f64; 3])>,
-    /// u-blox fixes: (t_boot_arrival_s, t_boot_epoch_s, lat_deg, lon_deg, speed_mps, alt_m, bearing_deg).
+    /// u-blox fixes (arrival and epoch in boot time).
     pub ublox: Vec<UbloxFix>,
     /// Reference: (t_boot_s, camera ECEF m, camera ECEF velocity m/s).
     pub pose: Vec<(f64, [f64; 3], [f64; 3])>,
