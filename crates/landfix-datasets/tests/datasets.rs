@@ -205,3 +205,38 @@ fn comma2k19_reference_offset_and_odometer_scale() {
         "{all:?} vs distance ratio {ratio}"
     );
 }
+
+#[test]
+fn smartloc_spp_track_heading_is_accurate_and_honest() {
+    let raw = smartloc::SmartLocRaw::read(&shared_data_dir("smartloc-berlin-potsdamer"))
+        .expect("smartLoc data");
+    let fixes = raw.spp_fixes(&spp::SppConfig::default());
+    let hs = smartloc::spp_track_headings(&raw, &fixes, 20.0, 1.0, 40.0);
+    let gt = raw.reference();
+    let d = gt.first_datum().unwrap();
+    let (mut e2, mut z2, mut n) = (0.0, 0.0, 0.0);
+    for h in &hs {
+        let SensorData::Heading(hh) = h.data else {
+            panic!("not a heading sample")
+        };
+        let i = gt
+            .points
+            .partition_point(|p| p.t_s < h.t_meas_s)
+            .clamp(1, gt.points.len() - 2);
+        let (a, b) = (
+            d.ecef_to_enu(gt.points[i - 1].ecef_m),
+            d.ecef_to_enu(gt.points[i + 1].ecef_m),
+        );
+        if (b[0] - a[0]).hypot(b[1] - a[1]) < 1.0 {
+            continue; // GT course undefined when (nearly) stopped
+        }
+        let e = landfix_core::geodesy::wrap_pi(hh.yaw_rad - (b[1] - a[1]).atan2(b[0] - a[0]));
+        e2 += e * e;
+        z2 += (e / hh.sigma_rad.unwrap()).powi(2);
+        n += 1.0;
+    }
+    // Measured: 229 samples, 11.1° RMS against the GT course, mean z² 1.05.
+    assert!(n > 200.0, "{n} samples");
+    assert!((e2 / n).sqrt().to_degrees() < 15.0);
+    assert!((0.5..2.0).contains(&(z2 / n)), "mean z² {}", z2 / n);
+}
