@@ -118,7 +118,8 @@ pub struct SpeedConfig {
     /// makes the filter treat v − (σva/σa²)·a as nearly exact, which biases the speed for seconds
     /// after every change of acceleration (0.17 m/s after a 2 → 0 m/s² step, perfect sensors).
     pub extended_decorrelate_r: bool,
-    /// Extended: initial 1σ of the accelerometer bias (a state of the speed filter), m/s².
+    /// Extended: initial 1σ of the accelerometer bias (a state of the speed filter, estimated only
+    /// when the IMU reports pitch), m/s².
     pub accel_bias_initial_sigma_mps2: f64,
     /// Extended: random walk of the accelerometer bias, m/s²/√s.
     pub accel_bias_random_walk_mps2_per_sqrt_s: f64,

@@ -466,6 +466,9 @@ impl Engine {
     fn on_imu(&mut self, t: f64, imu: &crate::sample::ImuSample) {
         if let Some(p) = imu.pitch_rad {
             self.pitch_rad = p;
+        } else if self.cfg.imu.remove_gravity_with_pitch {
+            // No attitude: the along-track acceleration carries g·sin(grade); no bias state.
+            self.speed.disable_bias();
         }
         if let Some(r) = imu.roll_rad {
             self.roll_rad = r;

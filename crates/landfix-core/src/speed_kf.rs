@@ -93,6 +93,18 @@ impl SpeedKf {
         self.x3[2]
     }
 
+    /// Pin the accelerometer bias at 0 and stop estimating it (the IMU gives no attitude, so
+    /// gravity from the road grade leaks in faster than a bias can follow; modelling it as a
+    /// bias then mis-splits acceleration and bias and the speed wanders off the odometer).
+    pub fn disable_bias(&mut self) {
+        self.x3[2] = 0.0;
+        for i in 0..3 {
+            self.p3[(2, i)] = 0.0;
+            self.p3[(i, 2)] = 0.0;
+        }
+        self.q_bias = 0.0;
+    }
+
     /// Set speed and acceleration (initialisation, zero-velocity).
     pub fn set(&mut self, v_mps: f64, a_mps2: f64) {
         self.x3[0] = v_mps;
