@@ -143,6 +143,31 @@ fn replay_streams_csv_skips_bad_lines_and_is_deterministic() {
     let s: landfix_core::Solution = serde_json::from_str(jl.lines().last().unwrap()).unwrap();
     assert!((s.speed_mps - speed).abs() < 1e-12);
 
+    // GeoJSON / KML / GPX export of the fused track.
+    let dir = tmp("export");
+    run(&tmp("e.csv"), &["--export", dir.to_str().unwrap()]);
+    let geo = std::fs::read_to_string(dir.join("replay.geojson")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&geo).unwrap();
+    let coords = v["features"][0]["geometry"]["coordinates"]
+        .as_array()
+        .unwrap();
+    // Valid solutions (heading initialised after ~1 s) at 10 Hz over ≈ 31 s.
+    assert!(
+        coords.len() > 250 && coords.len() <= 320,
+        "{}",
+        coords.len()
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("replay.kml"))
+            .unwrap()
+            .contains("<LineString>")
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("replay.gpx"))
+            .unwrap()
+            .contains("<trkpt")
+    );
+
     let strict = bin()
         .arg("replay")
         .arg(&input)

@@ -39,7 +39,14 @@ pub struct ReplayArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write the fused track as replay.geojson / replay.kml / replay.gpx into this folder
+    /// (valid solutions thinned to 10 Hz, for QGIS / Google Earth).
+    #[arg(long)]
+    pub export: Option<PathBuf>,
 }
+
+/// Export rate of the fused track, Hz.
+const EXPORT_RATE_HZ: f64 = 10.0;
 
 pub fn run(a: ReplayArgs) -> Result<()> {
     if a.input
@@ -68,6 +75,10 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let (mut line_no, mut bad, mut bytes) = (0u64, Vec::<u64>::new(), 0u64);
     let mut bad_count = 0u64;
     let mut line = String::new();
+    let mut track = landfix_datasets::export::Track {
+        name: "landfix replay".into(),
+        points: Vec::new(),
+    };
     loop {
         line.clear();
         let n = reader.read_line(&mut line)?;
@@ -96,10 +107,19 @@ pub fn run(a: ReplayArgs) -> Result<()> {
                 }
             }
         }
+        collect_export(&mut track, &sols, a.export.is_some());
         write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     }
     engine.finish(&mut sols);
+    collect_export(&mut track, &sols, a.export.is_some());
     write_solutions(&mut out, &mut sols, a.format, &mut row)?;
+    if let Some(dir) = &a.export {
+        let files = landfix_datasets::export::write_all(dir, "replay", &[track], None)
+            .with_context(|| format!("exporting to {}", dir.display()))?;
+        for f in files {
+            eprintln!("wrote {}", f.display());
+        }
+    }
     out.flush()?;
     bar.finish_and_clear();
     let r = engine.rejected();
@@ -108,6 +128,24 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         r.gnss_position, r.gnss_course, r.gnss_speed, r.non_finite, r.too_late, r.bad_time
     );
     Ok(())
+}
+
+/// Append valid solutions to the export track at ≤ EXPORT_RATE_HZ (memory grows at 10 points/s,
+/// not at the output rate).
+fn collect_export(track: &mut landfix_datasets::export::Track, sols: &[Solution], on: bool) {
+    if !on {
+        return;
+    }
+    let thinned = landfix_datasets::export::Track::from_solutions("", sols, EXPORT_RATE_HZ).points;
+    for p in thinned {
+        if track
+            .points
+            .last()
+            .is_none_or(|q| p.t_s - q.t_s >= 1.0 / EXPORT_RATE_HZ - 1e-9)
+        {
+            track.points.push(p);
+        }
+    }
 }
 
 fn write_solutions(
