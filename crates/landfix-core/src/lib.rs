@@ -49,6 +49,9 @@ pub mod geodesy;
 pub mod gyro;
 pub mod heading_kf;
 pub mod odometer_scale;
+#[cfg(test)]
+#[allow(missing_docs, non_snake_case)]
+mod oracle;
 pub mod position_kf;
 pub mod sample;
 pub mod solution;

@@ -490,54 +490,16 @@ mod tests {
     /// adskalman. Speed 0 makes the dead-reckoning control input vanish (adskalman has none).
     #[test]
     fn matches_adskalman_in_paper_mode() {
-        use adskalman::{
-            KalmanFilterNoControl, ObservationModel, StateAndCovariance,
-            TransitionModelLinearNoControl,
-        };
-        use nalgebra::{OMatrix, U2};
-        struct Motion {
-            f: Matrix2<f64>,
-            q: Matrix2<f64>,
-        }
-        impl TransitionModelLinearNoControl<f64, U2> for Motion {
-            fn F(&self) -> &OMatrix<f64, U2, U2> {
-                &self.f
-            }
-            fn FT(&self) -> &OMatrix<f64, U2, U2> {
-                &self.f
-            }
-            fn Q(&self) -> &OMatrix<f64, U2, U2> {
-                &self.q
-            }
-        }
-        struct Obs {
-            h: Matrix2<f64>,
-            r: Matrix2<f64>,
-        }
-        impl ObservationModel<f64, U2, U2> for Obs {
-            fn H(&self) -> &OMatrix<f64, U2, U2> {
-                &self.h
-            }
-            fn HT(&self) -> &OMatrix<f64, U2, U2> {
-                &self.h
-            }
-            fn R(&self) -> &OMatrix<f64, U2, U2> {
-                &self.r
-            }
-        }
+        use crate::oracle::{Identity, Motion};
+        use adskalman::{KalmanFilterNoControl, StateAndCovariance};
+
         let mut st = step(0.1, 0.0, 0.3);
         st.var_speed = 2.0;
         let (s, c) = 0.3f64.sin_cos();
         let jv = Vector2::new(c, s) * 0.1;
-        let motion = Motion {
-            f: Matrix2::identity(),
-            q: jv * jv.transpose() * 2.0,
-        };
+        let motion = Motion::new(Matrix2::identity(), jv * jv.transpose() * 2.0);
         let r = Matrix2::new(2.0, 0.0, 0.0, 3.0);
-        let obs = Obs {
-            h: Matrix2::identity(),
-            r,
-        };
+        let obs = Identity::new(r);
         let oracle = KalmanFilterNoControl::new(&motion, &obs);
         let p0 = Matrix2::new(4.0, 0.5, 0.5, 5.0);
         let mut est = StateAndCovariance::new(Vector2::new(1.0, -1.0), p0);

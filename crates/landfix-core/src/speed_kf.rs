@@ -300,55 +300,14 @@ mod tests {
     /// Oracle: adskalman with the same A, Q, H, R gives the same x and P (eqs. 2, 5 are linear).
     #[test]
     fn matches_adskalman() {
-        use adskalman::{
-            KalmanFilterNoControl, ObservationModel, StateAndCovariance,
-            TransitionModelLinearNoControl,
-        };
-        use nalgebra::{OMatrix, OVector, U2};
-
-        struct Motion {
-            a: Matrix2<f64>,
-            at: Matrix2<f64>,
-            q: Matrix2<f64>,
-        }
-        impl TransitionModelLinearNoControl<f64, U2> for Motion {
-            fn F(&self) -> &OMatrix<f64, U2, U2> {
-                &self.a
-            }
-            fn FT(&self) -> &OMatrix<f64, U2, U2> {
-                &self.at
-            }
-            fn Q(&self) -> &OMatrix<f64, U2, U2> {
-                &self.q
-            }
-        }
-        struct Obs {
-            h: Matrix2<f64>,
-            r: Matrix2<f64>,
-        }
-        impl ObservationModel<f64, U2, U2> for Obs {
-            fn H(&self) -> &OMatrix<f64, U2, U2> {
-                &self.h
-            }
-            fn HT(&self) -> &OMatrix<f64, U2, U2> {
-                &self.h
-            }
-            fn R(&self) -> &OMatrix<f64, U2, U2> {
-                &self.r
-            }
-        }
+        use crate::oracle::{Identity, Motion};
+        use adskalman::{KalmanFilterNoControl, StateAndCovariance};
+        use nalgebra::{OVector, U2};
 
         let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Paper);
         let a = SpeedKf::transition(0.1);
-        let motion = Motion {
-            a,
-            at: a.transpose(),
-            q: kf.process_noise(0.1),
-        };
-        let obs = Obs {
-            h: Matrix2::identity(),
-            r: kf.measurement_noise(12.0),
-        };
+        let motion = Motion::new(a, kf.process_noise(0.1));
+        let obs = Identity::new(kf.measurement_noise(12.0));
         let oracle = KalmanFilterNoControl::new(&motion, &obs);
         let mut est = StateAndCovariance::new(OVector::<f64, U2>::zeros(), kf.p());
         for k in 0..50 {
