@@ -532,7 +532,7 @@ impl Engine {
         }
         match a_imu {
             Some(a) => self.speed.update_joint(v_cal, a),
-            None => self.speed.update_speed(v_cal, None),
+            None => self.speed.update_speed(v_cal),
         }
         self.speed_t_s = t;
         self.odo_history.push_back((t, v_raw_mps));
@@ -828,7 +828,8 @@ impl Engine {
         let (v, a, var_v, var_a) = self.speed_at(t);
         let stationary = self.stationary && self.extended;
         let (v, a) = if stationary { (0.0, 0.0) } else { (v, a) };
-        let yaw = wrap_pi(self.heading.heading(self.raw.at(t)));
+        // Always called right after `step_to(t)`, which evaluated the raw heading at t.
+        let yaw = wrap_pi(self.heading.heading(self.raw_prev_rad));
         let bias = if self.extended {
             self.heading.x[1]
         } else {

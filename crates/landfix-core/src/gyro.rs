@@ -43,8 +43,6 @@ pub struct RawHeading {
     last_imu: Option<(f64, f64)>,
     history: VecDeque<(f64, f64)>,
     history_s: f64,
-    /// Number of source switches (each resets the bias estimate).
-    pub switches: u32,
 }
 
 /// Window of the raw yaw-rate estimate, s.
@@ -65,7 +63,6 @@ impl RawHeading {
             last_imu: None,
             history: VecDeque::with_capacity(1024),
             history_s,
-            switches: 0,
         }
     }
 
@@ -96,8 +93,8 @@ impl RawHeading {
 
     /// A FOG integrated angle. `tilt_factor` = 1 / (cos θ · cos φ): the FOG is fixed to the body,
     /// so on a slope or in a bank it sees only cos θ·cos φ of the yaw rate (0.1° lost per 90°
-    /// turn on a 5 % ramp). Returns true when the source switched to the FOG.
-    pub fn on_fog(&mut self, t_s: f64, angle_rad: f64, tilt_factor: f64) -> bool {
+    /// turn on a 5 % ramp). The caller sees a change of gyro in [`RawHeading::source`].
+    pub fn on_fog(&mut self, t_s: f64, angle_rad: f64, tilt_factor: f64) {
         let switched = self.source != HeadingSource::Fog;
         match self.last_fog {
             Some((t0, a0)) if !switched && t_s > t0 => {
@@ -118,7 +115,7 @@ impl RawHeading {
                 let d = (d - self.fog_drift_radps * (t_s - t0)) * tilt_factor;
                 self.advance(t_s, d);
             }
-            Some((t0, _)) if t_s <= t0 => return false,
+            Some((t0, _)) if t_s <= t0 => return,
             _ => {
                 // First FOG sample, or taking over from the IMU gyro: continue ψ_raw from here.
                 if self.t_s < t_s {
@@ -129,13 +126,7 @@ impl RawHeading {
             }
         }
         self.last_fog = Some((t_s, angle_rad));
-        if switched {
-            if self.source != HeadingSource::None {
-                self.switches += 1;
-            }
-            self.source = HeadingSource::Fog;
-        }
-        switched && self.switches > 0
+        self.source = HeadingSource::Fog;
     }
 
     /// True when the FOG has been silent past its timeout at time `t_s`.
@@ -145,14 +136,10 @@ impl RawHeading {
     }
 
     /// An IMU yaw rate about the vertical. Integrated only when the FOG is absent or stale.
-    /// Returns true when the source switched to the IMU gyro.
-    pub fn on_imu_rate(&mut self, t_s: f64, rate_radps: f64) -> bool {
+    pub fn on_imu_rate(&mut self, t_s: f64, rate_radps: f64) {
         let mut switched = false;
         if self.source != HeadingSource::ImuGyro && self.fog_stale(t_s) {
-            if self.source != HeadingSource::None {
-                self.switches += 1;
-                switched = true;
-            }
+            switched = self.source == HeadingSource::Fog;
             self.source = HeadingSource::ImuGyro;
             self.last_fog = None;
         }
@@ -178,12 +165,11 @@ impl RawHeading {
                     };
                     self.advance(t_s, d);
                 }
-                Some((t0, _)) if t_s <= t0 => return switched,
+                Some((t0, _)) if t_s <= t0 => return,
                 _ => self.advance(t_s, 0.0),
             }
         }
         self.last_imu = Some((t_s, rate_radps));
-        switched
     }
 
     /// ψ_raw at time t: interpolated in the history, extrapolated with the rate beyond it.
@@ -266,12 +252,17 @@ mod tests {
         }
         assert_eq!(g.source, HeadingSource::Fog);
         // FOG stops; IMU at 50 Hz with the same rate.
-        let mut switched = false;
+        let mut switched_at = None;
         for k in 0..100 {
             let t = 0.1 + k as f64 * 0.02;
-            switched |= g.on_imu_rate(t, 0.1);
+            g.on_imu_rate(t, 0.1);
+            if switched_at.is_none() && g.source == HeadingSource::ImuGyro {
+                switched_at = Some(t);
+            }
         }
-        assert!(switched);
+        // Last FOG sample at 0.099 s, timeout 50 ms: the first IMU sample after 0.149 s takes over.
+        let t_switch = switched_at.expect("IMU gyro took over");
+        assert!((0.149..0.161).contains(&t_switch), "{t_switch}");
         assert_eq!(g.source, HeadingSource::ImuGyro);
         // ψ_raw keeps tracking 0.1 rad/s across the hand-over (the 60 ms gap is bridged with the
         // rate of the last 50 ms).

@@ -37,8 +37,6 @@ pub enum FixOutcome {
     Accepted {
         /// νᵀS⁻¹ν.
         nis: f64,
-        /// |K·ν| of the position part, m: how far the estimate moved.
-        shift_m: f64,
     },
     /// Failed the chi-square gate.
     Rejected {
@@ -371,10 +369,7 @@ impl PositionKf {
         for h in self.history.iter_mut().filter(|h| h.t_s >= t_meas_s) {
             apply(h.t_s - t_meas_s, &mut h.s, &mut h.p, &mut h.p_sc);
         }
-        FixOutcome::Accepted {
-            nis,
-            shift_m: ds.fixed_rows::<2>(0).norm(),
-        }
+        FixOutcome::Accepted { nis }
     }
 }
 

@@ -172,8 +172,8 @@ impl SpeedKf {
     }
 
     /// Update with the odometer only (no IMU): H = [1, 0, 0], R = R_vv of the interval.
-    pub fn update_speed(&mut self, v_mps: f64, r_vv: Option<f64>) {
-        let r = r_vv.unwrap_or_else(|| self.measurement_noise(v_mps)[(0, 0)]);
+    pub fn update_speed(&mut self, v_mps: f64) {
+        let r = self.measurement_noise(v_mps)[(0, 0)];
         self.scalar_update(RowVector3::new(1.0, 0.0, 0.0), v_mps, r);
     }
 
