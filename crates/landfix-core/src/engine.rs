@@ -228,6 +228,9 @@ impl Engine {
 
     /// Feed one sample; every solution that became due is appended to `out`.
     pub fn push(&mut self, sample: Sample, out: &mut Vec<Solution>) {
+        if let SensorData::Fog(f) = sample.data {
+            return self.push_fog(sample.t_meas_s, sample.t_arrival_s, f.angle_rad, out);
+        }
         if !sample.is_finite() {
             self.rejected.non_finite += 1;
             return;
@@ -241,20 +244,6 @@ impl Engine {
             return;
         }
         self.clock_s = self.clock_s.max(sample.t_arrival_s);
-        if let SensorData::Fog(f) = sample.data {
-            // The FOG bypasses the reorder buffer: it only extends the raw-heading history, which
-            // the other sensors (released later) read at their own epochs. This keeps the 1 kHz
-            // path to a few nanoseconds.
-            self.on_fog(sample.t_meas_s, f.angle_rad);
-            self.release(out);
-            if self.started {
-                let t = self.clock_s - self.cfg.engine.reorder_window_s;
-                if t > self.t_s {
-                    self.advance(t, false, out);
-                }
-            }
-            return;
-        }
         // Sorted insert by (measurement time, sensor), so that equal epochs are processed in one
         // order whatever their arrival order; in-order streams append in O(1).
         let key = order_key(&sample);
@@ -265,6 +254,48 @@ impl Engine {
             self.buffer.insert(i, sample);
         }
         self.release(out);
+    }
+
+    /// The 1 kHz path: the same checks as [`Sample::is_finite`] / [`Sample::is_plausible`] for
+    /// a FOG sample, written out. The FOG bypasses the reorder buffer: it only extends the
+    /// raw-heading history, which the other sensors (released later) read at their own epochs.
+    #[inline]
+    fn push_fog(
+        &mut self,
+        t_meas_s: f64,
+        t_arrival_s: f64,
+        angle_rad: f64,
+        out: &mut Vec<Solution>,
+    ) {
+        if !(t_meas_s.is_finite() && t_arrival_s.is_finite() && angle_rad.is_finite()) {
+            self.rejected.non_finite += 1;
+            return;
+        }
+        if angle_rad.abs() > crate::sample::MAX_ANGLE_RAD {
+            self.rejected.implausible += 1;
+            return;
+        }
+        if t_meas_s > t_arrival_s + MAX_FUTURE_S {
+            self.rejected.bad_time += 1;
+            return;
+        }
+        self.clock_s = self.clock_s.max(t_arrival_s);
+        self.on_fog(t_meas_s, angle_rad);
+        let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
+        if self
+            .buffer
+            .front()
+            .is_some_and(|f| f.t_meas_s <= release_before)
+        {
+            self.release(out);
+        }
+        // Run the output grid only when a grid point has been passed.
+        if self.started
+            && release_before > self.t_s
+            && release_before >= self.out_k as f64 * self.out_period_s
+        {
+            self.advance(release_before, false, out);
+        }
     }
 
     fn on_fog(&mut self, t: f64, angle_rad: f64) {
@@ -338,7 +369,11 @@ impl Engine {
         let seen = &mut self.last_seen[kind.bit() as usize];
         *seen = seen.max(t);
         if t >= self.t_s {
-            self.advance(t, true, out);
+            // Only GNSS and absolute heading need the filters at their exact epoch; the speed
+            // filter keeps its own time, so IMU and odometer samples only run the output grid up
+            // to them (the position steps at ~110 Hz instead of ~190 Hz).
+            let exact = matches!(s.data, SensorData::Gnss(_) | SensorData::Heading(_));
+            self.advance(t, exact, out);
         } else if self.t_s - t > self.cfg.engine.history_s {
             self.rejected.too_late += 1;
             return;

@@ -36,7 +36,6 @@ pub struct RawHeading {
     pub source: HeadingSource,
     /// Raw yaw rate over the last 50 ms, rad/s.
     pub rate_radps: f64,
-    samples: u64,
     fog_drift_radps: f64,
     fog_timeout_s: f64,
     last_fog: Option<(f64, f64)>,
@@ -48,6 +47,9 @@ pub struct RawHeading {
 /// Window of the raw yaw-rate estimate, s.
 const RATE_WINDOW_S: f64 = 0.05;
 
+/// Spacing of the raw-heading history, s.
+const HISTORY_SPACING_S: f64 = 0.01;
+
 impl RawHeading {
     /// A new integrator.
     pub fn new(fog_drift_degps: f64, fog_timeout_s: f64, history_s: f64) -> Self {
@@ -56,7 +58,6 @@ impl RawHeading {
             t_s: f64::NEG_INFINITY,
             source: HeadingSource::None,
             rate_radps: 0.0,
-            samples: 0,
             fog_drift_radps: fog_drift_degps.to_radians(),
             fog_timeout_s,
             last_fog: None,
@@ -66,9 +67,28 @@ impl RawHeading {
         }
     }
 
+    #[inline]
     fn advance(&mut self, t_s: f64, d_rad: f64) {
         self.raw_rad += d_rad;
         self.t_s = t_s;
+        // The history is decimated to one point per HISTORY_SPACING_S: linear interpolation over
+        // 10 ms errs by ψ̈·dt²/8 (< 1e-5 rad at 0.5 rad/s²), and a 1 kHz history would cost more
+        // than everything else the FOG sample needs.
+        if self
+            .history
+            .back()
+            .is_some_and(|&(t0, _)| t_s - t0 < HISTORY_SPACING_S)
+        {
+            return;
+        }
+        self.remember();
+    }
+
+    /// Append the current point to the history and refresh the rate (every 10 ms; kept out of
+    /// line so the per-sample path stays small).
+    #[inline(never)]
+    fn remember(&mut self) {
+        let t_s = self.t_s;
         self.history.push_back((t_s, self.raw_rad));
         while let Some(&(t0, _)) = self.history.front() {
             if t_s - t0 > self.history_s && self.history.len() > 2 {
@@ -77,23 +97,21 @@ impl RawHeading {
                 break;
             }
         }
-        // Rate over the last RATE_WINDOW_S, refreshed every few samples (cheap at 1 kHz).
-        self.samples += 1;
-        if self.samples.is_multiple_of(8) || self.source != HeadingSource::Fog {
-            let i = self
-                .history
-                .partition_point(|&(t, _)| t < t_s - RATE_WINDOW_S)
-                .min(self.history.len() - 1);
-            let (t0, r0) = self.history[i];
-            if t_s > t0 {
-                self.rate_radps = (self.raw_rad - r0) / (t_s - t0);
-            }
+        // Rate over the last RATE_WINDOW_S, refreshed with the history.
+        let i = self
+            .history
+            .partition_point(|&(t, _)| t < t_s - RATE_WINDOW_S)
+            .min(self.history.len() - 1);
+        let (t0, r0) = self.history[i];
+        if t_s > t0 {
+            self.rate_radps = (self.raw_rad - r0) / (t_s - t0);
         }
     }
 
     /// A FOG integrated angle. `tilt_factor` = 1 / (cos θ · cos φ): the FOG is fixed to the body,
     /// so on a slope or in a bank it sees only cos θ·cos φ of the yaw rate (0.1° lost per 90°
     /// turn on a 5 % ramp). The caller sees a change of gyro in [`RawHeading::source`].
+    #[inline]
     pub fn on_fog(&mut self, t_s: f64, angle_rad: f64, tilt_factor: f64) {
         let switched = self.source != HeadingSource::Fog;
         match self.last_fog {
@@ -188,10 +206,12 @@ impl RawHeading {
             return r0 + self.rate_radps * (t_s - t0);
         }
         let (ta, ra) = self.history[i - 1];
-        if i >= self.history.len() {
-            return ra;
-        }
-        let (tb, rb) = self.history[i];
+        // Past the last history point: interpolate towards the current sample.
+        let (tb, rb) = self
+            .history
+            .get(i)
+            .copied()
+            .unwrap_or((self.t_s, self.raw_rad));
         if tb > ta {
             ra + (rb - ra) * (t_s - ta) / (tb - ta)
         } else {

@@ -101,6 +101,9 @@ pub struct DrStep {
     pub f_c: Matrix3<f64>,
 }
 
+/// Spacing of the state history, s.
+const HISTORY_SPACING_S: f64 = 0.02;
+
 const H: Matrix2x4<f64> = Matrix2x4::new(1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0);
 
 impl PositionKf {
@@ -168,6 +171,15 @@ impl PositionKf {
     }
 
     fn remember(&mut self) {
+        // One point per HISTORY_SPACING_S: states in between are interpolated (the motion is
+        // linear to < 1 mm over 20 ms), and every history point costs a correction per fix.
+        if self
+            .history
+            .back()
+            .is_some_and(|b| self.t_s - b.t_s < HISTORY_SPACING_S)
+        {
+            return;
+        }
         self.history.push_back(Past {
             t_s: self.t_s,
             s: self.s,
@@ -192,43 +204,89 @@ impl PositionKf {
     }
 
     /// Dead-reckoning prediction (eq. 10) to `t_s`.
+    ///
+    /// Written out element by element: F = diag(1, 1, φ, φ) and the sensitivity J_c has only two
+    /// non-zero rows and two non-zero columns, so the products below are ~100 flops where the
+    /// generic 4×4 / 4×3 matrix algebra took ~1000 instructions — this runs at the output rate.
     pub fn predict(&mut self, t_s: f64, step: &DrStep) {
         let (sn, cs) = step.yaw_rad.sin_cos();
         let d = step.speed_mps * step.dt_s;
         self.s[0] += d * cs;
         self.s[1] += d * sn;
-        // J = ∂Δx/∂(V, ψ); white part.
-        let jv = Vector2::new(cs, sn) * step.dt_s;
-        let jpsi = Vector2::new(-sn, cs) * d;
         let phi = self.bias_phi(step.dt_s);
         // Gauss-Markov GNSS error: b ← φ b.
         self.s[2] *= phi;
         self.s[3] *= phi;
-        let mut f = Matrix4::identity();
-        f[(2, 2)] = phi;
-        f[(3, 3)] = phi;
-        let mut p = f * self.p * f.transpose();
+        let p = &mut self.p;
+        // F P Fᵀ: rows and columns 2, 3 scale by φ (their intersection by φ²).
+        for i in 0..4 {
+            for j in 2..4 {
+                p[(i, j)] *= phi;
+                p[(j, i)] *= phi;
+            }
+        }
         let qb = self.bias_var_m2 * (1.0 - phi * phi);
         p[(2, 2)] += qb;
         p[(3, 3)] += qb;
-        let qv = jv * jv.transpose() * step.var_speed;
-        p.fixed_view_mut::<2, 2>(0, 0).add_assign(&qv);
+        // White speed error through J_v = [cos ψ, sin ψ]·T.
+        let qv = step.var_speed * step.dt_s * step.dt_s;
+        p[(0, 0)] += cs * cs * qv;
+        p[(1, 1)] += sn * sn * qv;
+        p[(0, 1)] += cs * sn * qv;
+        p[(1, 0)] = p[(0, 1)];
         if self.consider {
-            // Position error sensitivity to the consider parameters. ψ̂ = ψ_raw − δψ̂, so a heading
-            // filter error e_δψ is a heading error of −e_δψ.
-            let mut js = Matrix4x3::zeros();
-            js.fixed_view_mut::<2, 1>(0, 0).copy_from(&(-jpsi));
-            js.fixed_view_mut::<2, 1>(0, 2)
-                .copy_from(&(Vector2::new(cs, sn) * d));
-            let f_psc = f * self.p_sc;
-            let js_pcc = js * step.p_cc;
-            p += f_psc * js.transpose() + js * f_psc.transpose() + js_pcc * js.transpose();
-            self.p_sc = (f_psc + js_pcc) * step.f_c.transpose();
+            // Position error sensitivity to the consider parameters [e_δψ, e_b, e_s] (rows e, n;
+            // the bias acts only through δψ). ψ̂ = ψ_raw − δψ̂, so e_δψ is a heading error of −e_δψ.
+            let j = [[sn * d, 0.0, cs * d], [-cs * d, 0.0, sn * d]];
+            let psc = &mut self.p_sc;
+            for c in 0..3 {
+                psc[(2, c)] *= phi;
+                psc[(3, c)] *= phi;
+            }
+            // J_c · P_cc (2×3).
+            let pcc = &step.p_cc;
+            let mut jp = [[0.0; 3]; 2];
+            for (r, row) in jp.iter_mut().enumerate() {
+                for (c, v) in row.iter_mut().enumerate() {
+                    *v = j[r][0] * pcc[(0, c)] + j[r][2] * pcc[(2, c)];
+                }
+            }
+            // P += F·P_sc·J_cᵀ + J_c·(F·P_sc)ᵀ + J_c·P_cc·J_cᵀ.
+            for i in 0..4 {
+                for (r, jr) in j.iter().enumerate() {
+                    let v = psc[(i, 0)] * jr[0] + psc[(i, 2)] * jr[2];
+                    p[(i, r)] += v;
+                    p[(r, i)] += v;
+                }
+            }
+            let q00 = jp[0][0] * j[0][0] + jp[0][2] * j[0][2];
+            let q01 = jp[0][0] * j[1][0] + jp[0][2] * j[1][2];
+            let q11 = jp[1][0] * j[1][0] + jp[1][2] * j[1][2];
+            p[(0, 0)] += q00;
+            p[(1, 1)] += q11;
+            p[(0, 1)] += q01;
+            p[(1, 0)] += q01;
+            // P_sc ← (F·P_sc + J_c·P_cc)·F_cᵀ.
+            for (r, row) in jp.iter().enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    psc[(r, c)] += v;
+                }
+            }
+            let f = &step.f_c;
+            for i in 0..4 {
+                let x = [psc[(i, 0)], psc[(i, 1)], psc[(i, 2)]];
+                for c in 0..3 {
+                    psc[(i, c)] = x[0] * f[(c, 0)] + x[1] * f[(c, 1)] + x[2] * f[(c, 2)];
+                }
+            }
         } else {
-            let qpsi = jpsi * jpsi.transpose() * step.var_yaw;
-            p.fixed_view_mut::<2, 2>(0, 0).add_assign(&qpsi);
+            // Paper: white heading error through J_ψ = [−sin ψ, cos ψ]·V·T.
+            let qpsi = step.var_yaw * d * d;
+            p[(0, 0)] += sn * sn * qpsi;
+            p[(1, 1)] += cs * cs * qpsi;
+            p[(0, 1)] -= sn * cs * qpsi;
+            p[(1, 0)] = p[(0, 1)];
         }
-        self.p = symmetric(p);
         self.t_s = t_s;
         self.remember();
     }
@@ -271,10 +329,13 @@ impl PositionKf {
             return None;
         }
         let a = self.history[i - 1];
-        if i >= self.history.len() {
-            return Some(a);
-        }
-        let b = self.history[i];
+        // Past the last history point: interpolate towards the current state.
+        let b = self.history.get(i).copied().unwrap_or(Past {
+            t_s: self.t_s,
+            s: self.s,
+            p: self.p,
+            p_sc: self.p_sc,
+        });
         let w = if b.t_s > a.t_s {
             (t_s - a.t_s) / (b.t_s - a.t_s)
         } else {
@@ -352,12 +413,19 @@ impl PositionKf {
                 } else {
                     0.0
                 };
-                let mut f = Matrix4::identity();
-                f[(2, 2)] = phi;
-                f[(3, 3)] = phi;
-                *s += f * ds;
-                *p = symmetric(*p - f * dp * f.transpose());
-                *psc -= f * dpsc;
+                // F = diag(1, 1, φ, φ), element by element (runs for every later history point).
+                let f = [1.0, 1.0, phi, phi];
+                for i in 0..4 {
+                    s[i] += f[i] * ds[i];
+                    for c in 0..3 {
+                        psc[(i, c)] -= f[i] * dpsc[(i, c)];
+                    }
+                    for j in 0..=i {
+                        let v = p[(i, j)] - 0.5 * f[i] * f[j] * (dp[(i, j)] + dp[(j, i)]);
+                        p[(i, j)] = v;
+                        p[(j, i)] = v;
+                    }
+                }
                 floor_psd(p);
             };
         apply(
@@ -366,17 +434,12 @@ impl PositionKf {
             &mut self.p,
             &mut self.p_sc,
         );
-        for h in self.history.iter_mut().filter(|h| h.t_s >= t_meas_s) {
+        let first = self.history.partition_point(|h| h.t_s < t_meas_s);
+        for h in self.history.range_mut(first..) {
             apply(h.t_s - t_meas_s, &mut h.s, &mut h.p, &mut h.p_sc);
         }
         FixOutcome::Accepted { nis }
     }
-}
-
-use std::ops::AddAssign;
-
-fn symmetric(p: Matrix4<f64>) -> Matrix4<f64> {
-    (p + p.transpose()) * 0.5
 }
 
 /// Keep the covariance positive semi-definite against rounding: floor the diagonal and clamp

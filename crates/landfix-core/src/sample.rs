@@ -35,6 +35,9 @@ pub struct Sample {
     pub data: SensorData,
 }
 
+/// Largest plausible angle reading (an integrated gyro angle that has not wrapped), rad.
+pub const MAX_ANGLE_RAD: f64 = 1e6;
+
 impl Sample {
     /// A sample whose arrival time equals its measurement time.
     pub fn at(t_s: f64, data: SensorData) -> Self {
@@ -76,7 +79,7 @@ impl Sample {
                     && g.vel_up_mps.is_none_or(|v| within(v, 150.0))
             }
             SensorData::Dop(d) => d.pdop > 0.0 && d.pdop <= 1e4 && pos_opt(d.hdop),
-            SensorData::Fog(f) => within(f.angle_rad, 1e6),
+            SensorData::Fog(f) => within(f.angle_rad, MAX_ANGLE_RAD),
             SensorData::Imu(i) => {
                 within(i.accel_fwd_mps2, 200.0)
                     && within(i.accel_left_mps2, 200.0)
@@ -89,7 +92,7 @@ impl Sample {
             }
             SensorData::Odometer(o) => within(o.speed_mps, 150.0),
             SensorData::Heading(h) => {
-                within(h.yaw_rad, 1e6) && h.sigma_rad.is_none_or(|s| s > 0.0 && s <= 10.0)
+                within(h.yaw_rad, MAX_ANGLE_RAD) && h.sigma_rad.is_none_or(|s| s > 0.0 && s <= 10.0)
             }
         }
     }

@@ -1,0 +1,43 @@
+//! Run one estimator over the first 120 s of the short scenario, many times, for a profiler
+//! (`valgrind --tool=callgrind target/release/examples/cpu_profile extended`).
+use landfix_core::config::{Config, Mode};
+use landfix_eval::full_ekf::{self, FullEkfConfig};
+
+fn main() {
+    let which = std::env::args().nth(1).unwrap_or_else(|| "extended".into());
+    let reps: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let sim = landfix_sim::simulate(&landfix_sim::Scenario::short_scenario(), 1).expect("simulate");
+    let samples: Vec<_> = sim
+        .samples
+        .iter()
+        .copied()
+        .filter(|s| s.t_arrival_s < 120.0)
+        .collect();
+    let t0 = std::time::Instant::now();
+    let mut n = 0;
+    for _ in 0..reps {
+        n += match which.as_str() {
+            "paper" | "extended" => {
+                let cfg = Config {
+                    mode: if which == "paper" {
+                        Mode::Paper
+                    } else {
+                        Mode::Extended
+                    },
+                    ..Config::default()
+                };
+                landfix_core::engine::run(&cfg, samples.iter().copied())
+                    .unwrap()
+                    .len()
+            }
+            _ => full_ekf::run(&samples, FullEkfConfig::default()).len(),
+        };
+    }
+    eprintln!(
+        "{which}: {n} solutions, {:.2} ms per run",
+        t0.elapsed().as_secs_f64() * 1e3 / reps as f64
+    );
+}
