@@ -280,7 +280,16 @@ impl Engine {
             return;
         }
         self.clock_s = self.clock_s.max(t_arrival_s);
-        self.on_fog(t_meas_s, angle_rad);
+        if self.fog_seen
+            && self
+                .raw
+                .on_fog_fast(t_meas_s, angle_rad, self.fog_tilt_factor)
+        {
+            let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
+            *seen = seen.max(t_meas_s);
+        } else {
+            self.on_fog(t_meas_s, angle_rad);
+        }
         let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
         if self
             .buffer
@@ -308,10 +317,15 @@ impl Engine {
 
     /// The heading filter's noise model follows the gyro in use (FOG or MEMS); a change of gyro
     /// also means another bias.
+    #[inline]
     fn check_gyro_source(&mut self) {
-        if self.raw.source == self.gyro_model || !self.extended {
-            return;
+        if self.raw.source != self.gyro_model && self.extended {
+            self.switch_gyro_model();
         }
+    }
+
+    #[cold]
+    fn switch_gyro_model(&mut self) {
         self.gyro_model = self.raw.source;
         let (f, h, i) = (&self.cfg.fog, &self.cfg.heading, &self.cfg.imu);
         match self.raw.source {
@@ -975,7 +989,10 @@ pub fn run(
     samples: impl IntoIterator<Item = Sample>,
 ) -> Result<Vec<Solution>, ConfigError> {
     let mut engine = Engine::new(cfg)?;
-    let mut out = Vec::new();
+    let samples = samples.into_iter();
+    // About one solution per ten samples with a 1 kHz gyro and 100 Hz output: reserve that much
+    // rather than re-copying a growing vector of 300-byte solutions.
+    let mut out = Vec::with_capacity(samples.size_hint().0 / 8);
     for s in samples {
         engine.push(s, &mut out);
     }

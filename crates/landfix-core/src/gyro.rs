@@ -67,7 +67,7 @@ impl RawHeading {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn advance(&mut self, t_s: f64, d_rad: f64) {
         self.raw_rad += d_rad;
         self.t_s = t_s;
@@ -98,14 +98,38 @@ impl RawHeading {
             }
         }
         // Rate over the last RATE_WINDOW_S, refreshed with the history.
-        let i = self
+        // Oldest point inside the window, searched from the newest end (≤ 6 points back).
+        let t_start = t_s - RATE_WINDOW_S;
+        let (t0, r0) = self
             .history
-            .partition_point(|&(t, _)| t < t_s - RATE_WINDOW_S)
-            .min(self.history.len() - 1);
-        let (t0, r0) = self.history[i];
+            .iter()
+            .rev()
+            .take_while(|&&(t, _)| t >= t_start)
+            .last()
+            .copied()
+            .unwrap_or((t_s, self.raw_rad));
         if t_s > t0 {
             self.rate_radps = (self.raw_rad - r0) / (t_s - t0);
         }
+    }
+
+    /// [`RawHeading::on_fog`] for the common case — the FOG is the source, time moves on, no
+    /// wrap — in a few instructions; false (nothing done) otherwise.
+    #[inline(always)]
+    pub fn on_fog_fast(&mut self, t_s: f64, angle_rad: f64, tilt_factor: f64) -> bool {
+        if self.source != HeadingSource::Fog {
+            return false;
+        }
+        let Some((t0, a0)) = self.last_fog else {
+            return false;
+        };
+        let d = angle_rad - a0;
+        if !(t_s > t0 && d.abs() <= std::f64::consts::PI) {
+            return false;
+        }
+        self.advance(t_s, (d - self.fog_drift_radps * (t_s - t0)) * tilt_factor);
+        self.last_fog = Some((t_s, angle_rad));
+        true
     }
 
     /// A FOG integrated angle. `tilt_factor` = 1 / (cos θ · cos φ): the FOG is fixed to the body,
@@ -200,7 +224,15 @@ impl RawHeading {
                 self.raw_rad
             };
         }
-        let i = self.history.partition_point(|&(t, _)| t <= t_s);
+        // Requests are for the last few tens of ms: count from the newest end.
+        let n = self.history.len();
+        let back = self
+            .history
+            .iter()
+            .rev()
+            .take_while(|&&(t, _)| t > t_s)
+            .count();
+        let i = n - back;
         if i == 0 {
             let (t0, r0) = self.history[0];
             return r0 + self.rate_radps * (t_s - t0);

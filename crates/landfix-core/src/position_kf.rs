@@ -80,6 +80,8 @@ pub struct PositionKf {
     pub robust_chi2: Option<f64>,
     /// True once initialised.
     pub initialised: bool,
+    /// Last (Δt, φ(Δt)).
+    phi_cache: (f64, f64),
 }
 
 /// Inputs of one dead-reckoning step.
@@ -121,6 +123,7 @@ impl PositionKf {
             history_s,
             robust_chi2: None,
             initialised: false,
+            phi_cache: (f64::NAN, f64::NAN),
         }
     }
 
@@ -195,12 +198,15 @@ impl PositionKf {
         }
     }
 
-    fn bias_phi(&self, dt_s: f64) -> f64 {
-        if self.gnss.correlated_fraction > 0.0 {
-            (-dt_s / self.gnss.correlation_time_s).exp()
-        } else {
-            0.0
+    fn bias_phi(&mut self, dt_s: f64) -> f64 {
+        if self.gnss.correlated_fraction <= 0.0 {
+            return 0.0;
         }
+        // Steps are mostly one output period: remember the last exp().
+        if dt_s != self.phi_cache.0 {
+            self.phi_cache = (dt_s, (-dt_s / self.gnss.correlation_time_s).exp());
+        }
+        self.phi_cache.1
     }
 
     /// Dead-reckoning prediction (eq. 10) to `t_s`.
@@ -478,6 +484,65 @@ mod tests {
             var_yaw: 0.0,
             p_cc: Matrix3::zeros(),
             f_c: Matrix3::identity(),
+        }
+    }
+
+    /// The element-by-element prediction equals the textbook matrix form
+    /// P ← F P Fᵀ + Q_b + J_v J_vᵀ σv² + F P_sc J_cᵀ + J_c (F P_sc)ᵀ + J_c P_cc J_cᵀ,
+    /// P_sc ← (F P_sc + J_c P_cc) F_cᵀ, on random states (relative error < 1e-12).
+    #[test]
+    fn predict_matches_the_matrix_form() {
+        use rand::{RngExt, SeedableRng};
+        let gm = GnssErrorModel {
+            correlated_fraction: 0.6,
+            correlation_time_s: 20.0,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut u = |lo: f64, hi: f64| rng.random_range(lo..hi);
+        for _ in 0..200 {
+            let a = Matrix4::from_fn(|_, _| u(-1.0, 1.0));
+            let c = Matrix3::from_fn(|_, _| u(-1.0, 1.0));
+            let mut kf = PositionKf::new(true, 1.0, gm);
+            kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
+            kf.p = a * a.transpose() + Matrix4::identity();
+            kf.p_sc = Matrix4x3::from_fn(|_, _| u(-0.1, 0.1));
+            kf.bias_var_m2 = u(0.0, 2.0);
+            let mut f_c = Matrix3::identity();
+            f_c[(0, 1)] = -u(0.0, 0.02);
+            let st = DrStep {
+                dt_s: u(0.001, 0.1),
+                speed_mps: u(-2.0, 30.0),
+                yaw_rad: u(-4.0, 4.0),
+                var_speed: u(0.0, 0.1),
+                var_yaw: 0.0,
+                p_cc: c * c.transpose(),
+                f_c,
+            };
+            let (p0, psc0, bv) = (kf.p, kf.p_sc, kf.bias_var_m2);
+            kf.predict(st.dt_s, &st);
+            // Reference: the generic matrix algebra.
+            let (sn, cs) = st.yaw_rad.sin_cos();
+            let d = st.speed_mps * st.dt_s;
+            let phi = (-st.dt_s / gm.correlation_time_s).exp();
+            let f = Matrix4::from_diagonal(&Vector4::new(1.0, 1.0, phi, phi));
+            let jv = Vector4::new(cs, sn, 0.0, 0.0) * st.dt_s;
+            let mut js = Matrix4x3::zeros();
+            js[(0, 0)] = sn * d;
+            js[(1, 0)] = -cs * d;
+            js[(0, 2)] = cs * d;
+            js[(1, 2)] = sn * d;
+            let qb = bv * (1.0 - phi * phi);
+            let fpsc = f * psc0;
+            let p_ref = f * p0 * f.transpose()
+                + Matrix4::from_diagonal(&Vector4::new(0.0, 0.0, qb, qb))
+                + jv * jv.transpose() * st.var_speed
+                + fpsc * js.transpose()
+                + js * fpsc.transpose()
+                + js * st.p_cc * js.transpose();
+            let psc_ref = (fpsc + js * st.p_cc) * st.f_c.transpose();
+            let scale = p_ref.norm();
+            assert!((kf.p - p_ref).norm() < 1e-12 * scale, "{}", kf.p - p_ref);
+            assert!((kf.p_sc - psc_ref).norm() < 1e-12 * scale.max(1.0));
         }
     }
 

@@ -22,7 +22,9 @@
 
 use std::collections::VecDeque;
 
-use landfix_core::geodesy::{Datum, GRAVITY_MPS2, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg};
+use landfix_core::geodesy::{
+    Datum, GRAVITY_MPS2, GeodeticTrack, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg,
+};
 use landfix_core::{Sample, SensorData, Solution, Status};
 use nalgebra::{SMatrix, SVector};
 
@@ -130,6 +132,9 @@ pub struct FullEkf {
     rejected: landfix_core::RejectCounts,
     last_reset_m: f64,
     yaw_rate_radps: f64,
+    /// The cascade's incremental ENU → geodetic conversion, so that the CPU comparison measures
+    /// the filters and not two ways of formatting the output.
+    geodetic: GeodeticTrack,
 }
 
 impl FullEkf {
@@ -157,6 +162,7 @@ impl FullEkf {
             rejected: Default::default(),
             last_reset_m: 0.0,
             yaw_rate_radps: 0.0,
+            geodetic: GeodeticTrack::default(),
         }
     }
 
@@ -397,7 +403,7 @@ impl FullEkf {
         }
     }
 
-    fn solution(&self) -> Solution {
+    fn solution(&mut self) -> Solution {
         let x = &self.x;
         let p = &self.p;
         let outage = (self.t_s - self.last_fix_s).max(0.0);
@@ -408,9 +414,10 @@ impl FullEkf {
         } else {
             Status::DeadReckoning
         };
-        let (lat, lon, h) = self.datum.map_or((0.0, 0.0, 0.0), |d| {
-            d.enu_to_geodetic([x[E], x[N], self.up_m])
-        });
+        let (lat, lon, h) = match &self.datum {
+            Some(d) => self.geodetic.to_geodetic(d, [x[E], x[N], self.up_m]),
+            None => (0.0, 0.0, 0.0),
+        };
         Solution {
             t_s: self.t_s,
             east_m: x[E],
