@@ -80,6 +80,12 @@ pub struct Engine {
     heading: HeadingKf,
     heading_rejects: u32,
     fog_seen: bool,
+    /// FOG samples (t_meas_s, angle_rad) not yet integrated: the 1 kHz stream is integrated in
+    /// batches of about ten, just before anything reads the raw heading, so that the per-sample
+    /// path is a few checks and a copy.
+    fog_pending: Vec<(f64, f64)>,
+    /// Clock − reorder window at which the next FOG sample must release samples or emit output.
+    fog_next_work_s: f64,
     gyro_model: HeadingSource,
     fog_tilt_factor: f64,
     geodetic: GeodeticTrack,
@@ -101,6 +107,9 @@ pub struct Engine {
     rejected: RejectCounts,
     last_solution: Option<Solution>,
 }
+
+/// Most FOG samples held before integrating them (a 1 kHz stream flushes every ~10 anyway).
+const FOG_BATCH_MAX: usize = 64;
 
 impl Engine {
     /// Build an engine; the configuration is validated first.
@@ -184,6 +193,8 @@ impl Engine {
             heading,
             heading_rejects: 0,
             fog_seen: false,
+            fog_pending: Vec::with_capacity(FOG_BATCH_MAX),
+            fog_next_work_s: f64::NEG_INFINITY,
             gyro_model: HeadingSource::None,
             fog_tilt_factor: 1.0,
             geodetic: GeodeticTrack::default(),
@@ -227,10 +238,23 @@ impl Engine {
     }
 
     /// Feed one sample; every solution that became due is appended to `out`.
+    #[inline]
     pub fn push(&mut self, sample: Sample, out: &mut Vec<Solution>) {
-        if let SensorData::Fog(f) = sample.data {
+        self.push_ref(&sample, out);
+    }
+
+    /// [`Engine::push`] by reference (a 1 kHz stream of ~200-byte samples is then not copied).
+    #[inline]
+    pub fn push_ref(&mut self, sample: &Sample, out: &mut Vec<Solution>) {
+        if let SensorData::Fog(f) = &sample.data {
             return self.push_fog(sample.t_meas_s, sample.t_arrival_s, f.angle_rad, out);
         }
+        self.push_buffered(*sample, out);
+    }
+
+    /// Every sensor but the FOG: checked, then through the reorder buffer.
+    #[inline(never)]
+    fn push_buffered(&mut self, sample: Sample, out: &mut Vec<Solution>) {
         if !sample.is_finite() {
             self.rejected.non_finite += 1;
             return;
@@ -254,6 +278,7 @@ impl Engine {
             self.buffer.insert(i, sample);
         }
         self.release(out);
+        self.update_fog_next_work();
     }
 
     /// The 1 kHz path: the same checks as [`Sample::is_finite`] / [`Sample::is_plausible`] for
@@ -261,6 +286,34 @@ impl Engine {
     /// raw-heading history, which the other sensors (released later) read at their own epochs.
     #[inline]
     fn push_fog(
+        &mut self,
+        t_meas_s: f64,
+        t_arrival_s: f64,
+        angle_rad: f64,
+        out: &mut Vec<Solution>,
+    ) {
+        let ok = t_meas_s.is_finite()
+            && t_arrival_s.is_finite()
+            && angle_rad.abs() <= crate::sample::MAX_ANGLE_RAD
+            && t_meas_s <= t_arrival_s + MAX_FUTURE_S;
+        if ok
+            && self.fog_seen
+            && self.raw.source == HeadingSource::Fog
+            && self.fog_pending.len() < FOG_BATCH_MAX
+        {
+            self.clock_s = self.clock_s.max(t_arrival_s);
+            self.fog_pending.push((t_meas_s, angle_rad));
+            if self.clock_s - self.cfg.engine.reorder_window_s >= self.fog_next_work_s {
+                self.fog_work(out);
+            }
+        } else {
+            self.push_fog_slow(t_meas_s, t_arrival_s, angle_rad, out);
+        }
+    }
+
+    /// A FOG sample that is bad, the first one, or arrives while another gyro is in use.
+    #[inline(never)]
+    fn push_fog_slow(
         &mut self,
         t_meas_s: f64,
         t_arrival_s: f64,
@@ -280,16 +333,15 @@ impl Engine {
             return;
         }
         self.clock_s = self.clock_s.max(t_arrival_s);
-        if self.fog_seen
-            && self
-                .raw
-                .on_fog_fast(t_meas_s, angle_rad, self.fog_tilt_factor)
-        {
-            let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
-            *seen = seen.max(t_meas_s);
-        } else {
-            self.on_fog(t_meas_s, angle_rad);
-        }
+        self.flush_fog();
+        self.on_fog(t_meas_s, angle_rad);
+        self.fog_work(out);
+    }
+
+    /// What the clock passing `fog_next_work_s` makes due: buffered samples to release, output
+    /// grid points to emit.
+    #[inline(never)]
+    fn fog_work(&mut self, out: &mut Vec<Solution>) {
         let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
         if self
             .buffer
@@ -305,6 +357,45 @@ impl Engine {
         {
             self.advance(release_before, false, out);
         }
+        self.update_fog_next_work();
+    }
+
+    /// The earliest clock − window at which a FOG sample has work to trigger.
+    fn update_fog_next_work(&mut self) {
+        let next_release = self.buffer.front().map_or(f64::INFINITY, |f| f.t_meas_s);
+        let next_grid = if self.started {
+            (self.out_k as f64 * self.out_period_s).max(self.t_s)
+        } else {
+            f64::INFINITY
+        };
+        self.fog_next_work_s = next_release.min(next_grid);
+    }
+
+    /// Integrate the pending FOG samples. Called before anything reads the raw heading (release
+    /// of a buffered sample, an output step, the end of the log).
+    fn flush_fog(&mut self) {
+        if self.fog_pending.is_empty() {
+            return;
+        }
+        let pending = std::mem::take(&mut self.fog_pending);
+        let tilt = self.fog_tilt_factor;
+        let mut t_last = self.last_seen[SensorKind::Fog.bit() as usize];
+        let mut i = 0;
+        while i < pending.len() {
+            i += self.raw.on_fog_batch(&pending[i..], tilt);
+            if let Some(&(t, a)) = pending.get(i) {
+                // A wrap, a repeated time stamp or a change of gyro: the general path.
+                self.raw.on_fog(t, a, tilt);
+                self.check_gyro_source();
+                i += 1;
+            }
+        }
+        for &(t, _) in &pending {
+            t_last = t_last.max(t);
+        }
+        self.last_seen[SensorKind::Fog.bit() as usize] = t_last;
+        self.fog_pending = pending;
+        self.fog_pending.clear();
     }
 
     fn on_fog(&mut self, t: f64, angle_rad: f64) {
@@ -345,6 +436,7 @@ impl Engine {
 
     /// Process every buffered sample whose measurement time the reorder window has passed.
     fn release(&mut self, out: &mut Vec<Solution>) {
+        self.flush_fog();
         let release_before = self.clock_s - self.cfg.engine.reorder_window_s;
         while self
             .buffer
@@ -358,6 +450,7 @@ impl Engine {
 
     /// Process everything still buffered (end of log).
     pub fn finish(&mut self, out: &mut Vec<Solution>) {
+        self.flush_fog();
         while let Some(s) = self.buffer.pop_front() {
             self.process(&s, out);
         }
@@ -411,6 +504,7 @@ impl Engine {
 
     /// Step the filters to `t`, emitting every grid solution on the way.
     fn advance(&mut self, t: f64, full_step: bool, out: &mut Vec<Solution>) {
+        self.flush_fog();
         loop {
             let t_grid = self.out_k as f64 * self.out_period_s;
             if t_grid > t {
@@ -984,9 +1078,9 @@ fn order_key(s: &Sample) -> (f64, u8) {
 }
 
 /// Run a whole log through a fresh engine.
-pub fn run(
+pub fn run<S: std::borrow::Borrow<Sample>>(
     cfg: &Config,
-    samples: impl IntoIterator<Item = Sample>,
+    samples: impl IntoIterator<Item = S>,
 ) -> Result<Vec<Solution>, ConfigError> {
     let mut engine = Engine::new(cfg)?;
     let samples = samples.into_iter();
@@ -994,7 +1088,7 @@ pub fn run(
     // rather than re-copying a growing vector of 300-byte solutions.
     let mut out = Vec::with_capacity(samples.size_hint().0 / 8);
     for s in samples {
-        engine.push(s, &mut out);
+        engine.push_ref(s.borrow(), &mut out);
     }
     engine.finish(&mut out);
     Ok(out)

@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         };
         g.bench_function(name, |b| {
             b.iter(|| {
-                landfix_core::engine::run(&cfg, samples.iter().copied())
+                landfix_core::engine::run(&cfg, samples.iter())
                     .expect("config")
                     .len()
             })

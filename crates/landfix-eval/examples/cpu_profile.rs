@@ -29,15 +29,26 @@ fn main() {
                     },
                     ..Config::default()
                 };
-                landfix_core::engine::run(&cfg, samples.iter().copied())
-                    .unwrap()
-                    .len()
+                run_cascade(&cfg, &samples)
             }
-            _ => full_ekf::run(&samples, FullEkfConfig::default()).len(),
+            _ => run_ekf(&samples),
         };
     }
     eprintln!(
         "{which}: {n} solutions, {:.2} ms per run",
         t0.elapsed().as_secs_f64() * 1e3 / reps as f64
     );
+}
+
+/// Out of line, so that a profiler can count exactly this (`--toggle-collect=cpu_profile::run_*`).
+#[inline(never)]
+fn run_cascade(cfg: &Config, samples: &[landfix_core::Sample]) -> usize {
+    landfix_core::engine::run(cfg, samples.iter())
+        .unwrap()
+        .len()
+}
+
+#[inline(never)]
+fn run_ekf(samples: &[landfix_core::Sample]) -> usize {
+    full_ekf::run(samples, FullEkfConfig::default()).len()
 }

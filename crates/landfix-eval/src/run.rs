@@ -101,8 +101,7 @@ pub fn run_engine(
 ) -> Result<Vec<Solution>, EvalError> {
     let mut c = cfg.clone();
     c.mode = mode;
-    landfix_core::engine::run(&c, samples.iter().copied())
-        .map_err(|e| EvalError::Config(e.to_string()))
+    landfix_core::engine::run(&c, samples.iter()).map_err(|e| EvalError::Config(e.to_string()))
 }
 
 /// Run everything and evaluate it. `samples` may be in any order; they are fed in arrival order.
