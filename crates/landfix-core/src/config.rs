@@ -77,6 +77,9 @@ pub struct EngineConfig {
     pub reorder_window_s: f64,
     /// State history kept for measurements that arrive after their epoch (GNSS latency), s.
     pub history_s: f64,
+    /// Extended mode: rate at which the covariances are propagated between measurements, Hz (the
+    /// means move at the output rate; a measurement brings the covariances to its epoch first).
+    pub covariance_rate_hz: f64,
 }
 
 impl Default for EngineConfig {
@@ -85,6 +88,7 @@ impl Default for EngineConfig {
             output_rate_hz: 100.0,
             reorder_window_s: 0.05,
             history_s: 1.0,
+            covariance_rate_hz: 20.0,
         }
     }
 }
@@ -472,6 +476,12 @@ impl Config {
         in_range("engine.output_rate_hz", e.output_rate_hz, 0.1, 1000.0)?;
         in_range("engine.reorder_window_s", e.reorder_window_s, 0.0, 5.0)?;
         in_range("engine.history_s", e.history_s, 0.0, 30.0)?;
+        in_range(
+            "engine.covariance_rate_hz",
+            e.covariance_rate_hz,
+            0.1,
+            1000.0,
+        )?;
 
         let s = &self.speed;
         positive("speed.max_accel_change_mps2", s.max_accel_change_mps2)?;

@@ -19,7 +19,7 @@ use crate::config::{Config, ConfigError, Mode};
 use crate::geodesy::{
     Datum, GRAVITY_MPS2, GeodeticTrack, heading_deg_to_yaw, wrap_pi, yaw_to_heading_deg,
 };
-use crate::gyro::{HeadingSource, RawHeading, vertical_rate_radps};
+use crate::gyro::{HeadingSource, RawHeading, vertical_rate_sc};
 use crate::heading_kf::{HeadingKf, Update};
 use crate::odometer_scale::{Motion, OdometerScale};
 use crate::position_kf::{DrStep, FixOutcome, GnssErrorModel, PositionKf};
@@ -96,6 +96,17 @@ pub struct Engine {
     sigma_up_m: f64,
     yaw_prev_rad: f64,
     raw_prev_rad: f64,
+    /// Epoch of the heading filter's state, s (its mean is extrapolated between covariance steps).
+    heading_t_s: f64,
+    /// Time of the last covariance step, s.
+    cov_t_s: f64,
+    /// Yaw at the last covariance step, rad.
+    yaw_cov_rad: f64,
+    /// Covariance step period, s.
+    cov_period_s: f64,
+    /// (yaw, (sin, cos)) of the last mid-step yaw.
+    sin_cos_yaw: (f64, (f64, f64)),
+    sin_cos_steps: u32,
     pdop_held: Option<f64>,
     last_fix_s: Option<f64>,
     first_t_s: f64,
@@ -204,6 +215,16 @@ impl Engine {
             sigma_up_m: 0.0,
             yaw_prev_rad: 0.0,
             raw_prev_rad: 0.0,
+            heading_t_s: f64::NEG_INFINITY,
+            cov_t_s: f64::NEG_INFINITY,
+            yaw_cov_rad: 0.0,
+            sin_cos_yaw: (0.0, (0.0, 1.0)),
+            sin_cos_steps: 0,
+            cov_period_s: if extended {
+                1.0 / cfg.engine.covariance_rate_hz
+            } else {
+                0.0
+            },
             pdop_held: None,
             last_fix_s: None,
             first_t_s: f64::NAN,
@@ -466,6 +487,8 @@ impl Engine {
         if !self.started {
             self.started = true;
             self.t_s = t;
+            self.heading_t_s = t;
+            self.cov_t_s = t;
             self.first_t_s = t;
             self.out_k = (t / self.out_period_s).ceil() as i64;
             if self.pos.initialised {
@@ -475,15 +498,17 @@ impl Engine {
         let kind = s.data.kind();
         let seen = &mut self.last_seen[kind.bit() as usize];
         *seen = seen.max(t);
+        // Only GNSS and absolute heading need the filters at their exact epoch; the speed filter
+        // keeps its own time, so IMU and odometer samples only run the output grid up to them.
+        let exact = matches!(s.data, SensorData::Gnss(_) | SensorData::Heading(_));
         if t >= self.t_s {
-            // Only GNSS and absolute heading need the filters at their exact epoch; the speed
-            // filter keeps its own time, so IMU and odometer samples only run the output grid up
-            // to them (the position steps at ~110 Hz instead of ~190 Hz).
-            let exact = matches!(s.data, SensorData::Gnss(_) | SensorData::Heading(_));
             self.advance(t, exact, out);
         } else if self.t_s - t > self.cfg.engine.history_s {
             self.rejected.too_late += 1;
             return;
+        } else if exact {
+            // A late fix is compared through the history, against filters brought to now.
+            self.sync_covariance();
         }
         match &s.data {
             SensorData::Gnss(fix) => self.on_gnss(t, fix),
@@ -510,18 +535,28 @@ impl Engine {
             if t_grid > t {
                 break;
             }
-            self.step_to(t_grid);
+            self.step_to(t_grid, false);
             let sol = self.solution(t_grid);
             self.last_solution = Some(sol);
             out.push(sol);
             self.out_k += 1;
         }
         if full_step {
-            self.step_to(t);
+            self.step_to(t, true);
         }
     }
 
     /// Speed (m/s) and its variance at time t, extrapolated from the speed filter.
+    /// Speed (m/s) at time t, extrapolated from the speed filter (mean only).
+    #[inline]
+    fn speed_mean_at(&self, t: f64) -> f64 {
+        if !self.speed_initialised {
+            return 0.0;
+        }
+        let x = self.speed.x();
+        x[0] + x[1] * (t - self.speed_t_s).max(0.0)
+    }
+
     fn speed_at(&self, t: f64) -> (f64, f64, f64, f64) {
         if !self.speed_initialised {
             return (0.0, 0.0, 1e4, 1e4);
@@ -537,9 +572,14 @@ impl Engine {
         Motion::of(self.speed.x()[1], self.cfg.odometer.accel_threshold_mps2)
     }
 
-    fn step_to(&mut self, t: f64) {
+    /// Step the means to `t` (every output); the covariances follow at the covariance rate, and
+    /// at once when `exact` (a measurement is about to be fused at `t`).
+    fn step_to(&mut self, t: f64, exact: bool) {
         let dt = t - self.t_s;
         if dt <= 0.0 || !dt.is_finite() {
+            if exact {
+                self.sync_covariance();
+            }
             return;
         }
         // Telescoping: the raw heading used at the previous step, not a re-evaluation of it
@@ -547,49 +587,24 @@ impl Engine {
         let raw_start = self.raw_prev_rad;
         let raw_end = self.raw.at(t);
         self.raw_prev_rad = raw_end;
-        let p_heading_before = self.heading.p;
-        let f_heading = if self.stationary && self.extended {
+        let hold = self.stationary && self.extended;
+        if hold {
+            // Zero-velocity hold: every raw heading change is gyro error; no bias integration.
             self.heading.hold(raw_end - raw_start);
-            Matrix2::identity()
-        } else {
-            self.heading.predict(dt)
-        };
-        self.odo_scale.predict(dt);
-        let (v_mid, _, var_v, _) = self.speed_at(self.t_s + 0.5 * dt);
-        let v = if self.stationary && self.extended {
+            self.heading_t_s = t;
+        }
+        let v = if hold {
             0.0
         } else {
-            v_mid
+            self.speed_mean_at(self.t_s + 0.5 * dt)
         };
-        let yaw_end = self.heading.heading(raw_end);
+        // ψ = ψ_raw − δψ, with δψ carried forward by the bias since the heading filter's epoch.
+        let yaw_end = raw_end - (self.heading.x[0] + self.heading.x[1] * (t - self.heading_t_s));
         if self.pos.initialised {
             if self.heading.initialised {
-                let yaw_mid = 0.5 * (self.yaw_prev_rad + yaw_end);
-                let mut p_cc = Matrix3::zeros();
-                p_cc.fixed_view_mut::<2, 2>(0, 0)
-                    .copy_from(&p_heading_before);
-                p_cc[(2, 2)] = if self.cfg.odometer.online_scale {
-                    self.odo_scale.relative_variance(self.current_motion())
-                } else {
-                    self.cfg.position.fixed_scale_sigma.powi(2)
-                };
-                let mut f_c = Matrix3::identity();
-                f_c.fixed_view_mut::<2, 2>(0, 0).copy_from(&f_heading);
-                let var_speed = if self.extended {
-                    2.0 * var_v * SPEED_ERROR_CORRELATION_S / dt
-                } else {
-                    var_v
-                };
-                let step = DrStep {
-                    dt_s: dt,
-                    speed_mps: v,
-                    yaw_rad: yaw_mid,
-                    var_speed,
-                    var_yaw: self.heading.p[(0, 0)],
-                    p_cc,
-                    f_c,
-                };
-                self.pos.predict(t, &step);
+                let (sn, cs) = self.yaw_sin_cos(0.5 * (self.yaw_prev_rad + yaw_end));
+                let d = v * dt;
+                self.pos.move_mean(t, d * cs, d * sn);
             } else {
                 // Heading unknown: the position can only be bounded by the distance driven.
                 let d = v.abs() * dt;
@@ -604,6 +619,93 @@ impl Engine {
             self.blend_offset *= ((n - step) / n).max(0.0);
         }
         self.t_s = t;
+        if exact || t - self.cov_t_s >= self.cov_period_s - 1e-9 {
+            self.covariance_step();
+        }
+    }
+
+    /// sin/cos of the mid-step yaw by rotating the previous pair (the yaw moves by a few mrad per
+    /// output step; a libm sin_cos costs more than the rest of the step). Series to δ⁵: error
+    /// < δ⁶/720 ≈ 2e-11 at the 0.05 rad limit; recomputed exactly every 256 steps and after
+    /// any larger change.
+    #[inline]
+    fn yaw_sin_cos(&mut self, yaw: f64) -> (f64, f64) {
+        let d = yaw - self.sin_cos_yaw.0;
+        self.sin_cos_yaw.0 = yaw;
+        self.sin_cos_steps += 1;
+        if d.abs() < 0.05 && self.sin_cos_steps < 256 {
+            let d2 = d * d;
+            let c = 1.0 - d2 * (0.5 - d2 / 24.0);
+            let s = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0));
+            let (s0, c0) = self.sin_cos_yaw.1;
+            self.sin_cos_yaw.1 = (s0 * c + c0 * s, c0 * c - s0 * s);
+        } else {
+            self.sin_cos_yaw.1 = yaw.sin_cos();
+            self.sin_cos_steps = 0;
+        }
+        self.sin_cos_yaw.1
+    }
+
+    /// Bring every filter's covariance (and the heading filter's state) to the engine time.
+    fn sync_covariance(&mut self) {
+        if self.cov_t_s < self.t_s {
+            self.covariance_step();
+        }
+    }
+
+    /// Propagate the covariances from `cov_t_s` to `t_s`. The cascade only needs them where a
+    /// measurement is fused and for the output σ, so extended mode does this at
+    /// `engine.covariance_rate_hz` (the position's mean moves at the output rate); paper mode at
+    /// every output step, as printed.
+    fn covariance_step(&mut self) {
+        let t = self.t_s;
+        let dt = t - self.cov_t_s;
+        if !(dt > 0.0 && dt.is_finite()) {
+            self.cov_t_s = t;
+            self.yaw_cov_rad = self.yaw_prev_rad;
+            return;
+        }
+        let hold = self.stationary && self.extended;
+        let p_heading_before = self.heading.p;
+        let f_heading = if hold {
+            self.heading_t_s = t;
+            Matrix2::identity()
+        } else {
+            let f = self.heading.predict(t - self.heading_t_s);
+            self.heading_t_s = t;
+            f
+        };
+        self.odo_scale.predict(dt);
+        if self.pos.initialised && self.heading.initialised {
+            let (_, _, var_v, _) = self.speed_at(self.cov_t_s + 0.5 * dt);
+            let mut p_cc = Matrix3::zeros();
+            p_cc.fixed_view_mut::<2, 2>(0, 0)
+                .copy_from(&p_heading_before);
+            p_cc[(2, 2)] = if self.cfg.odometer.online_scale {
+                self.odo_scale.relative_variance(self.current_motion())
+            } else {
+                self.cfg.position.fixed_scale_sigma.powi(2)
+            };
+            let mut f_c = Matrix3::identity();
+            f_c.fixed_view_mut::<2, 2>(0, 0).copy_from(&f_heading);
+            let var_speed = if self.extended {
+                2.0 * var_v * SPEED_ERROR_CORRELATION_S / dt
+            } else {
+                var_v
+            };
+            let step = DrStep {
+                dt_s: dt,
+                speed_mps: 0.0,
+                yaw_rad: 0.5 * (self.yaw_cov_rad + self.yaw_prev_rad),
+                var_speed,
+                var_yaw: self.heading.p[(0, 0)],
+                p_cc,
+                f_c,
+            };
+            self.pos.predict_covariance(&step);
+        }
+        self.cov_t_s = t;
+        self.yaw_cov_rad = self.yaw_prev_rad;
     }
 
     fn on_imu(&mut self, t: f64, imu: &crate::sample::ImuSample) {
@@ -618,11 +720,13 @@ impl Engine {
         }
         // Extended: FOG tilt compensation with the IMU attitude (the paper mounts the FOG level
         // and ignores slopes). Computed here at the IMU rate, not per FOG sample.
+        let (sin_pitch, cos_pitch) = self.pitch_rad.sin_cos();
+        let (sin_roll, cos_roll) = self.roll_rad.sin_cos();
         if self.extended {
-            self.fog_tilt_factor = 1.0 / (self.pitch_rad.cos() * self.roll_rad.cos()).max(0.5);
+            self.fog_tilt_factor = 1.0 / (cos_pitch * cos_roll).max(0.5);
         }
         let along_track = if self.cfg.imu.remove_gravity_with_pitch {
-            imu.accel_fwd_mps2 - GRAVITY_MPS2 * self.pitch_rad.sin()
+            imu.accel_fwd_mps2 - GRAVITY_MPS2 * sin_pitch
         } else {
             imu.accel_fwd_mps2
         };
@@ -639,11 +743,12 @@ impl Engine {
             self.imu_accel_sum = 0.0;
             self.imu_accel_n = 0;
         }
-        let w = vertical_rate_radps(
+        let w = vertical_rate_sc(
             imu.gyro_left_radps,
             imu.gyro_up_radps,
-            self.roll_rad,
-            self.pitch_rad,
+            sin_roll,
+            cos_roll,
+            cos_pitch,
         );
         self.imu_rate_radps = w;
         // FOG silent → the IMU gyro takes over.
@@ -708,6 +813,7 @@ impl Engine {
                     HeadingSource::Fog => self.cfg.fog.arw_rad_per_sqrt_s.powi(2),
                     _ => self.cfg.imu.gyro_arw_rad_per_sqrt_s.powi(2),
                 };
+                self.sync_covariance();
                 let (u, ikh) = self.heading.update_bias(rate, arw2 / (t - t0));
                 if matches!(u, Update::Accepted { .. }) {
                     self.pos.heading_updated(&ikh);
@@ -971,8 +1077,8 @@ impl Engine {
         let (v, a, var_v, var_a) = self.speed_at(t);
         let stationary = self.stationary && self.extended;
         let (v, a) = if stationary { (0.0, 0.0) } else { (v, a) };
-        // Always called right after `step_to(t)`, which evaluated the raw heading at t.
-        let yaw = wrap_pi(self.heading.heading(self.raw_prev_rad));
+        // Always called right after `step_to(t)`, which evaluated the heading at t.
+        let yaw = wrap_pi(self.yaw_prev_rad);
         let bias = if self.extended {
             self.heading.x[1]
         } else {

@@ -300,11 +300,23 @@ impl RawHeading {
 
 /// Yaw rate about the vertical from FLU body rates, roll φ and pitch θ.
 pub fn vertical_rate_radps(gyro_left: f64, gyro_up: f64, roll_rad: f64, pitch_rad: f64) -> f64 {
-    let c = pitch_rad.cos();
-    if c.abs() < 0.2 {
+    let (sin_roll, cos_roll) = roll_rad.sin_cos();
+    vertical_rate_sc(gyro_left, gyro_up, sin_roll, cos_roll, pitch_rad.cos())
+}
+
+/// [`vertical_rate_radps`] from sin φ, cos φ and cos θ (the caller has them already).
+#[inline]
+pub fn vertical_rate_sc(
+    gyro_left: f64,
+    gyro_up: f64,
+    sin_roll: f64,
+    cos_roll: f64,
+    cos_pitch: f64,
+) -> f64 {
+    if cos_pitch.abs() < 0.2 {
         return gyro_up;
     }
-    (gyro_left * roll_rad.sin() + gyro_up * roll_rad.cos()) / c
+    (gyro_left * sin_roll + gyro_up * cos_roll) / cos_pitch
 }
 
 #[cfg(test)]

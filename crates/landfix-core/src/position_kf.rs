@@ -82,6 +82,8 @@ pub struct PositionKf {
     pub initialised: bool,
     /// Last (Δt, φ(Δt)).
     phi_cache: (f64, f64),
+    /// Displacement of the mean since the last covariance step, m.
+    disp_m: Vector2<f64>,
 }
 
 /// Inputs of one dead-reckoning step.
@@ -124,6 +126,7 @@ impl PositionKf {
             robust_chi2: None,
             initialised: false,
             phi_cache: (f64::NAN, f64::NAN),
+            disp_m: Vector2::zeros(),
         }
     }
 
@@ -167,6 +170,7 @@ impl PositionKf {
         self.p[(3, 1)] = -corr;
         self.bias_var_m2 = corr;
         self.p_sc = Matrix4x3::zeros();
+        self.disp_m = Vector2::zeros();
         self.t_s = t_s;
         self.initialised = true;
         self.history.clear();
@@ -209,16 +213,38 @@ impl PositionKf {
         self.phi_cache.1
     }
 
-    /// Dead-reckoning prediction (eq. 10) to `t_s`.
-    ///
-    /// Written out element by element: F = diag(1, 1, φ, φ) and the sensitivity J_c has only two
-    /// non-zero rows and two non-zero columns, so the products below are ~100 flops where the
-    /// generic 4×4 / 4×3 matrix algebra took ~1000 instructions — this runs at the output rate.
+    /// Dead-reckoning prediction (eq. 10) to `t_s`: [`PositionKf::move_mean`] by V·T along ψ,
+    /// then [`PositionKf::predict_covariance`] over the same step.
     pub fn predict(&mut self, t_s: f64, step: &DrStep) {
         let (sn, cs) = step.yaw_rad.sin_cos();
         let d = step.speed_mps * step.dt_s;
-        self.s[0] += d * cs;
-        self.s[1] += d * sn;
+        self.move_mean(t_s, d * cs, d * sn);
+        self.predict_covariance(step);
+    }
+
+    /// Move the position (eq. 10's mean) by a dead-reckoned displacement, m, to time `t_s`. The
+    /// covariance follows at the next [`PositionKf::predict_covariance`], which uses the
+    /// displacement accumulated since the previous one.
+    #[inline]
+    pub fn move_mean(&mut self, t_s: f64, d_east_m: f64, d_north_m: f64) {
+        self.s[0] += d_east_m;
+        self.s[1] += d_north_m;
+        self.disp_m[0] += d_east_m;
+        self.disp_m[1] += d_north_m;
+        self.t_s = t_s;
+    }
+
+    /// Covariance over the `step.dt_s` since the last call, with the displacement Δ moved in the
+    /// meantime: J_ψ = [−Δn, Δe] (a constant heading error rotates Δ), J_s = Δ (a scale error
+    /// stretches it), J_v = [cos ψ, sin ψ]·T with `step.yaw_rad` the mean yaw.
+    ///
+    /// Written out element by element: F = diag(1, 1, φ, φ) and the sensitivity J_c has only two
+    /// non-zero rows and two non-zero columns, so the products below are ~100 flops where the
+    /// generic 4×4 / 4×3 matrix algebra took ~1000 instructions.
+    pub fn predict_covariance(&mut self, step: &DrStep) {
+        let (sn, cs) = step.yaw_rad.sin_cos();
+        let [de, dn] = [self.disp_m[0], self.disp_m[1]];
+        self.disp_m = Vector2::zeros();
         let phi = self.bias_phi(step.dt_s);
         // Gauss-Markov GNSS error: b ← φ b.
         self.s[2] *= phi;
@@ -243,7 +269,7 @@ impl PositionKf {
         if self.consider {
             // Position error sensitivity to the consider parameters [e_δψ, e_b, e_s] (rows e, n;
             // the bias acts only through δψ). ψ̂ = ψ_raw − δψ̂, so e_δψ is a heading error of −e_δψ.
-            let j = [[sn * d, 0.0, cs * d], [-cs * d, 0.0, sn * d]];
+            let j = [[dn, 0.0, de], [-de, 0.0, dn]];
             let psc = &mut self.p_sc;
             for c in 0..3 {
                 psc[(2, c)] *= phi;
@@ -286,14 +312,13 @@ impl PositionKf {
                 }
             }
         } else {
-            // Paper: white heading error through J_ψ = [−sin ψ, cos ψ]·V·T.
-            let qpsi = step.var_yaw * d * d;
-            p[(0, 0)] += sn * sn * qpsi;
-            p[(1, 1)] += cs * cs * qpsi;
-            p[(0, 1)] -= sn * cs * qpsi;
+            // Paper: white heading error through J_ψ = [−Δn, Δe] (= [−sin ψ, cos ψ]·V·T).
+            let q = step.var_yaw;
+            p[(0, 0)] += dn * dn * q;
+            p[(1, 1)] += de * de * q;
+            p[(0, 1)] -= dn * de * q;
             p[(1, 0)] = p[(0, 1)];
         }
-        self.t_s = t_s;
         self.remember();
     }
 
