@@ -107,6 +107,8 @@ pub struct Engine {
     /// (yaw, (sin, cos)) of the last mid-step yaw.
     sin_cos_yaw: (f64, (f64, f64)),
     sin_cos_steps: u32,
+    /// ∫ speed variance dt since the last covariance step, (m/s)²·s.
+    var_speed_dt_sum: f64,
     pdop_held: Option<f64>,
     last_fix_s: Option<f64>,
     first_t_s: f64,
@@ -220,6 +222,7 @@ impl Engine {
             yaw_cov_rad: 0.0,
             sin_cos_yaw: (0.0, (0.0, 1.0)),
             sin_cos_steps: 0,
+            var_speed_dt_sum: 0.0,
             cov_period_s: if extended {
                 1.0 / cfg.engine.covariance_rate_hz
             } else {
@@ -547,6 +550,20 @@ impl Engine {
     }
 
     /// Speed (m/s) and its variance at time t, extrapolated from the speed filter.
+    /// Speed variance ((m/s)²) at time t, extrapolated from the speed filter: (A P Aᵀ + Q)₀₀.
+    #[inline]
+    fn speed_var_at(&self, t: f64) -> f64 {
+        if !self.speed_initialised {
+            return 1e4;
+        }
+        let tau = (t - self.speed_t_s).max(0.0);
+        let p = self.speed.p();
+        p[(0, 0)]
+            + 2.0 * tau * p[(0, 1)]
+            + tau * tau * p[(1, 1)]
+            + self.speed.process_noise(tau)[(0, 0)]
+    }
+
     /// Speed (m/s) at time t, extrapolated from the speed filter (mean only).
     #[inline]
     fn speed_mean_at(&self, t: f64) -> f64 {
@@ -593,11 +610,11 @@ impl Engine {
             self.heading.hold(raw_end - raw_start);
             self.heading_t_s = t;
         }
-        let v = if hold {
-            0.0
-        } else {
-            self.speed_mean_at(self.t_s + 0.5 * dt)
-        };
+        let t_mid = self.t_s + 0.5 * dt;
+        let v = if hold { 0.0 } else { self.speed_mean_at(t_mid) };
+        // The speed variance swings between odometer updates (the acceleration is uncertain);
+        // the covariance step uses its average over the steps, as if it ran at every one.
+        self.var_speed_dt_sum += self.speed_var_at(t_mid) * dt;
         // ψ = ψ_raw − δψ, with δψ carried forward by the bias since the heading filter's epoch.
         let yaw_end = raw_end - (self.heading.x[0] + self.heading.x[1] * (t - self.heading_t_s));
         if self.pos.initialised {
@@ -677,7 +694,7 @@ impl Engine {
         };
         self.odo_scale.predict(dt);
         if self.pos.initialised && self.heading.initialised {
-            let (_, _, var_v, _) = self.speed_at(self.cov_t_s + 0.5 * dt);
+            let var_v = self.var_speed_dt_sum / dt;
             let mut p_cc = Matrix3::zeros();
             p_cc.fixed_view_mut::<2, 2>(0, 0)
                 .copy_from(&p_heading_before);
@@ -706,6 +723,7 @@ impl Engine {
         }
         self.cov_t_s = t;
         self.yaw_cov_rad = self.yaw_prev_rad;
+        self.var_speed_dt_sum = 0.0;
     }
 
     fn on_imu(&mut self, t: f64, imu: &crate::sample::ImuSample) {

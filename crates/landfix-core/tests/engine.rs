@@ -412,3 +412,45 @@ fn streaming_push_equals_batch_run() {
     e.finish(&mut all);
     assert_eq!(batch, all);
 }
+
+/// Propagating the covariances at 20 Hz instead of at every 100 Hz output changes neither the
+/// track nor its σ materially: the position mean moves at the output rate either way, the
+/// consider terms of a long step are exact for the displacement accumulated over it, the speed
+/// variance enters as its average over the steps, and the covariance is brought to each fix's
+/// epoch before it is fused. Measured on this drive (curves, GNSS, a 60 s outage): largest
+/// position difference 0.31 mm, largest σ ratio 1.0004. Bounds: 5 mm (1 % of the smallest σ
+/// here) and 1 %; without the averaged speed variance the σ ratio was 1.033 and this failed.
+#[test]
+fn covariance_rate_does_not_change_the_answer() {
+    let tr = truth(
+        &[
+            seg(10.0, 10.0, 0.0),
+            seg(50.0, 10.0, 0.05),
+            seg(60.0, 10.0, -0.03),
+            seg(30.0, 10.0, 0.0),
+        ],
+        0.5,
+    );
+    let input = samples(&tr, &Noise::realistic(), 3, |t| (80.0..140.0).contains(&t));
+    let mut every_output = cfg(Mode::Extended);
+    every_output.engine.covariance_rate_hz = every_output.engine.output_rate_hz;
+    let a = run(&cfg(Mode::Extended), input.iter()).unwrap();
+    let b = run(&every_output, input.iter()).unwrap();
+    assert_eq!(a.len(), b.len());
+    let (mut d_max, mut ratio_max) = (0.0f64, 1.0f64);
+    for (x, y) in valid(&a).zip(valid(&b)) {
+        assert_eq!(x.t_s, y.t_s);
+        d_max = d_max.max((x.east_m - y.east_m).hypot(x.north_m - y.north_m));
+        let (sx, sy) = (
+            x.sigma_east_m.hypot(x.sigma_north_m),
+            y.sigma_east_m.hypot(y.sigma_north_m),
+        );
+        ratio_max = ratio_max.max(sx / sy).max(sy / sx);
+    }
+    eprintln!(
+        "largest difference {:.2} mm, σ ratio {ratio_max:.4}",
+        d_max * 1e3
+    );
+    assert!(d_max < 0.005, "position differs by {:.1} mm", d_max * 1e3);
+    assert!(ratio_max < 1.01, "σ ratio {ratio_max:.4}");
+}
