@@ -123,6 +123,10 @@ pub struct SpeedConfig {
     pub accel_bias_initial_sigma_mps2: f64,
     /// Extended: random walk of the accelerometer bias, m/s²/√s.
     pub accel_bias_random_walk_mps2_per_sqrt_s: f64,
+    /// Extended: fuse GNSS ground speed (latency-compensated, gated) into the speed filter too,
+    /// and (with `odometer.online_scale`) detect wheel slip from the GNSS–odometer disagreement:
+    /// while the odometer is seen slipping, its R grows by the slip's square.
+    pub gnss_speed: bool,
 }
 
 impl Default for SpeedConfig {
@@ -141,6 +145,7 @@ impl Default for SpeedConfig {
             extended_decorrelate_r: true,
             accel_bias_initial_sigma_mps2: 0.05,
             accel_bias_random_walk_mps2_per_sqrt_s: 1e-4,
+            gnss_speed: true,
         }
     }
 }

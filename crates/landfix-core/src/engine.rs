@@ -38,6 +38,12 @@ const REACQ_DR_SIGMA_M: f64 = 0.5;
 /// Correlation time of the speed filter's error, s. Its position effect grows like a random walk
 /// with density 2·σv²·τ, not σv²·dt (which would assume a new, independent error every step).
 const SPEED_ERROR_CORRELATION_S: f64 = 1.0;
+/// Wheel-slip detection (extended): time constant of the mean GNSS − odometer speed, s; without a
+/// comparison for `SLIP_MEMORY_S` the odometer is trusted again; a slip is taken as correlated
+/// over this many odometer samples when turned into an odometer variance.
+const SLIP_TIME_CONSTANT_S: f64 = 0.5;
+const SLIP_MEMORY_S: f64 = 1.0;
+const SLIP_CORRELATED_SAMPLES: f64 = 10.0;
 
 /// A GNSS fix waiting for staged re-acquisition.
 #[derive(Debug, Clone, Copy)]
@@ -75,6 +81,8 @@ pub struct Engine {
     zupt_start: Option<(f64, f64)>,
     imu_only_since_s: Option<f64>,
     pending_speed: Option<(f64, f64, f64)>,
+    /// GNSS − odometer speed: (running mean, its noise variance, time), for slip detection.
+    odo_slip: (f64, f64, f64),
 
     raw: RawHeading,
     heading: HeadingKf,
@@ -176,6 +184,7 @@ impl Engine {
             zupt_start: None,
             imu_only_since_s: None,
             pending_speed: None,
+            odo_slip: (0.0, 0.0, f64::NEG_INFINITY),
             raw: RawHeading::new(
                 cfg.fog.static_drift_degps,
                 cfg.fog.timeout_s,
@@ -545,6 +554,9 @@ impl Engine {
 
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
         self.imu_only_since_s = None;
+        if t - self.odo_slip.2 > SLIP_MEMORY_S {
+            self.speed.odometer_slip_var = 0.0;
+        }
         let motion = self.current_motion();
         let k = if self.extended {
             self.odo_scale.coefficient(motion)
@@ -747,6 +759,24 @@ impl Engine {
                 self.pending_speed = Some((t_meas, v_along, sv));
             }
         }
+
+        // GNSS speed → speed filter (extended), at its own epoch: with the odometer's robust
+        // update this holds the speed when the wheels slip.
+        if self.extended
+            && self.cfg.speed.gnss_speed
+            && self.speed_initialised
+            && let Some(v_gnss) = fix.speed_mps
+            && v_gnss >= self.cfg.odometer.scale_min_speed_mps
+            && self.speed.x()[0] > 0.0
+        {
+            let sv = fix
+                .sigma_speed_mps
+                .unwrap_or(self.cfg.heading.course_sigma_speed_mps);
+            let v_along = v_gnss / self.pitch_rad.cos().max(0.5);
+            let lag = self.speed_t_s - t_meas;
+            self.speed
+                .update_speed_lagged(v_along, lag, sv * sv, SPEED_GATE_CHI2);
+        }
     }
 
     fn scale_update(&mut self, t_fix: f64, v_along: f64, sigma_mps: f64) {
@@ -755,6 +785,10 @@ impl Engine {
         };
         if v_raw.abs() < 0.5 {
             return;
+        }
+        if self.cfg.speed.gnss_speed {
+            let k = self.odo_scale.coefficient(self.current_motion());
+            self.track_slip(t_fix, v_along - k * v_raw, sigma_mps);
         }
         match self.odo_scale.update(
             v_raw,
@@ -766,6 +800,23 @@ impl Engine {
             Some((_, factor)) => self.pos.scale_updated(factor),
             None => self.rejected.gnss_speed += 1,
         }
+    }
+
+    /// Wheel slip: the running mean of GNSS − odometer speed `d` beyond twice its own noise is
+    /// an odometer error the calibrated R does not cover; it becomes extra odometer variance.
+    fn track_slip(&mut self, t: f64, d: f64, sigma_mps: f64) {
+        let (m, n, t0) = self.odo_slip;
+        let dt = t - t0;
+        let alpha = if dt > SLIP_MEMORY_S {
+            1.0
+        } else {
+            1.0 - (-dt.max(0.0) / SLIP_TIME_CONSTANT_S).exp()
+        };
+        let var = sigma_mps * sigma_mps + self.speed.measurement_noise(self.speed.x()[0])[(0, 0)];
+        let m = m + alpha * (d - m);
+        let n = (1.0 - alpha).powi(2) * n + alpha * alpha * var;
+        self.odo_slip = (m, n, t.max(t0));
+        self.speed.odometer_slip_var = (m * m - 4.0 * n).max(0.0) * SLIP_CORRELATED_SAMPLES;
     }
 
     fn accept_fix(&mut self, t_meas: f64, up_m: f64, fix: &GnssFix, r: &Matrix2<f64>) {

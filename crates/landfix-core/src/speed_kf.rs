@@ -31,6 +31,8 @@ pub struct SpeedKf {
     r_low: Matrix2<f64>,
     r_normal: Matrix2<f64>,
     r_high: Matrix2<f64>,
+    /// Extra variance of the odometer speed while its wheels are seen slipping, (m/s)².
+    pub odometer_slip_var: f64,
 }
 
 fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
@@ -75,6 +77,7 @@ impl SpeedKf {
             r_low: r(&cfg.r_low),
             r_normal: r(&cfg.r_normal),
             r_high: r(&cfg.r_high),
+            odometer_slip_var: 0.0,
         }
     }
 
@@ -158,7 +161,8 @@ impl SpeedKf {
 
     /// Joint update with z = [v_odometer, a_imu] (eq. 5: H = I₂ on [v, a]; the IMU also sees b).
     pub fn update_joint(&mut self, v_odo_mps: f64, a_imu_mps2: f64) {
-        let r = self.measurement_noise(v_odo_mps);
+        let mut r = self.measurement_noise(v_odo_mps);
+        r[(0, 0)] += self.odometer_slip_var;
         let h = Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 1.0);
         let z = Vector2::new(v_odo_mps, a_imu_mps2);
         let s = h * self.p3 * h.transpose() + r;
@@ -174,7 +178,22 @@ impl SpeedKf {
     /// Update with the odometer only (no IMU): H = [1, 0, 0], R = R_vv of the interval.
     pub fn update_speed(&mut self, v_mps: f64) {
         let r = self.measurement_noise(v_mps)[(0, 0)];
+        let r = r + self.odometer_slip_var;
         self.scalar_update(RowVector3::new(1.0, 0.0, 0.0), v_mps, r);
+    }
+
+    /// Extended: GNSS ground speed `v_mps` (variance `var`) measured `lag_s` before the filter's
+    /// epoch: H = [1, −lag, 0] (v then = v − a·lag). Rejected above the chi-square `gate`.
+    /// Returns whether it was fused.
+    pub fn update_speed_lagged(&mut self, v_mps: f64, lag_s: f64, var: f64, gate: f64) -> bool {
+        let h = RowVector3::new(1.0, -lag_s, 0.0);
+        let nu = v_mps - (h * self.x3)[0];
+        let s = (h * self.p3 * h.transpose())[0] + var;
+        if !(s > 0.0 && nu * nu / s <= gate) {
+            return false;
+        }
+        self.scalar_update(h, v_mps, var);
+        true
     }
 
     /// Update with the IMU acceleration only (odometer silent): H = [0, 1, 1], R = R_aa.
