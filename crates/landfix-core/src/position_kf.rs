@@ -314,6 +314,27 @@ impl PositionKf {
         }
     }
 
+    /// Scale the GNSS error state b by `k` (b = σ_c·β with β unchanged) in the state, its
+    /// covariance and every history point.
+    fn rescale_bias(&mut self, k: f64) {
+        let scale = |s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
+            for i in 2..4 {
+                s[i] *= k;
+                for j in 0..4 {
+                    p[(i, j)] *= k;
+                    p[(j, i)] *= k;
+                }
+                for c in 0..3 {
+                    psc[(i, c)] *= k;
+                }
+            }
+        };
+        scale(&mut self.s, &mut self.p, &mut self.p_sc);
+        for h in self.history.iter_mut() {
+            scale(&mut h.s, &mut h.p, &mut h.p_sc);
+        }
+    }
+
     /// State at time t (interpolated in the history; the current state when t ≥ now).
     fn past(&self, t_s: f64) -> Option<Past> {
         if t_s >= self.t_s {
@@ -369,6 +390,12 @@ impl PositionKf {
         r: &Matrix2<f64>,
         gate: Option<f64>,
     ) -> FixOutcome {
+        // The correlated error is PDOP × a unit Gauss-Markov process: when the fix's correlated
+        // variance changes (PDOP), the error state and its covariance change scale with it.
+        let corr = self.split(r).1;
+        if corr > 0.0 && self.bias_var_m2 > 0.0 && corr != self.bias_var_m2 {
+            self.rescale_bias((corr / self.bias_var_m2).sqrt());
+        }
         let Some(past) = self.past(t_meas_s) else {
             return FixOutcome::TooLate;
         };

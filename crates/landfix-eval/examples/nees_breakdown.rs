@@ -59,6 +59,10 @@ fn main() {
     {
         println!("note: {n}");
     }
+    // Experiments: `FOG_ARW=<rad/√s>` overrides the FOG angle random walk of the filter.
+    if let Some(v) = std::env::var("FOG_ARW").ok().and_then(|v| v.parse().ok()) {
+        cfg.fog.arw_rad_per_sqrt_s = v;
+    }
     let mut arrival = sim.samples.clone();
     arrival.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
     let sols = landfix_eval::run::run_engine(&cfg, Mode::Extended, &arrival).expect("run");
