@@ -37,7 +37,11 @@ const ZUPT_WINDOW_S: f64 = 1.0;
 const REACQ_DR_SIGMA_M: f64 = 0.5;
 /// Correlation time of the speed filter's error, s. Its position effect grows like a random walk
 /// with density 2·σv²·τ, not σv²·dt (which would assume a new, independent error every step).
-const SPEED_ERROR_CORRELATION_S: f64 = 1.0;
+/// τ is the filter's averaging time r/σv² (r = odometer R·period, the scalar steady state), at
+/// least this floor: the integrated speed error over 2–20 s in the garage gives 3–4.5e-4 m²/s
+/// at σv 0.031 m/s (seeds 1, 3, 8), τ ≈ 0.2 s; a fixed 1 s made the garage σ grow twice too fast,
+/// and a fixed τ is far too short when the odometer is down-weighted (slip, paper R_h).
+const SPEED_ERROR_CORRELATION_S: f64 = 0.2;
 /// Wheel-slip detection (extended): time constant of the mean GNSS − odometer speed, s; without a
 /// comparison for `SLIP_MEMORY_S` the odometer is trusted again; a slip is taken as correlated
 /// over this many odometer samples when turned into an odometer variance.
@@ -434,6 +438,16 @@ impl Engine {
         (x[0], x[1], p[(0, 0)], p[(1, 1)])
     }
 
+    /// The odometer's white-noise density R·period, (m/s)²·s (its slip variance included).
+    fn odometer_noise_density(&self, v: f64) -> f64 {
+        let h = &self.odo_history;
+        let period = match h.len() {
+            n if n >= 2 => (h[n - 1].0 - h[n - 2].0).clamp(0.0, 1.0),
+            _ => 0.0,
+        };
+        (self.speed.measurement_noise(v)[(0, 0)] + self.speed.odometer_slip_var) * period
+    }
+
     fn current_motion(&self) -> Motion {
         Motion::of(self.speed.x()[1], self.cfg.odometer.accel_threshold_mps2)
     }
@@ -477,7 +491,8 @@ impl Engine {
                 let mut f_c = Matrix3::identity();
                 f_c.fixed_view_mut::<2, 2>(0, 0).copy_from(&f_heading);
                 let var_speed = if self.extended {
-                    2.0 * var_v * SPEED_ERROR_CORRELATION_S / dt
+                    2.0 * (var_v * SPEED_ERROR_CORRELATION_S).max(self.odometer_noise_density(v))
+                        / dt
                 } else {
                     var_v
                 };

@@ -54,7 +54,11 @@ fn main() {
         .iter()
         .find(|p| p.zone != Zone::Open)
         .map_or(sim.stats.duration_s, |p| p.t_s);
-    let mut cfg = landfix_core::config::Config::default();
+    // Experiments: `CFG='[fog]\narw_rad_per_sqrt_s = 2e-5'` starts from that configuration.
+    let mut cfg = match std::env::var("CFG") {
+        Ok(t) => landfix_core::config::Config::from_toml_str(&t.replace("\\n", "\n")).expect("CFG"),
+        Err(_) => landfix_core::config::Config::default(),
+    };
     for n in landfix_eval::simulated::calibrate(&mut cfg, &sim.samples, &reference, 0.0, open_end_s)
     {
         println!("note: {n}");
@@ -151,6 +155,27 @@ fn main() {
             );
         }
     }
+    // NEES and σ at the garage's entry, middle and end (honest: NEES ~ χ²₂, mean 2 over seeds).
+    let g0 = truth.iter().find(|p| p.zone == Zone::Garage).map(|p| p.t_s);
+    let g1 = truth
+        .iter()
+        .rev()
+        .find(|p| p.zone == Zone::Garage)
+        .map(|p| p.t_s);
+    if let (Some(g0), Some(g1)) = (g0, g1) {
+        let mut line = String::from("garage NEES/err_m/sigma_m at entry, middle, end:");
+        for t in [g0 + 0.5, 0.5 * (g0 + g1), g1 - 0.5] {
+            let i = ep.partition_point(|e| e.t_s < t).min(ep.len() - 1);
+            let e = &ep[i];
+            line += &format!(
+                " {:.2}/{:.2}/{:.2}",
+                e.nees.unwrap_or(f64::NAN),
+                e.horizontal_m,
+                e.two_sigma_m / 2.0
+            );
+        }
+        println!("{line}");
+    }
     let tot: usize = acc.iter().map(|a| a.n).sum();
     let bad: usize = acc.iter().map(|a| a.n - a.inb).sum();
     println!(
@@ -223,7 +248,7 @@ fn main() {
             num(3).unwrap_or(1.0),
         );
         println!(
-            "t gnss pdop err_e err_n sig_e sig_n nees status outage_s rej_pos reset_m v dv_mps dyaw_deg sig_yaw_deg"
+            "t gnss pdop err_e err_n sig_e sig_n nees status outage_s rej_pos reset_m v dv_mps dyaw_deg sig_yaw_deg odo_k sig_v"
         );
         let mut next = t0;
         for e in &ep {
@@ -235,7 +260,7 @@ fn main() {
             let i = sols.partition_point(|s| s.t_s < e.t_s);
             let s = &sols[i];
             println!(
-                "{:8.2} {:<9} {:4.1} {:6.2} {:6.2} {:5.2} {:5.2} {:8.2} {:?} {:5.1} {} {:.2} {:5.2} {:6.3} {:7.3} {:6.3}",
+                "{:8.2} {:<9} {:4.1} {:6.2} {:6.2} {:5.2} {:5.2} {:8.2} {:?} {:5.1} {} {:.2} {:5.2} {:6.3} {:7.3} {:6.3} {:.5} {:.4}",
                 e.t_s,
                 format!("{:?}", p.gnss),
                 p.pdop,
@@ -251,9 +276,44 @@ fn main() {
                 p.speed_mps,
                 e.speed_err_mps.unwrap_or(f64::NAN),
                 e.heading_err_rad.unwrap_or(f64::NAN).to_degrees(),
-                s.sigma_yaw_rad.to_degrees()
+                s.sigma_yaw_rad.to_degrees(),
+                s.odometer_scale,
+                s.sigma_speed_mps
             );
         }
+    }
+
+    // The speed error's effect on dead reckoning: the integral of the fused speed error over
+    // windows of W s in the garage; its variance / W is the position random-walk density, which
+    // the engine models as 2·σv²·τ (σv the filter's speed σ, τ ≥ SPEED_ERROR_CORRELATION_S).
+    for w_s in [2.0, 5.0, 10.0, 20.0] {
+        let (mut sums, mut cur, mut t_start, mut var_v, mut nv) = (Vec::new(), 0.0, None, 0.0, 0);
+        for (e, s) in ep.iter().filter_map(|e| {
+            let i = sols.partition_point(|s| s.t_s < e.t_s);
+            (at(e.t_s).zone == Zone::Garage).then(|| (e, &sols[i]))
+        }) {
+            let t0 = *t_start.get_or_insert(e.t_s);
+            cur += e.speed_err_mps.unwrap_or(0.0) * 0.01;
+            var_v += s.sigma_speed_mps.powi(2);
+            nv += 1;
+            if e.t_s - t0 >= w_s {
+                sums.push(cur);
+                cur = 0.0;
+                t_start = None;
+            }
+        }
+        let n = sums.len() as f64;
+        let mean = sums.iter().sum::<f64>() / n;
+        let var = sums.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        let mean_sq = sums.iter().map(|x| x * x).sum::<f64>() / n;
+        let vv = var_v / nv as f64;
+        println!(
+            "garage speed-error drift over {w_s:4.1} s windows ({n:.0}): density var/W {:.2e} (mean² incl. {:.2e}) m²/s; engine floor 2·σv²·0.2 s = {:.2e} (σv {:.4})",
+            var / w_s,
+            mean_sq / w_s,
+            0.4 * vv,
+            vv.sqrt()
+        );
     }
 
     // Speed error breakdown.
