@@ -61,10 +61,11 @@ fn default_run(name: &str) -> &'static RunMetrics {
         .unwrap_or_else(|| panic!("no run {name}"))
 }
 
-/// The issue's targets on the default scenario and seed (extended mode). Measured (core ff943f6
-/// with the lead's working tree at 15:58): speed 0.334 × odometer (≤ 0.6), heading 0.026°
-/// (≤ 0.2°), garage outage 160.6 s / 437 m with end error 0.25 % (≤ 1 %) and no output gap
-/// (0.010 s = one 100 Hz period), NEES in band 0.949 (≥ 0.9).
+/// The issue's targets on the default scenario and seed (extended mode). Measured (branch nees,
+/// on core 1955b4d): speed 0.171 × odometer (≤ 0.6), heading 0.026° (≤ 0.2°), garage outage
+/// 160.6 s / 437 m with end error 0.27 % (≤ 1 %) and no output gap (0.010 s = one 100 Hz
+/// period), NEES in band 0.989 (≥ 0.9; seeds 2–8: 0.994, 0.930, 0.936, 0.976, 0.974, 0.989,
+/// 0.915).
 #[test]
 fn default_seed_meets_the_issue_targets() {
     let r = default_run("extended");
@@ -155,7 +156,7 @@ fn heading_rmse_with_fog_within_target() {
 
 /// The garage: ≥ 90 s without GNSS; extended-mode error at its end ≤ 1 % of the distance driven in
 /// it, and no output gap (100 Hz solutions throughout: longest gap = one period, 0.01 s).
-/// Measured (100.8 s, 275 m): 0.06 m = 0.02 %, gap 0.010 s; GPS only 152 m = 55 %.
+/// Measured (100.8 s, 275 m): 0.28 m = 0.10 %, gap 0.010 s; GPS only 152 m = 55 %.
 #[test]
 fn garage_outage_end_error_within_target_and_no_gap() {
     let g = run("extended")
@@ -190,17 +191,17 @@ fn garage_outage_end_error_within_target_and_no_gap() {
     assert!(gps.end_error_pct.unwrap() > 10.0, "{gps:?}");
 }
 
-/// The speed target on the short scenario too. Measured: extended 0.607 × (seeds 2, 3: 0.553,
-/// 0.558); its open-ground calibration stretch is 40 s instead of 111 s.
+/// The speed target on the short scenario too. Measured: extended 0.157 × (seeds 2–5: 0.161,
+/// 0.226, 0.197, 0.376); before GNSS speed and slip detection 0.607 ×, the wet stretch's wheel
+/// slip being 90 % of the fused speed error.
 #[test]
-#[ignore = "target missed on the short scenario: extended speed RMSE 0.607 × odometer (≤ 0.6)"]
 fn fused_speed_beats_odometer_by_target_ratio() {
     let r = run("extended");
     let ratio = r.speed_rmse_mps.unwrap() / r.odometer_speed_rmse_mps.unwrap();
     assert!(ratio <= 0.6, "extended: speed RMSE {ratio:.3} × odometer");
 }
 
-/// The extended mode's fused speed is at least better than the raw odometer (measured 0.61 ×;
+/// The extended mode's fused speed is at least better than the raw odometer (measured 0.16 ×;
 /// the margin to 1 is the odometer's systematic scale error, which fusion with GNSS removes).
 #[test]
 fn fused_speed_better_than_odometer() {
@@ -210,15 +211,15 @@ fn fused_speed_better_than_odometer() {
 }
 
 /// The NEES target on the short scenario too (three times the multipath). Measured: extended
-/// 0.789 (seeds 2, 3: 0.912, 0.376).
+/// 0.959 (seeds 2–5: 0.978, 0.991, 0.997, 0.977; before slip detection, PDOP-scaled GNSS error
+/// state and the speed-error correlation fix 0.794, seeds 3, 4: 0.376, 0.566).
 #[test]
-#[ignore = "target missed on the short scenario: NEES in band 0.789 (≥ 0.9)"]
 fn nees_in_band_for_90_percent_of_epochs() {
     let f = run("extended").nees_in_band_fraction.unwrap();
     assert!(f >= 0.9, "extended: NEES in band {f:.3}");
 }
 
-/// Fusion beats every single source. Measured horizontal RMSE: extended 0.73 m, GPS only
+/// Fusion beats every single source. Measured horizontal RMSE: extended 0.38 m, GPS only
 /// 7.1 m (multipath outliers pass unfiltered, no output in outages), dead reckoning 13.5 m (drift).
 #[test]
 fn fusion_beats_single_sources() {
