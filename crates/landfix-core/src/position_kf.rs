@@ -601,6 +601,34 @@ mod tests {
         }
     }
 
+    /// The correlated GNSS error is PDOP-scaled: when the fix σ doubles, so do the error
+    /// state's σ (and its share of the innovation), instead of lagging by the correlation time.
+    #[test]
+    fn correlated_error_state_follows_the_fix_sigma() {
+        let gm = GnssErrorModel {
+            correlated_fraction: 0.5,
+            correlation_time_s: 20.0,
+        };
+        let mut kf = PositionKf::new(true, 1.0, gm);
+        let r1 = Matrix2::identity();
+        kf.initialise(0.0, Vector2::zeros(), r1);
+        for k in 1..=100 {
+            let t = k as f64 * 0.05;
+            kf.predict(t, &step(0.05, 0.0, 0.0));
+            kf.update(t, &Vector2::zeros(), &r1, None);
+        }
+        let pbb_1 = kf.p[(2, 2)];
+        let r2 = r1 * 4.0;
+        kf.predict(5.05, &step(0.05, 0.0, 0.0));
+        let before = kf.p[(2, 2)];
+        kf.rescale_bias(2.0);
+        assert_abs_diff_eq!(kf.p[(2, 2)], 4.0 * before, epsilon = 1e-12);
+        kf.rescale_bias(0.5);
+        kf.update(5.05, &Vector2::zeros(), &r2, None);
+        // Rescaled (×4) before the update, which then shrinks it only a little.
+        assert!(kf.p[(2, 2)] > 3.0 * pbb_1, "{} vs {pbb_1}", kf.p[(2, 2)]);
+    }
+
     #[test]
     fn gate_rejects_and_history_too_late() {
         let mut kf = PositionKf::new(true, 0.5, WHITE);

@@ -316,6 +316,37 @@ mod tests {
         assert_relative_eq!(kf.x()[1], a_true, epsilon = 1e-4);
     }
 
+    /// A GNSS speed measured `lag` before the filter's epoch is compared with v − a·lag: exact
+    /// under constant acceleration, so it leaves a correct state alone; a wild one is gated.
+    #[test]
+    fn lagged_gnss_speed_is_latency_compensated_and_gated() {
+        let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Extended);
+        kf.set(10.0, 2.0);
+        assert!(kf.update_speed_lagged(10.0 - 2.0 * 0.15, 0.15, 0.01, 10.83));
+        assert_relative_eq!(kf.x()[0], 10.0, epsilon = 1e-12);
+        assert_relative_eq!(kf.x()[1], 2.0, epsilon = 1e-12);
+        let p_before = kf.p();
+        assert!(!kf.update_speed_lagged(20.0, 0.15, 0.01, 10.83));
+        assert_eq!(kf.p(), p_before);
+    }
+
+    /// Slip variance makes the odometer count less: a reading 0.5 m/s off moves the speed less.
+    #[test]
+    fn odometer_slip_variance_down_weights_the_odometer() {
+        let step = |slip_var: f64| {
+            let mut kf = SpeedKf::new(&SpeedConfig::default(), Mode::Extended);
+            for _ in 0..50 {
+                kf.predict(0.1);
+                kf.update_joint(6.0, 0.0);
+            }
+            kf.odometer_slip_var = slip_var;
+            kf.predict(0.1);
+            kf.update_joint(6.5, 0.0);
+            kf.x()[0] - 6.0
+        };
+        assert!(step(0.25) < 0.2 * step(0.0), "{} {}", step(0.25), step(0.0));
+    }
+
     /// Oracle: adskalman with the same A, Q, H, R gives the same x and P (eqs. 2, 5 are linear).
     #[test]
     fn matches_adskalman() {
