@@ -37,7 +37,17 @@ const ZUPT_WINDOW_S: f64 = 1.0;
 const REACQ_DR_SIGMA_M: f64 = 0.5;
 /// Correlation time of the speed filter's error, s. Its position effect grows like a random walk
 /// with density 2·σv²·τ, not σv²·dt (which would assume a new, independent error every step).
-const SPEED_ERROR_CORRELATION_S: f64 = 1.0;
+/// τ is the filter's averaging time r/σv² (r = odometer R·period, the scalar steady state), at
+/// least this floor: the integrated speed error over 2–20 s in the garage gives 3–4.5e-4 m²/s
+/// at σv 0.031 m/s (seeds 1, 3, 8), τ ≈ 0.2 s; a fixed 1 s made the garage σ grow twice too fast,
+/// and a fixed τ is far too short when the odometer is down-weighted (slip, paper R_h).
+const SPEED_ERROR_CORRELATION_S: f64 = 0.2;
+/// Wheel-slip detection (extended): time constant of the mean GNSS − odometer speed, s; without a
+/// comparison for `SLIP_MEMORY_S` the odometer is trusted again; a slip is taken as correlated
+/// over this many odometer samples when turned into an odometer variance.
+const SLIP_TIME_CONSTANT_S: f64 = 0.5;
+const SLIP_MEMORY_S: f64 = 1.0;
+const SLIP_CORRELATED_SAMPLES: f64 = 10.0;
 
 /// A GNSS fix waiting for staged re-acquisition.
 #[derive(Debug, Clone, Copy)]
@@ -75,6 +85,8 @@ pub struct Engine {
     zupt_start: Option<(f64, f64)>,
     imu_only_since_s: Option<f64>,
     pending_speed: Option<(f64, f64, f64)>,
+    /// GNSS − odometer speed: (running mean, its noise variance, time), for slip detection.
+    odo_slip: (f64, f64, f64),
 
     raw: RawHeading,
     heading: HeadingKf,
@@ -107,7 +119,7 @@ pub struct Engine {
     /// (yaw, (sin, cos)) of the last mid-step yaw.
     sin_cos_yaw: (f64, (f64, f64)),
     sin_cos_steps: u32,
-    /// ∫ speed variance dt since the last covariance step, (m/s)²·s.
+    /// Σ speed-error density·dt since the last covariance step (see `step_to`).
     var_speed_dt_sum: f64,
     pdop_held: Option<f64>,
     last_fix_s: Option<f64>,
@@ -198,6 +210,7 @@ impl Engine {
             zupt_start: None,
             imu_only_since_s: None,
             pending_speed: None,
+            odo_slip: (0.0, 0.0, f64::NEG_INFINITY),
             raw: RawHeading::new(
                 cfg.fog.static_drift_degps,
                 cfg.fog.timeout_s,
@@ -585,6 +598,16 @@ impl Engine {
         (x[0], x[1], p[(0, 0)], p[(1, 1)])
     }
 
+    /// The odometer's white-noise density R·period, (m/s)²·s (its slip variance included).
+    fn odometer_noise_density(&self, v: f64) -> f64 {
+        let h = &self.odo_history;
+        let period = match h.len() {
+            n if n >= 2 => (h[n - 1].0 - h[n - 2].0).clamp(0.0, 1.0),
+            _ => 0.0,
+        };
+        (self.speed.measurement_noise(v)[(0, 0)] + self.speed.odometer_slip_var) * period
+    }
+
     fn current_motion(&self) -> Motion {
         Motion::of(self.speed.x()[1], self.cfg.odometer.accel_threshold_mps2)
     }
@@ -612,9 +635,17 @@ impl Engine {
         }
         let t_mid = self.t_s + 0.5 * dt;
         let v = if hold { 0.0 } else { self.speed_mean_at(t_mid) };
-        // The speed variance swings between odometer updates (the acceleration is uncertain);
-        // the covariance step uses its average over the steps, as if it ran at every one.
-        self.var_speed_dt_sum += self.speed_var_at(t_mid) * dt;
+        // The speed variance swings between odometer updates (the acceleration is uncertain):
+        // the covariance step uses the white-equivalent density summed over the output steps it
+        // spans, as if it ran at every one. Extended: the speed error is correlated over
+        // SPEED_ERROR_CORRELATION_S, or over one odometer period where the odometer is trusted
+        // less than that (its noise density); paper: white at the step.
+        let var_v = self.speed_var_at(t_mid);
+        self.var_speed_dt_sum += if self.extended {
+            (var_v * SPEED_ERROR_CORRELATION_S).max(self.odometer_noise_density(v)) * dt
+        } else {
+            var_v * dt
+        };
         // ψ = ψ_raw − δψ, with δψ carried forward by the bias since the heading filter's epoch.
         let yaw_end = raw_end - (self.heading.x[0] + self.heading.x[1] * (t - self.heading_t_s));
         if self.pos.initialised {
@@ -694,7 +725,6 @@ impl Engine {
         };
         self.odo_scale.predict(dt);
         if self.pos.initialised && self.heading.initialised {
-            let var_v = self.var_speed_dt_sum / dt;
             let mut p_cc = Matrix3::zeros();
             p_cc.fixed_view_mut::<2, 2>(0, 0)
                 .copy_from(&p_heading_before);
@@ -705,10 +735,12 @@ impl Engine {
             };
             let mut f_c = Matrix3::identity();
             f_c.fixed_view_mut::<2, 2>(0, 0).copy_from(&f_heading);
+            // Q = J_v J_vᵀ·var_speed with J_v ∝ T: extended 2·Σ density·dt / T², paper the
+            // variance itself (one output step per covariance step).
             let var_speed = if self.extended {
-                2.0 * var_v * SPEED_ERROR_CORRELATION_S / dt
+                2.0 * self.var_speed_dt_sum / (dt * dt)
             } else {
-                var_v
+                self.var_speed_dt_sum / dt
             };
             let step = DrStep {
                 dt_s: dt,
@@ -776,6 +808,9 @@ impl Engine {
 
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
         self.imu_only_since_s = None;
+        if t - self.odo_slip.2 > SLIP_MEMORY_S {
+            self.speed.odometer_slip_var = 0.0;
+        }
         let motion = self.current_motion();
         let k = if self.extended {
             self.odo_scale.coefficient(motion)
@@ -979,6 +1014,24 @@ impl Engine {
                 self.pending_speed = Some((t_meas, v_along, sv));
             }
         }
+
+        // GNSS speed → speed filter (extended), at its own epoch: with the odometer's robust
+        // update this holds the speed when the wheels slip.
+        if self.extended
+            && self.cfg.speed.gnss_speed
+            && self.speed_initialised
+            && let Some(v_gnss) = fix.speed_mps
+            && v_gnss >= self.cfg.odometer.scale_min_speed_mps
+            && self.speed.x()[0] > 0.0
+        {
+            let sv = fix
+                .sigma_speed_mps
+                .unwrap_or(self.cfg.heading.course_sigma_speed_mps);
+            let v_along = v_gnss / self.pitch_rad.cos().max(0.5);
+            let lag = self.speed_t_s - t_meas;
+            self.speed
+                .update_speed_lagged(v_along, lag, sv * sv, SPEED_GATE_CHI2);
+        }
     }
 
     fn scale_update(&mut self, t_fix: f64, v_along: f64, sigma_mps: f64) {
@@ -987,6 +1040,10 @@ impl Engine {
         };
         if v_raw.abs() < 0.5 {
             return;
+        }
+        if self.cfg.speed.gnss_speed {
+            let k = self.odo_scale.coefficient(self.current_motion());
+            self.track_slip(t_fix, v_along - k * v_raw, sigma_mps);
         }
         match self.odo_scale.update(
             v_raw,
@@ -998,6 +1055,23 @@ impl Engine {
             Some((_, factor)) => self.pos.scale_updated(factor),
             None => self.rejected.gnss_speed += 1,
         }
+    }
+
+    /// Wheel slip: the running mean of GNSS − odometer speed `d` beyond twice its own noise is
+    /// an odometer error the calibrated R does not cover; it becomes extra odometer variance.
+    fn track_slip(&mut self, t: f64, d: f64, sigma_mps: f64) {
+        let (m, n, t0) = self.odo_slip;
+        let dt = t - t0;
+        let alpha = if dt > SLIP_MEMORY_S {
+            1.0
+        } else {
+            1.0 - (-dt.max(0.0) / SLIP_TIME_CONSTANT_S).exp()
+        };
+        let var = sigma_mps * sigma_mps + self.speed.measurement_noise(self.speed.x()[0])[(0, 0)];
+        let m = m + alpha * (d - m);
+        let n = (1.0 - alpha).powi(2) * n + alpha * alpha * var;
+        self.odo_slip = (m, n, t.max(t0));
+        self.speed.odometer_slip_var = (m * m - 4.0 * n).max(0.0) * SLIP_CORRELATED_SAMPLES;
     }
 
     fn accept_fix(&mut self, t_meas: f64, up_m: f64, fix: &GnssFix, r: &Matrix2<f64>) {

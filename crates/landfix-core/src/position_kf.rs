@@ -345,6 +345,27 @@ impl PositionKf {
         }
     }
 
+    /// Scale the GNSS error state b by `k` (b = σ_c·β with β unchanged) in the state, its
+    /// covariance and every history point.
+    fn rescale_bias(&mut self, k: f64) {
+        let scale = |s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
+            for i in 2..4 {
+                s[i] *= k;
+                for j in 0..4 {
+                    p[(i, j)] *= k;
+                    p[(j, i)] *= k;
+                }
+                for c in 0..3 {
+                    psc[(i, c)] *= k;
+                }
+            }
+        };
+        scale(&mut self.s, &mut self.p, &mut self.p_sc);
+        for h in self.history.iter_mut() {
+            scale(&mut h.s, &mut h.p, &mut h.p_sc);
+        }
+    }
+
     /// State at time t (interpolated in the history; the current state when t ≥ now).
     fn past(&self, t_s: f64) -> Option<Past> {
         if t_s >= self.t_s {
@@ -400,6 +421,12 @@ impl PositionKf {
         r: &Matrix2<f64>,
         gate: Option<f64>,
     ) -> FixOutcome {
+        // The correlated error is PDOP × a unit Gauss-Markov process: when the fix's correlated
+        // variance changes (PDOP), the error state and its covariance change scale with it.
+        let corr = self.split(r).1;
+        if corr > 0.0 && self.bias_var_m2 > 0.0 && corr != self.bias_var_m2 {
+            self.rescale_bias((corr / self.bias_var_m2).sqrt());
+        }
         let Some(past) = self.past(t_meas_s) else {
             return FixOutcome::TooLate;
         };
@@ -662,6 +689,34 @@ mod tests {
             assert_abs_diff_eq!(kf.position(), *est.state(), epsilon = 1e-9);
             assert_abs_diff_eq!(kf.position_cov(), *est.covariance(), epsilon = 1e-9);
         }
+    }
+
+    /// The correlated GNSS error is PDOP-scaled: when the fix σ doubles, so do the error
+    /// state's σ (and its share of the innovation), instead of lagging by the correlation time.
+    #[test]
+    fn correlated_error_state_follows_the_fix_sigma() {
+        let gm = GnssErrorModel {
+            correlated_fraction: 0.5,
+            correlation_time_s: 20.0,
+        };
+        let mut kf = PositionKf::new(true, 1.0, gm);
+        let r1 = Matrix2::identity();
+        kf.initialise(0.0, Vector2::zeros(), r1);
+        for k in 1..=100 {
+            let t = k as f64 * 0.05;
+            kf.predict(t, &step(0.05, 0.0, 0.0));
+            kf.update(t, &Vector2::zeros(), &r1, None);
+        }
+        let pbb_1 = kf.p[(2, 2)];
+        let r2 = r1 * 4.0;
+        kf.predict(5.05, &step(0.05, 0.0, 0.0));
+        let before = kf.p[(2, 2)];
+        kf.rescale_bias(2.0);
+        assert_abs_diff_eq!(kf.p[(2, 2)], 4.0 * before, epsilon = 1e-12);
+        kf.rescale_bias(0.5);
+        kf.update(5.05, &Vector2::zeros(), &r2, None);
+        // Rescaled (×4) before the update, which then shrinks it only a little.
+        assert!(kf.p[(2, 2)] > 3.0 * pbb_1, "{} vs {pbb_1}", kf.p[(2, 2)]);
     }
 
     #[test]

@@ -416,9 +416,9 @@ fn streaming_push_equals_batch_run() {
 /// Propagating the covariances at 20 Hz instead of at every 100 Hz output changes neither the
 /// track nor its σ materially: the position mean moves at the output rate either way, the
 /// consider terms of a long step are exact for the displacement accumulated over it, the speed
-/// variance enters as its average over the steps, and the covariance is brought to each fix's
+/// error density is summed over the output steps, and the covariance is brought to each fix's
 /// epoch before it is fused. Measured on this drive (curves, GNSS, a 60 s outage): largest
-/// position difference 0.31 mm, largest σ ratio 1.0004. Bounds: 5 mm (1 % of the smallest σ
+/// position difference 0.24 mm, largest σ ratio 1.0008. Bounds: 5 mm (1 % of the smallest σ
 /// here) and 1 %; without the averaged speed variance the σ ratio was 1.033 and this failed.
 #[test]
 fn covariance_rate_does_not_change_the_answer() {
