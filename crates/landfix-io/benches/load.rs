@@ -4,8 +4,9 @@
 //!
 //! `cargo build --release -p landfix && cargo bench -p landfix-io --bench load [-- FOG_BATCH_S]`
 //! (FOG read batching, default 0.005 s; 0 = one read per record)
-//! The daemon is `$LANDFIX_BIN run …` when set (an absolute path, e.g. `$PWD/target/release/landfix`: the bench runs in the crate directory), else this bench
-//! binary re-run in child mode, which makes the same `landfix_io::runtime::run` call.
+//! The daemon is `$LANDFIX_BIN run …` when set (an absolute path such as
+//! `$PWD/target/release/landfix`: the bench runs in the crate directory), else this bench binary
+//! re-run in child mode, which makes the same `landfix_io::runtime::run` call.
 //!
 //! CPU = Δ(utime + stime) of the daemon process from /proc/PID/stat over the steady part of the
 //! drive, as a percentage of one core; memory = VmRSS and VmHWM (peak) from /proc/PID/status.
