@@ -1,10 +1,11 @@
 //! CPU time of the calling thread, for the "CPU seconds per hour of data" figure.
 //!
-//! On Linux this reads the first field of `/proc/thread-self/schedstat` (nanoseconds this thread
-//! has run on a CPU), or else `utime + stime` of `/proc/thread-self/stat` (clock ticks, normally
-//! 10 ms), so it counts only this thread's work and not the other processes sharing the machine;
-//! elsewhere it falls back to wall-clock time. Either way, CPU timings are the only non-deterministic numbers
-//! of a report.
+//! The thread CPU clock (`CLOCK_THREAD_CPUTIME_ID`, nanoseconds, via the `cpu-time` crate);
+//! failing that on Linux the first field of `/proc/thread-self/schedstat` (zero when the kernel
+//! keeps no schedstats, as on this build machine), or else `utime + stime` of
+//! `/proc/thread-self/stat` (clock ticks of 10 ms — too coarse for a 30 ms run). It counts only
+//! this thread's work, not the other processes sharing the machine; elsewhere it falls back to
+//! wall-clock time. Either way, CPU timings are the only non-deterministic numbers of a report.
 
 use std::time::Instant;
 
@@ -13,7 +14,12 @@ const CLK_TCK: f64 = 100.0;
 
 /// This thread's CPU time, s, if the platform tells.
 pub fn thread_cpu_s() -> Option<f64> {
-    schedstat_s().or_else(stat_s)
+    cpu_time::ThreadTime::try_now()
+        .ok()
+        .map(|t| t.as_duration().as_secs_f64())
+        .filter(|&s| s > 0.0)
+        .or_else(schedstat_s)
+        .or_else(stat_s)
 }
 
 fn schedstat_s() -> Option<f64> {
