@@ -92,10 +92,12 @@ pub struct Engine {
     heading: HeadingKf,
     heading_rejects: u32,
     fog_seen: bool,
-    /// FOG samples (t_meas_s, angle_rad) not yet integrated: the 1 kHz stream is integrated in
-    /// batches of about ten, just before anything reads the raw heading, so that the per-sample
-    /// path is a few checks and a copy.
-    fog_pending: Vec<(f64, f64)>,
+    /// The newest FOG sample (t_meas_s, angle_rad) not yet integrated. The FOG reports an
+    /// integrated angle, so the samples in between carry nothing the newest does not: the raw
+    /// heading (unwrap, drift, tilt) is advanced only when something reads it (release of a
+    /// buffered sample, an output step, the end of the log) or every FOG_MAX_UNPROCESSED_S,
+    /// and the per-sample path is a few checks and a copy.
+    fog_latest: Option<(f64, f64)>,
     /// Clock − reorder window at which the next FOG sample must release samples or emit output.
     fog_next_work_s: f64,
     gyro_model: HeadingSource,
@@ -133,8 +135,9 @@ pub struct Engine {
     last_solution: Option<Solution>,
 }
 
-/// Most FOG samples held before integrating them (a 1 kHz stream flushes every ~10 anyway).
-const FOG_BATCH_MAX: usize = 64;
+/// Longest FOG span integrated in one step, s: the wrap-around of the integrated angle is then
+/// unambiguous for any vehicle (π in 20 ms is 157 rad/s).
+const FOG_MAX_UNPROCESSED_S: f64 = 0.02;
 
 impl Engine {
     /// Build an engine; the configuration is validated first.
@@ -219,7 +222,7 @@ impl Engine {
             heading,
             heading_rejects: 0,
             fog_seen: false,
-            fog_pending: Vec::with_capacity(FOG_BATCH_MAX),
+            fog_latest: None,
             fog_next_work_s: f64::NEG_INFINITY,
             gyro_model: HeadingSource::None,
             fog_tilt_factor: 1.0,
@@ -333,13 +336,16 @@ impl Engine {
             && t_arrival_s.is_finite()
             && angle_rad.abs() <= crate::sample::MAX_ANGLE_RAD
             && t_meas_s <= t_arrival_s + MAX_FUTURE_S;
-        if ok
-            && self.fog_seen
-            && self.raw.source == HeadingSource::Fog
-            && self.fog_pending.len() < FOG_BATCH_MAX
-        {
+        if ok && self.fog_seen && self.raw.source == HeadingSource::Fog {
             self.clock_s = self.clock_s.max(t_arrival_s);
-            self.fog_pending.push((t_meas_s, angle_rad));
+            match self.fog_latest {
+                // A repeated or older stamp is ignored, as `RawHeading::on_fog` does.
+                Some((t0, _)) if t_meas_s <= t0 => {}
+                _ => self.fog_latest = Some((t_meas_s, angle_rad)),
+            }
+            if t_meas_s - self.raw.t_s >= FOG_MAX_UNPROCESSED_S {
+                self.flush_fog();
+            }
             if self.clock_s - self.cfg.engine.reorder_window_s >= self.fog_next_work_s {
                 self.fog_work(out);
             }
@@ -408,31 +414,20 @@ impl Engine {
         self.fog_next_work_s = next_release.min(next_grid);
     }
 
-    /// Integrate the pending FOG samples. Called before anything reads the raw heading (release
-    /// of a buffered sample, an output step, the end of the log).
+    /// Advance the raw heading to the newest FOG sample. Called before anything reads the raw
+    /// heading (release of a buffered sample, an output step, the end of the log).
     fn flush_fog(&mut self) {
-        if self.fog_pending.is_empty() {
+        let Some((t, a)) = self.fog_latest.take() else {
             return;
-        }
-        let pending = std::mem::take(&mut self.fog_pending);
+        };
         let tilt = self.fog_tilt_factor;
-        let mut t_last = self.last_seen[SensorKind::Fog.bit() as usize];
-        let mut i = 0;
-        while i < pending.len() {
-            i += self.raw.on_fog_batch(&pending[i..], tilt);
-            if let Some(&(t, a)) = pending.get(i) {
-                // A wrap, a repeated time stamp or a change of gyro: the general path.
-                self.raw.on_fog(t, a, tilt);
-                self.check_gyro_source();
-                i += 1;
-            }
+        if !self.raw.on_fog_fast(t, a, tilt) {
+            // A wrap, a repeated time stamp or a change of gyro: the general path.
+            self.raw.on_fog(t, a, tilt);
+            self.check_gyro_source();
         }
-        for &(t, _) in &pending {
-            t_last = t_last.max(t);
-        }
-        self.last_seen[SensorKind::Fog.bit() as usize] = t_last;
-        self.fog_pending = pending;
-        self.fog_pending.clear();
+        let seen = &mut self.last_seen[SensorKind::Fog.bit() as usize];
+        *seen = seen.max(t);
     }
 
     fn on_fog(&mut self, t: f64, angle_rad: f64) {

@@ -132,47 +132,6 @@ impl RawHeading {
         true
     }
 
-    /// Integrate a run of FOG samples `(t_s, angle_rad)` that all take the fast path (see
-    /// [`RawHeading::on_fog_fast`]) in one tight loop; returns how many were consumed (it stops
-    /// at the first one that needs [`RawHeading::on_fog`]).
-    pub fn on_fog_batch(&mut self, batch: &[(f64, f64)], tilt_factor: f64) -> usize {
-        if self.source != HeadingSource::Fog {
-            return 0;
-        }
-        let Some((mut t0, mut a0)) = self.last_fog else {
-            return 0;
-        };
-        let drift = self.fog_drift_radps;
-        let mut raw = self.raw_rad;
-        let mut next_history_s = self
-            .history
-            .back()
-            .map_or(f64::NEG_INFINITY, |&(t, _)| t + HISTORY_SPACING_S);
-        let mut n = 0;
-        for &(t, a) in batch {
-            let d = a - a0;
-            if !(t > t0 && d.abs() <= std::f64::consts::PI) {
-                break;
-            }
-            raw += (d - drift * (t - t0)) * tilt_factor;
-            t0 = t;
-            a0 = a;
-            n += 1;
-            if t >= next_history_s {
-                self.raw_rad = raw;
-                self.t_s = t;
-                self.remember();
-                next_history_s = t + HISTORY_SPACING_S;
-            }
-        }
-        if n > 0 {
-            self.raw_rad = raw;
-            self.t_s = t0;
-            self.last_fog = Some((t0, a0));
-        }
-        n
-    }
-
     /// A FOG integrated angle. `tilt_factor` = 1 / (cos θ · cos φ): the FOG is fixed to the body,
     /// so on a slope or in a bank it sees only cos θ·cos φ of the yaw rate (0.1° lost per 90°
     /// turn on a 5 % ramp). The caller sees a change of gyro in [`RawHeading::source`].
