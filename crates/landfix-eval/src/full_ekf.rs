@@ -123,6 +123,8 @@ pub struct FullEkf {
     fog_unwrapped: f64,
     /// Unwrapped FOG angle at the last prediction.
     fog_at_state: f64,
+    /// Time of the last unwrapped FOG sample, s.
+    fog_unwrap_t_s: f64,
     next_out_s: f64,
     hist: VecDeque<(f64, f64, f64, f64)>,
     last_fix_s: f64,
@@ -153,6 +155,7 @@ impl FullEkf {
             fog_prev: None,
             fog_unwrapped: 0.0,
             fog_at_state: 0.0,
+            fog_unwrap_t_s: f64::NEG_INFINITY,
             next_out_s: f64::NAN,
             hist: VecDeque::new(),
             last_fix_s: f64::NEG_INFINITY,
@@ -168,12 +171,19 @@ impl FullEkf {
 
     /// Push one sample (in arrival order); appends the solutions that became due.
     pub fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        // The 1 kHz gyro path first, with its own checks (as the cascade's engine does).
+        if let SensorData::Fog(f) = s.data {
+            if !(s.t_meas_s.is_finite() && s.t_arrival_s.is_finite() && f.angle_rad.is_finite()) {
+                self.rejected.non_finite += 1;
+                return;
+            }
+            return self.fog(s.t_meas_s, f.angle_rad, out);
+        }
         if !s.is_finite() {
             self.rejected.non_finite += 1;
             return;
         }
         match s.data {
-            SensorData::Fog(f) => self.fog(s.t_meas_s, f.angle_rad, out),
             SensorData::Imu(i) => {
                 if let Some(p) = i.pitch_rad {
                     self.pitch_rad = p;
@@ -198,6 +208,13 @@ impl FullEkf {
     }
 
     fn fog(&mut self, t: f64, angle_rad: f64, out: &mut Vec<Solution>) {
+        // The FOG reports an integrated angle: samples between prediction steps carry nothing
+        // the next one does not, so they are skipped (unwrapping at least every 20 ms keeps the
+        // wrap-around unambiguous) — the same treatment as the cascade's engine.
+        if self.datum.is_some() && t + 1e-9 < self.next_out_s && t - self.fog_unwrap_t_s < 0.02 {
+            return;
+        }
+        self.fog_unwrap_t_s = t;
         if let Some(p) = self.fog_prev {
             self.fog_unwrapped += wrap_pi(angle_rad - p);
         }
