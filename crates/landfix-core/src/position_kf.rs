@@ -91,9 +91,10 @@ pub struct PositionKf {
 pub struct DrStep {
     /// Step length, s.
     pub dt_s: f64,
-    /// Speed over the step, m/s.
+    /// Speed over the step, m/s (used by `predict`; `predict_covariance` uses the displacement
+    /// accumulated by `move_mean`).
     pub speed_mps: f64,
-    /// Mid-step ENU yaw, rad.
+    /// Mid-step ENU yaw, rad: direction of the move (`predict`) and of the white speed error J_v.
     pub yaw_rad: f64,
     /// Speed variance (white part), (m/s)².
     pub var_speed: f64,
