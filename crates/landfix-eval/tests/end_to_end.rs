@@ -61,8 +61,8 @@ fn default_run(name: &str) -> &'static RunMetrics {
         .unwrap_or_else(|| panic!("no run {name}"))
 }
 
-/// The targets on the default scenario and seed (extended mode). Measured (branch nees,
-/// on core 1955b4d): speed 0.171 × odometer (≤ 0.6), heading 0.026° (≤ 0.2°), garage outage
+/// The targets on the default scenario and seed (extended mode). Measured (main after
+/// the nees merge and the engine-cost work, second session of 2026-12-13): speed 0.171 × odometer (≤ 0.6), heading 0.026° (≤ 0.2°), garage outage
 /// 160.6 s / 437 m with end error 0.27 % (≤ 1 %) and no output gap (0.010 s = one 100 Hz
 /// period), NEES in band 0.989 (≥ 0.9; seeds 2–8: 0.994, 0.930, 0.936, 0.976, 0.974, 0.989,
 /// 0.915).
