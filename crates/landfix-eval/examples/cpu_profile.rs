@@ -1,5 +1,7 @@
-//! Run one estimator over the first 120 s of the short scenario, many times, for a profiler
-//! (`valgrind --tool=callgrind target/release/examples/cpu_profile extended`).
+//! Run one estimator over the first 120 s of the short scenario (or the whole default scenario),
+//! many times, for a profiler or a quick timing:
+//! `cpu_profile {extended|paper|ekf} [REPS] [short|default]`, e.g.
+//! `valgrind --tool=callgrind --toggle-collect='cpu_profile::run_*' target/release/examples/cpu_profile extended`.
 use landfix_core::config::{Config, Mode};
 use landfix_eval::full_ekf::{self, FullEkfConfig};
 
@@ -9,13 +11,20 @@ fn main() {
         .nth(2)
         .and_then(|s| s.parse().ok())
         .unwrap_or(1);
-    let sim = landfix_sim::simulate(&landfix_sim::Scenario::short_scenario(), 1).expect("simulate");
-    let samples: Vec<_> = sim
+    let whole_default = std::env::args().nth(3).is_some_and(|s| s == "default");
+    let scenario = if whole_default {
+        landfix_sim::Scenario::default_scenario()
+    } else {
+        landfix_sim::Scenario::short_scenario()
+    };
+    let sim = landfix_sim::simulate(&scenario, 1).expect("simulate");
+    let mut samples: Vec<_> = sim
         .samples
         .iter()
         .copied()
-        .filter(|s| s.t_arrival_s < 120.0)
+        .filter(|s| whole_default || s.t_arrival_s < 120.0)
         .collect();
+    samples.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
     let t0 = std::time::Instant::now();
     let mut n = 0;
     for _ in 0..reps {
