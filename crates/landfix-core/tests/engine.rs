@@ -86,11 +86,9 @@ fn output_grid_is_fixed_rate_and_never_stops_in_an_outage() {
     );
 }
 
-/// A 60 s outage on a curving road with a realistic FOG: the extended filter's dead reckoning ends
-/// within 1 % of the distance driven, and its σ covers the error.
-#[test]
-fn outage_drift_and_honest_sigma() {
-    let tr = truth(
+/// 150 s at 10 m/s on a curving road (left, then right), starting at yaw 0.5 rad.
+fn curving_road() -> Vec<Truth> {
+    truth(
         &[
             seg(10.0, 10.0, 0.0),
             seg(50.0, 10.0, 0.05),
@@ -98,7 +96,14 @@ fn outage_drift_and_honest_sigma() {
             seg(30.0, 10.0, 0.0),
         ],
         0.5,
-    );
+    )
+}
+
+/// A 60 s outage on a curving road with a realistic FOG: the extended filter's dead reckoning ends
+/// within 1 % of the distance driven, and its σ covers the error.
+#[test]
+fn outage_drift_and_honest_sigma() {
+    let tr = curving_road();
     let (t0, t1) = (80.0, 140.0);
     let sols = run(
         &cfg(Mode::Extended),
@@ -422,15 +427,7 @@ fn streaming_push_equals_batch_run() {
 /// here) and 1 %; without the averaged speed variance the σ ratio was 1.033 and this failed.
 #[test]
 fn covariance_rate_does_not_change_the_answer() {
-    let tr = truth(
-        &[
-            seg(10.0, 10.0, 0.0),
-            seg(50.0, 10.0, 0.05),
-            seg(60.0, 10.0, -0.03),
-            seg(30.0, 10.0, 0.0),
-        ],
-        0.5,
-    );
+    let tr = curving_road();
     let input = samples(&tr, &Noise::realistic(), 3, |t| (80.0..140.0).contains(&t));
     let mut every_output = cfg(Mode::Extended);
     every_output.engine.covariance_rate_hz = every_output.engine.output_rate_hz;
