@@ -27,6 +27,7 @@
 pub mod baselines;
 pub mod calibration;
 pub mod cpu;
+mod csv_header;
 pub mod full_ekf;
 pub mod metrics;
 pub mod outage;

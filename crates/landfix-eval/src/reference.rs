@@ -19,6 +19,7 @@
 use landfix_core::geodesy::{Datum, wrap_pi};
 
 use crate::EvalError;
+use crate::csv_header::Csv;
 
 /// One reference epoch.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -239,38 +240,18 @@ impl Reference {
 
     /// Parse the CSV form (see the module docs). Columns are found by header name.
     pub fn from_csv_str(text: &str) -> Result<Self, EvalError> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        let (_, header) = lines
-            .next()
-            .ok_or_else(|| EvalError::Reference("empty reference CSV".into()))?;
-        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-        let find = |name: &str| cols.iter().position(|c| *c == name);
-        let need = |name: &str| {
-            find(name)
-                .ok_or_else(|| EvalError::Reference(format!("reference CSV lacks column `{name}`")))
-        };
+        let err = |e: String| EvalError::Reference(format!("reference CSV: {e}"));
+        let csv = Csv::parse(text).ok_or_else(|| err("empty".into()))?;
         let (it, ila, ilo, ih) = (
-            need("t_s")?,
-            need("lat_deg")?,
-            need("lon_deg")?,
-            need("height_m")?,
+            csv.need("t_s").map_err(err)?,
+            csv.need("lat_deg").map_err(err)?,
+            csv.need("lon_deg").map_err(err)?,
+            csv.need("height_m").map_err(err)?,
         );
-        let (iy, isp) = (find("yaw_rad"), find("speed_mps"));
-        let mut points = Vec::new();
-        for (lineno, line) in lines {
-            let f: Vec<&str> = line.split(',').map(str::trim).collect();
-            let num = |i: usize| -> Result<f64, EvalError> {
-                f.get(i).and_then(|s| s.parse::<f64>().ok()).ok_or_else(|| {
-                    EvalError::Reference(format!(
-                        "line {}: bad number in column {}",
-                        lineno + 1,
-                        cols[i]
-                    ))
-                })
-            };
+        let (iy, isp) = (csv.find("yaw_rad"), csv.find("speed_mps"));
+        let mut points = Vec::with_capacity(csv.rows.len());
+        for (line, f) in &csv.rows {
+            let num = |i: usize| csv.num(*line, f, i).map_err(err);
             let opt = |i: Option<usize>| -> Result<Option<f64>, EvalError> {
                 match i.and_then(|i| f.get(i).map(|s| (i, *s))) {
                     None | Some((_, "")) => Ok(None),

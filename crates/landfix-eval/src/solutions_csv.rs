@@ -8,6 +8,7 @@
 use landfix_core::{Solution, Status};
 
 use crate::EvalError;
+use crate::csv_header::Csv;
 
 fn status(s: &str) -> Option<Status> {
     Some(match s {
@@ -21,41 +22,31 @@ fn status(s: &str) -> Option<Status> {
 
 /// Parse solutions from CSV text.
 pub fn parse_solutions_csv(text: &str) -> Result<Vec<Solution>, EvalError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| EvalError::Solutions("empty file".into()))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let find = |n: &str| cols.iter().position(|c| *c == n);
-    let need = |n: &str| find(n).ok_or_else(|| EvalError::Solutions(format!("no column `{n}`")));
-    let idx = [
-        need("t_s")?,
-        need("lat_deg")?,
-        need("lon_deg")?,
-        need("height_m")?,
-        need("speed_mps")?,
-        need("yaw_rad")?,
-        need("sigma_east_m")?,
-        need("sigma_north_m")?,
-    ];
-    let i_status = need("status")?;
-    let i_cov = find("cov_en_m2");
-    let mut out = Vec::new();
-    for (ln, line) in lines {
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |i: usize| -> Result<f64, EvalError> {
-            f.get(i)
-                .and_then(|s| s.parse::<f64>().ok())
-                .ok_or_else(|| EvalError::Solutions(format!("line {}: bad `{}`", ln + 1, cols[i])))
-        };
+    let err = |e: String| EvalError::Solutions(e);
+    let csv = Csv::parse(text).ok_or_else(|| err("empty file".into()))?;
+    let mut idx = [0; 8];
+    for (i, name) in idx.iter_mut().zip([
+        "t_s",
+        "lat_deg",
+        "lon_deg",
+        "height_m",
+        "speed_mps",
+        "yaw_rad",
+        "sigma_east_m",
+        "sigma_north_m",
+    ]) {
+        *i = csv.need(name).map_err(err)?;
+    }
+    let i_status = csv.need("status").map_err(err)?;
+    let i_cov = csv.find("cov_en_m2");
+    let mut out = Vec::with_capacity(csv.rows.len());
+    for (line, f) in &csv.rows {
+        let num = |i: usize| csv.num(*line, f, i).map_err(err);
         let v: Vec<f64> = idx.iter().map(|&i| num(i)).collect::<Result<_, _>>()?;
         let st = f
             .get(i_status)
             .and_then(|s| status(s))
-            .ok_or_else(|| EvalError::Solutions(format!("line {}: bad status", ln + 1)))?;
+            .ok_or_else(|| err(format!("line {line}: bad status")))?;
         out.push(Solution {
             t_s: v[0],
             lat_deg: v[1],
