@@ -25,6 +25,21 @@ pub struct Report {
     pub notes: Vec<String>,
 }
 
+/// The summary figures of one run as printed in the table and in report.md: RMSE, p95, max,
+/// heading RMSE, speed RMSE, odometer RMSE, NEES in band, CPU s per hour.
+fn summary_cells(r: &RunMetrics) -> [String; 8] {
+    [
+        f(r.horizontal_rmse_m, 3),
+        f(r.horizontal_p95_m, 3),
+        f(r.horizontal_max_m, 2),
+        f(r.heading_rmse_deg, 3),
+        f(r.speed_rmse_mps, 3),
+        f(r.odometer_speed_rmse_mps, 3),
+        f(r.nees_in_band_fraction, 3),
+        f(r.cpu_s_per_hour_of_data, 3),
+    ]
+}
+
 fn f(v: Option<f64>, prec: usize) -> String {
     match v {
         Some(x) => format!("{x:.prec$}"),
@@ -99,18 +114,11 @@ impl Report {
                 .iter()
                 .filter_map(|o| o.end_error_pct)
                 .reduce(f64::max);
+            let [a, b, c, d, e, g, h, i] = summary_cells(r);
             let _ = writeln!(
                 s,
-                "{:<16} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>7} {:>9} {:>10}",
+                "{:<16} {a:>8} {b:>8} {c:>8} {d:>9} {e:>9} {g:>9} {h:>7} {i:>9} {:>10}",
                 r.name,
-                f(r.horizontal_rmse_m, 3),
-                f(r.horizontal_p95_m, 3),
-                f(r.horizontal_max_m, 2),
-                f(r.heading_rmse_deg, 3),
-                f(r.speed_rmse_mps, 3),
-                f(r.odometer_speed_rmse_mps, 3),
-                f(r.nees_in_band_fraction, 3),
-                f(r.cpu_s_per_hour_of_data, 3),
                 f(worst, 2),
             );
         }
@@ -136,19 +144,7 @@ impl Report {
         s.push_str("| run | horiz. RMSE m | p95 m | max m | heading RMSE ° | speed RMSE m/s | odometer RMSE m/s | NEES in band | CPU s / h of data |\n");
         s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
         for r in &self.runs {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                r.name,
-                f(r.horizontal_rmse_m, 3),
-                f(r.horizontal_p95_m, 3),
-                f(r.horizontal_max_m, 2),
-                f(r.heading_rmse_deg, 3),
-                f(r.speed_rmse_mps, 3),
-                f(r.odometer_speed_rmse_mps, 3),
-                f(r.nees_in_band_fraction, 3),
-                f(r.cpu_s_per_hour_of_data, 3),
-            );
+            let _ = writeln!(s, "| {} | {} |", r.name, summary_cells(r).join(" | "));
         }
         if !self.cpu_ratio_to_full_ekf.is_empty() {
             s.push_str("\nCPU time relative to the full-state EKF: ");
