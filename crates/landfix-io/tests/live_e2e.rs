@@ -282,16 +282,25 @@ fn check_recording_and_replay(live: &Live) {
     );
 }
 
+/// The simulated samples that arrive in the first `t_s` seconds.
+fn arrived_before(sim: &landfix_sim::SimOutput, t_s: f64) -> Vec<landfix_core::Sample> {
+    sim.samples
+        .iter()
+        .filter(|s| s.t_arrival_s < t_s)
+        .copied()
+        .collect()
+}
+
+/// [`arrived_before`] of a fresh simulation.
+fn first_seconds(t_s: f64) -> Vec<landfix_core::Sample> {
+    arrived_before(&simulate(), t_s)
+}
+
 #[test]
 fn real_time_drive_tracks_truth_and_replays_exactly() {
     let sim = simulate();
     // The first 8 s: standstill, then the straight (keeps the test short).
-    let samples: Vec<_> = sim
-        .samples
-        .iter()
-        .filter(|s| s.t_arrival_s < 8.0)
-        .copied()
-        .collect();
+    let samples = arrived_before(&sim, 8.0);
     let events = wire_events(&samples);
     let live = live_run(
         &events,
@@ -425,13 +434,7 @@ fn accelerated_drive_is_lossless_and_replays_exactly() {
 
 #[test]
 fn unplug_replug_recovers_and_status_shows_the_gap() {
-    let sim = simulate();
-    let samples: Vec<_> = sim
-        .samples
-        .iter()
-        .filter(|s| s.t_arrival_s < 6.0)
-        .copied()
-        .collect();
+    let samples = first_seconds(6.0);
     let events = wire_events(&samples);
     let live = live_run(
         &events,
@@ -473,13 +476,7 @@ fn unplug_replug_recovers_and_status_shows_the_gap() {
 
 #[test]
 fn garbage_and_a_silent_sensor_do_not_crash_and_show_in_status() {
-    let sim = simulate();
-    let samples: Vec<_> = sim
-        .samples
-        .iter()
-        .filter(|s| s.t_arrival_s < 5.0)
-        .copied()
-        .collect();
+    let samples = first_seconds(5.0);
     let events = wire_events(&samples);
     let live = live_run(
         &events,
@@ -543,13 +540,7 @@ fn garbage_and_a_silent_sensor_do_not_crash_and_show_in_status() {
 /// output.
 #[test]
 fn stalled_estimator_is_counted_flagged_and_costs_no_recorded_byte() {
-    let sim = simulate();
-    let samples: Vec<_> = sim
-        .samples
-        .iter()
-        .filter(|s| s.t_arrival_s < 8.0)
-        .copied()
-        .collect();
+    let samples = first_seconds(8.0);
     let events = wire_events(&samples);
     let live = live_run(
         &events,
