@@ -30,6 +30,7 @@ pub mod comma2k19;
 pub mod export;
 pub mod husky;
 pub mod npy;
+pub mod observations;
 pub mod reference;
 pub mod smartloc;
 pub mod spp;

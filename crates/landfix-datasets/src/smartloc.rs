@@ -22,6 +22,7 @@
 //!   [`SensorData::Gnss`] sample with PDOP and σ east/north/up.
 //! - GT `point3`: ECEF position → the [`ReferenceTrack`].
 
+pub use crate::observations::{Epoch, Odom};
 use crate::spp::{self, Constellation, Pseudorange, SppConfig, SppFix};
 use crate::table::parse_record;
 use crate::{Dataset, DatasetError, RefPoint, ReferenceTrack, sort_by_arrival};
@@ -32,30 +33,6 @@ use std::path::Path;
 pub const INPUT_FILE: &str = "Berlin_Potsdamer_Platz_Input.txt";
 /// Ground-truth file name.
 pub const GT_FILE: &str = "Berlin_Potsdamer_Platz_GT.txt";
-
-/// One odometry record.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Odom {
-    /// Time, s.
-    pub t_s: f64,
-    /// Forward speed, m/s.
-    pub speed_mps: f64,
-    /// Yaw rate, rad/s, CCW positive.
-    pub yaw_rate_radps: f64,
-    /// Provider's speed variance, (m/s)².
-    pub var_speed: f64,
-    /// Provider's yaw-rate variance, (rad/s)².
-    pub var_yaw_rate: f64,
-}
-
-/// All pseudoranges of one epoch.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Epoch {
-    /// Time, s.
-    pub t_s: f64,
-    /// Observations.
-    pub obs: Vec<Pseudorange>,
-}
 
 /// The parsed recording.
 #[derive(Debug, Clone, Default)]

@@ -30,7 +30,7 @@
 //! rotation + translation, Huber-reweighted), then replays the buffer from its start. Before that
 //! its live output is the SPP fix itself, so every epoch has an estimate and nothing uses the future.
 
-use crate::smartloc::{Epoch, Odom};
+use crate::observations::{Epoch, Odom};
 use crate::spp::{self, Constellation, Pseudorange, SppConfig, WeightModel};
 use landfix_core::geodesy::{Datum, wrap_pi, yaw_to_heading_deg};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
