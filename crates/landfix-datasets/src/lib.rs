@@ -27,6 +27,7 @@
 
 pub mod calib;
 pub mod comma2k19;
+pub mod evaluate;
 pub mod export;
 pub mod husky;
 pub mod npy;
@@ -60,6 +61,9 @@ pub enum DatasetError {
     /// Not enough data for the requested computation.
     #[error("insufficient data: {0}")]
     Insufficient(String),
+    /// The evaluation harness failed ([`evaluate`]).
+    #[error(transparent)]
+    Eval(#[from] landfix_eval::EvalError),
 }
 
 impl DatasetError {

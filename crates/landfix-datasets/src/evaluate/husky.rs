@@ -1,0 +1,258 @@
+//! Husky (robot_localization `test1.bag`): (a) odometry + IMU only, IMU-orientation heading,
+//! origin at the start, end point vs robot_localization's; (b) with GPS, scored against the
+//! GPS fixes.
+
+use super::{
+    DatasetEvaluation, EvalDatasetOptions, Exports, NamedRuns, Plots, fmt2, outage_windows,
+    run_all_full, to_eval_reference,
+};
+use crate::husky::{
+    self as adapter, HuskyOptions, RL_EXPECTED_FINAL_XY_M, RL_EXPECTED_TOLERANCE_M,
+};
+use crate::{Dataset, DatasetError};
+use landfix_core::config::{Config, DatumConfig, Mode};
+use landfix_core::geodesy::{Datum, GRAVITY_MPS2, ecef_to_geodetic};
+use landfix_core::{SensorData, Status};
+use landfix_eval::{RunAllOptions, RunMetrics};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `report.json` of Husky (fields in key order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct HuskyReport {
+    /// CPU time of each GPS run divided by `full_ekf`'s.
+    pub cpu_ratio_to_full_ekf: BTreeMap<String, f64>,
+    /// The dataset's notes.
+    pub notes: Vec<String>,
+    /// What the GPS runs are scored against.
+    pub reference: String,
+    /// The GPS runs, then the odometry + IMU runs.
+    pub runs: Vec<HuskyRun>,
+}
+
+/// One `runs[]` entry.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+pub enum HuskyRun {
+    /// A run with GPS, scored against the fixes.
+    Scored(RunMetrics),
+    /// An odometry + IMU run, scored by its end point.
+    OdometryImu(OdometryImuRun),
+}
+
+impl HuskyRun {
+    /// The run's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::Scored(m) => &m.name,
+            Self::OdometryImu(r) => &r.name,
+        }
+    }
+}
+
+/// An odometry + IMU run's end point (fields in key order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OdometryImuRun {
+    /// Distance of the end point to robot_localization's, m.
+    pub final_error_vs_robot_localization_m: Option<f64>,
+    /// Last valid solution, east/north of the start, m.
+    pub final_position_m: Option<[f64; 2]>,
+    /// `paper_odom_imu` / `extended_odom_imu`.
+    pub name: String,
+    /// robot_localization's end point, m.
+    pub robot_localization_expected_m: [f64; 2],
+    /// Solutions produced.
+    pub solutions: usize,
+    /// robot_localization's own end-point tolerance, m.
+    pub tolerance_m: f64,
+}
+
+/// Evaluate the recording in `dir`.
+pub fn evaluate_dir(
+    dir: &Path,
+    o: &EvalDatasetOptions,
+) -> Result<DatasetEvaluation<HuskyReport>, DatasetError> {
+    let cfg = o.engine_config();
+    let mut md = String::from(
+        "# eval-dataset husky\n\n## odometry + IMU only (IMU orientation heading, origin at start)\n\n",
+    );
+    let (odom_imu, odom_imu_sols) = odometry_imu_runs(dir, &cfg, o.calibrate, &mut md)?;
+    // (b) with GPS, scored against the fixes. The IMU orientation is not ENU-referenced (its yaw
+    // is ~130° off the GPS course), so it is not used as a heading source here. These runs use
+    // the base configuration (no calibration).
+    let ds = adapter::load(
+        dir,
+        HuskyOptions {
+            gps: true,
+            imu_heading: false,
+        },
+    )?;
+    let reference = to_eval_reference(&ds.reference, 1.5)?;
+    let wins = outage_windows(o.outages.as_deref(), "", ds.time_span_s().0)?;
+    let opts = RunAllOptions {
+        config: cfg,
+        ..Default::default()
+    };
+    let samples = landfix_eval::inject_outages(&ds.samples, &wins);
+    let ev = run_all_full(&samples, &reference, &wins, ds.notes.clone(), &opts)?;
+    md += "\n## with GPS (scored against the GPS fixes)\n\n";
+    md += &ev.report.to_markdown();
+    let mut runs: Vec<HuskyRun> = ev
+        .report
+        .runs
+        .iter()
+        .cloned()
+        .map(HuskyRun::Scored)
+        .collect();
+    runs.extend(odom_imu.into_iter().map(HuskyRun::OdometryImu));
+    let report = HuskyReport {
+        cpu_ratio_to_full_ekf: ev.report.cpu_ratio_to_full_ekf.clone(),
+        notes: ev.report.notes.clone(),
+        reference: "GPS fixes (SBAS), not ground truth".into(),
+        runs,
+    };
+    let mut export_runs: NamedRuns = ev
+        .runs
+        .iter()
+        .map(|r| (r.name.clone(), r.solutions.clone()))
+        .collect();
+    export_runs.extend(odom_imu_sols);
+    Ok(DatasetEvaluation {
+        report,
+        markdown: md,
+        exports: Exports {
+            stem: "husky".into(),
+            runs: export_runs,
+            reference: ds.reference,
+            t0_unix_s: Some(ds.t0_native_s),
+        },
+        plots: Some(Plots {
+            evaluation: ev,
+            reference,
+            samples,
+            sets: vec![("extended".into(), PathBuf::new())],
+        }),
+    })
+}
+
+/// (a) `paper_odom_imu` and `extended_odom_imu`: odometry + IMU only, IMU-orientation heading,
+/// origin at the first GPS fix; with `calibrate`, the speed KF's acceleration variance and
+/// accelerometer-bias prior are measured first. Appends to `md`.
+fn odometry_imu_runs(
+    dir: &Path,
+    cfg: &Config,
+    calibrate: bool,
+    md: &mut String,
+) -> Result<(Vec<OdometryImuRun>, NamedRuns), DatasetError> {
+    let ds = adapter::load(
+        dir,
+        HuskyOptions {
+            gps: false,
+            imu_heading: true,
+        },
+    )?;
+    let first_fix = ds
+        .reference
+        .points
+        .first()
+        .ok_or_else(|| DatasetError::Insufficient("husky: no GPS fix for the datum".into()))?;
+    let (lat0, lon0, h0) = ecef_to_geodetic(first_fix.ecef_m);
+    let datum = Datum::new(lat0, lon0, h0);
+    let mut c = cfg.clone();
+    if calibrate {
+        *md += &calibrate_speed_kf(&ds, &mut c)?;
+    }
+    c.position.datum = Some(DatumConfig {
+        lat_deg: lat0,
+        lon_deg: lon0,
+        height_m: h0,
+    });
+    c.position.start_at_datum = true;
+    c.heading.use_absolute_heading = true;
+    *md += "| run | final x m | final y m | distance to robot_localization's end m |\n|---|---|---|---|\n";
+    let mut entries = Vec::new();
+    let mut sols_out = Vec::new();
+    for (name, mode) in [("paper", Mode::Paper), ("extended", Mode::Extended)] {
+        let sols = landfix_eval::run::run_engine(&c, mode, &ds.samples)?;
+        let last = sols.iter().rev().find(|s| s.status != Status::Invalid);
+        let fin = last.map(|s| {
+            let e = datum.geodetic_to_enu(s.lat_deg, s.lon_deg, s.height_m);
+            [e[0], e[1]]
+        });
+        let d =
+            fin.map(|f| (f[0] - RL_EXPECTED_FINAL_XY_M[0]).hypot(f[1] - RL_EXPECTED_FINAL_XY_M[1]));
+        *md += &format!(
+            "| {name}_odom_imu | {} | {} | {} |\n",
+            fmt2(fin.map(|f| f[0])),
+            fmt2(fin.map(|f| f[1])),
+            fmt2(d)
+        );
+        entries.push(OdometryImuRun {
+            final_error_vs_robot_localization_m: d,
+            final_position_m: fin,
+            name: format!("{name}_odom_imu"),
+            robot_localization_expected_m: RL_EXPECTED_FINAL_XY_M,
+            solutions: sols.len(),
+            tolerance_m: RL_EXPECTED_TOLERANCE_M,
+        });
+        sols_out.push((format!("{name}_odom_imu"), sols));
+    }
+    Ok((entries, sols_out))
+}
+
+/// Set the speed KF's acceleration variance (R's acceleration term, no cross term) from
+/// [`accel_variance`] and the accelerometer-bias prior from the measured mean (2.5×, at least
+/// 0.005 m/s²: the default 0.05 m/s² lets vibration leak into the speed, +0.25 % path).
+/// Returns the markdown paragraph saying so.
+fn calibrate_speed_kf(ds: &Dataset, c: &mut Config) -> Result<String, DatasetError> {
+    let (v, bias) = accel_variance(ds)?;
+    let bias_sigma = (2.5 * bias.abs()).max(0.005);
+    c.speed.accel_bias_initial_sigma_mps2 = bias_sigma;
+    for r in [
+        &mut c.speed.r_low,
+        &mut c.speed.r_normal,
+        &mut c.speed.r_high,
+    ] {
+        r[0][1] = 0.0;
+        r[1][0] = 0.0;
+        r[1][1] = v;
+    }
+    Ok(format!(
+        "Speed KF acceleration variance set to {v:.4} (m/s²)², measured as the Microstrain's forward acceleration against the wheel odometry's derivative (speed-noise procedure with the odometer as reference; the paper's 0.0027 is for an Xsens in a car). Accelerometer-bias prior σ {bias_sigma:.4} m/s² (measured mean {bias:+.4} m/s²).\n\n"
+    ))
+}
+
+/// Variance of the IMU's gravity-compensated forward acceleration against the odometer speed's
+/// derivative (the speed-noise procedure with the odometer as the reference; only its
+/// acceleration term is meaningful then), from the interval with the most epochs.
+/// Returns (variance (m/s²)², mean of the gravity-compensated forward acceleration m/s²).
+pub fn accel_variance(ds: &Dataset) -> Result<(f64, f64), DatasetError> {
+    let mut s = ds.samples.clone();
+    s.sort_by(|x, y| x.t_meas_s.total_cmp(&y.t_meas_s));
+    let odo: Vec<(f64, f64)> = s
+        .iter()
+        .filter_map(|q| match q.data {
+            SensorData::Odometer(o) => Some((q.t_meas_s, o.speed_mps)),
+            _ => None,
+        })
+        .collect();
+    let acc: Vec<(f64, f64)> = s
+        .iter()
+        .filter_map(|q| match q.data {
+            SensorData::Imu(i) => Some((
+                q.t_meas_s,
+                i.accel_fwd_mps2 - GRAVITY_MPS2 * i.pitch_rad.unwrap_or(0.0).sin(),
+            )),
+            _ => None,
+        })
+        .collect();
+    let r = crate::calib::speed_noise::estimate(&odo, &acc, &odo, &Default::default())?;
+    let iv = r
+        .intervals
+        .iter()
+        .flatten()
+        .max_by_key(|c| c.n)
+        .ok_or_else(|| DatasetError::Insufficient("husky speed noise".into()))?;
+    let mean = acc.iter().map(|p| p.1).sum::<f64>() / acc.len().max(1) as f64;
+    Ok((iv.cov[1][1], mean))
+}
