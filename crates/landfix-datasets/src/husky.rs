@@ -111,6 +111,45 @@ pub fn load(dir: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
         return Err(DatasetError::Insufficient("husky: all CSVs empty".into()));
     }
 
+    let mut samples = imu_samples(&imu, t0, opt.imu_heading)?;
+    let (oth, otb, ovx) = (
+        odom.col("t_header_s")?,
+        odom.col("t_bag_s")?,
+        odom.col("vx_m_s")?,
+    );
+    for r in &odom.rows {
+        samples.push(Sample {
+            t_meas_s: r[oth] - t0,
+            t_arrival_s: r[otb] - t0,
+            data: SensorData::Odometer(OdometerSpeed { speed_mps: r[ovx] }),
+        });
+    }
+
+    let ref_pts = fix_samples(&fix, t0, opt.gps, &mut samples)?;
+    sort_by_arrival(&mut samples);
+    Ok(Dataset {
+        name: "husky".into(),
+        samples,
+        reference: ReferenceTrack::from_geodetic(
+            "Husky /fix GPS fixes (SBAS, not ground truth)",
+            ref_pts,
+        ),
+        t0_native_s: t0,
+        notes: vec![
+            format!("time axis: Unix header stamp − {t0:.0} s; arrival = bag record time"),
+            "IMU mounting ROS1: base = (−imu_z, −imu_x, +imu_y); heading from IMU orientation"
+                .into(),
+            format!(
+                "robot_localization expectation (odom+IMU, odom frame): x={}, y={} ± {} m",
+                RL_EXPECTED_FINAL_XY_M[0], RL_EXPECTED_FINAL_XY_M[1], RL_EXPECTED_TOLERANCE_M
+            ),
+        ],
+    })
+}
+
+/// The IMU rows as IMU samples (base frame, IMU-orientation pitch/roll) and, with `heading`, as
+/// heading samples (IMU-orientation yaw, σ from `var_orient`).
+fn imu_samples(imu: &CsvTable, t0: f64, heading: bool) -> Result<Vec<Sample>, DatasetError> {
     let mut samples = Vec::new();
     let (ith, itb) = (imu.col("t_header_s")?, imu.col("t_bag_s")?);
     let iq = [
@@ -150,7 +189,7 @@ pub fn load(dir: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
                 roll_rad: Some(roll),
             }),
         });
-        if opt.imu_heading {
+        if heading {
             samples.push(Sample {
                 t_meas_s: tm,
                 t_arrival_s: ta,
@@ -162,19 +201,20 @@ pub fn load(dir: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
         }
     }
 
-    let (oth, otb, ovx) = (
-        odom.col("t_header_s")?,
-        odom.col("t_bag_s")?,
-        odom.col("vx_m_s")?,
-    );
-    for r in &odom.rows {
-        samples.push(Sample {
-            t_meas_s: r[oth] - t0,
-            t_arrival_s: r[otb] - t0,
-            data: SensorData::Odometer(OdometerSpeed { speed_mps: r[ovx] }),
-        });
-    }
+    Ok(samples)
+}
 
+/// `(t_s, lat_deg, lon_deg, alt_m)`.
+type TimedGeodetic = (f64, f64, f64, f64);
+
+/// The usable fixes as reference points `(t, lat, lon, alt)`; with `gps`, every fix is also
+/// appended to `samples` as a GNSS sample (quality from the NavSatFix status, σ from its variances).
+fn fix_samples(
+    fix: &CsvTable,
+    t0: f64,
+    gps: bool,
+    samples: &mut Vec<Sample>,
+) -> Result<Vec<TimedGeodetic>, DatasetError> {
     let c = |n: &str| fix.col(n);
     let (fth, ftb, fst) = (c("t_header_s")?, c("t_bag_s")?, c("status")?);
     let (fla, flo, fal) = (c("lat_deg")?, c("lon_deg")?, c("alt_m")?);
@@ -190,7 +230,7 @@ pub fn load(dir: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
         if quality.is_usable() {
             ref_pts.push((r[fth] - t0, r[fla], r[flo], r[fal]));
         }
-        if !opt.gps {
+        if !gps {
             continue;
         }
         let mut g = GnssFix::position(r[fla], r[flo], r[fal]);
@@ -204,25 +244,7 @@ pub fn load(dir: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
             data: SensorData::Gnss(g),
         });
     }
-    sort_by_arrival(&mut samples);
-    Ok(Dataset {
-        name: "husky".into(),
-        samples,
-        reference: ReferenceTrack::from_geodetic(
-            "Husky /fix GPS fixes (SBAS, not ground truth)",
-            ref_pts,
-        ),
-        t0_native_s: t0,
-        notes: vec![
-            format!("time axis: Unix header stamp − {t0:.0} s; arrival = bag record time"),
-            "IMU mounting ROS1: base = (−imu_z, −imu_x, +imu_y); heading from IMU orientation"
-                .into(),
-            format!(
-                "robot_localization expectation (odom+IMU, odom frame): x={}, y={} ± {} m",
-                RL_EXPECTED_FINAL_XY_M[0], RL_EXPECTED_FINAL_XY_M[1], RL_EXPECTED_TOLERANCE_M
-            ),
-        ],
-    })
+    Ok(ref_pts)
 }
 
 #[cfg(test)]

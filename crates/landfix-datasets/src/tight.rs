@@ -427,22 +427,7 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
             if datum.is_none() {
                 datum = Some(Datum::new(f.lat_deg, f.lon_deg, f.height_m));
             }
-            out.push(TightEstimate {
-                t_s: e.t_s,
-                ecef_m: f.ecef_m,
-                sigma_enu_m: f.sigma_enu_m,
-                yaw_rad: f64::NAN,
-                sigma_yaw_rad: f64::NAN,
-                speed_mps: f64::NAN,
-                yaw_rate_radps: f64::NAN,
-                yaw_rate_bias_radps: 0.0,
-                yaw_rate_scale_error: 0.0,
-                speed_scale_error: 0.0,
-                used_full: f.used as u16,
-                downweighted: 0,
-                dropped: f.excluded.len() as u16,
-                initialising: true,
-            });
+            out.push(spp_estimate(e.t_s, f));
             spp_fixes.push((k, f.clone()));
         }
         let Some(d) = datum else { continue };
@@ -470,55 +455,7 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
         let Some((th, p0, _)) = fit_track(&dr, &enu, 15.0, 10) else {
             continue;
         };
-        let mut ups: Vec<f64> = spp_fixes
-            .iter()
-            .map(|(_, f)| d.ecef_to_enu(f.ecef_m)[2])
-            .collect();
-        ups.sort_by(f64::total_cmp);
-        let clk0 = spp_fixes[0]
-            .1
-            .clocks_m
-            .iter()
-            .find(|c| c.0 == Constellation::Gps)
-            .or(spp_fixes[0].1.clocks_m.first())
-            .map(|c| c.1)
-            .unwrap_or(0.0);
-        let mut x = Vx::zeros();
-        x[IE] = p0[0];
-        x[IN] = p0[1];
-        x[IU] = ups[ups.len() / 2];
-        x[IPSI] = th;
-        x[ICB] = clk0;
-        if spp_fixes.len() >= 2 {
-            let (a, b) = (&spp_fixes[0], &spp_fixes[spp_fixes.len() - 1]);
-            let cl = |f: &spp::SppFix| {
-                f.clocks_m
-                    .iter()
-                    .find(|c| c.0 == Constellation::Gps)
-                    .or(f.clocks_m.first())
-                    .map(|c| c.1)
-                    .unwrap_or(0.0)
-            };
-            let dt = epochs[b.0].t_s - epochs[a.0].t_s;
-            if dt > 0.0 {
-                x[ICD] = (cl(&b.1) - cl(&a.1)) / dt;
-            }
-        }
-        let mut p = Mx::zeros();
-        for (i, s) in [
-            (IE, 10.0),
-            (IN, 10.0),
-            (IU, 20.0),
-            (IPSI, 0.1),
-            (IBW, cfg.init_sigma_bias_radps),
-            (IKW, cfg.init_sigma_yaw_scale),
-            (IKV, cfg.init_sigma_speed_scale),
-            (ICB, 30.0),
-            (ICD, 5.0),
-            (IISB, 20.0),
-        ] {
-            p[(i, i)] = s * s;
-        }
+        let (x, p) = initial_state(cfg, &d, &spp_fixes, epochs, th, p0);
         let mut filt = TightFilter::new(*cfg, d, x, p, t_first);
         // Replay the buffer from the window start to now (replaces nothing already output).
         replay(&mut filt, odom, &epochs[spp_fixes[0].0..=k], None);
@@ -529,6 +466,83 @@ pub fn run(odom: &[Odom], epochs: &[Epoch], cfg: &TightConfig) -> Vec<TightEstim
         break;
     }
     out
+}
+
+/// The live estimate while initialising: the SPP fix itself.
+fn spp_estimate(t_s: f64, f: &spp::SppFix) -> TightEstimate {
+    TightEstimate {
+        t_s,
+        ecef_m: f.ecef_m,
+        sigma_enu_m: f.sigma_enu_m,
+        yaw_rad: f64::NAN,
+        sigma_yaw_rad: f64::NAN,
+        speed_mps: f64::NAN,
+        yaw_rate_radps: f64::NAN,
+        yaw_rate_bias_radps: 0.0,
+        yaw_rate_scale_error: 0.0,
+        speed_scale_error: 0.0,
+        used_full: f.used as u16,
+        downweighted: 0,
+        dropped: f.excluded.len() as u16,
+        initialising: true,
+    }
+}
+
+/// The fix's GPS receiver clock (the first constellation's without GPS), m; 0 without any.
+fn gps_clock_m(f: &spp::SppFix) -> f64 {
+    f.clocks_m
+        .iter()
+        .find(|c| c.0 == Constellation::Gps)
+        .or(f.clocks_m.first())
+        .map(|c| c.1)
+        .unwrap_or(0.0)
+}
+
+/// Initial state and covariance after the track fit: position `p0`, height the median SPP up,
+/// yaw `th`, clock bias from the first fix and drift from the first and last, and the prior σs.
+fn initial_state(
+    cfg: &TightConfig,
+    d: &Datum,
+    spp_fixes: &[(usize, spp::SppFix)],
+    epochs: &[Epoch],
+    th: f64,
+    p0: [f64; 2],
+) -> (Vx, Mx) {
+    let mut ups: Vec<f64> = spp_fixes
+        .iter()
+        .map(|(_, f)| d.ecef_to_enu(f.ecef_m)[2])
+        .collect();
+    ups.sort_by(f64::total_cmp);
+    let clk0 = gps_clock_m(&spp_fixes[0].1);
+    let mut x = Vx::zeros();
+    x[IE] = p0[0];
+    x[IN] = p0[1];
+    x[IU] = ups[ups.len() / 2];
+    x[IPSI] = th;
+    x[ICB] = clk0;
+    if spp_fixes.len() >= 2 {
+        let (a, b) = (&spp_fixes[0], &spp_fixes[spp_fixes.len() - 1]);
+        let dt = epochs[b.0].t_s - epochs[a.0].t_s;
+        if dt > 0.0 {
+            x[ICD] = (gps_clock_m(&b.1) - gps_clock_m(&a.1)) / dt;
+        }
+    }
+    let mut p = Mx::zeros();
+    for (i, s) in [
+        (IE, 10.0),
+        (IN, 10.0),
+        (IU, 20.0),
+        (IPSI, 0.1),
+        (IBW, cfg.init_sigma_bias_radps),
+        (IKW, cfg.init_sigma_yaw_scale),
+        (IKV, cfg.init_sigma_speed_scale),
+        (ICB, 30.0),
+        (ICD, 5.0),
+        (IISB, 20.0),
+    ] {
+        p[(i, i)] = s * s;
+    }
+    (x, p)
 }
 
 /// Feed epochs through the filter (odometry at or before each epoch first), collecting estimates.

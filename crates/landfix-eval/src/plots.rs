@@ -281,10 +281,53 @@ pub fn write_plots(
         .iter()
         .map(|w: &OutageWindow| (w.start_s - t0, w.end_s() - t0))
         .collect();
-    let mut files = Vec::new();
-    const N: usize = 8000;
+    let c = PlotContext {
+        ev,
+        reference,
+        samples,
+        fused,
+        fe,
+        t0,
+        shade,
+        opts,
+    };
+    Ok(vec![
+        fig3_speed_error(&c, dir)?,
+        fig5_heading(&c, dir)?,
+        fig7_trajectory(&c, dir)?,
+        horizontal_error(&c, dir)?,
+    ])
+}
 
-    // Fig. 3: speed error.
+/// Points per plotted series (trajectory: twice as many).
+const N: usize = 8000;
+
+/// What every plot of [`write_plots`] reads.
+struct PlotContext<'a> {
+    ev: &'a Evaluation,
+    reference: &'a Reference,
+    samples: &'a [Sample],
+    fused: &'a str,
+    /// Epoch errors of the fused run.
+    fe: Vec<crate::metrics::EpochError>,
+    /// Reference start, s (plots count time from it).
+    t0: f64,
+    /// Outage windows, s from `t0`.
+    shade: Vec<(f64, f64)>,
+    opts: EvalOptions,
+}
+
+/// Fig. 3: speed error, odometer alone vs fused.
+fn fig3_speed_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
+    let &PlotContext {
+        reference,
+        samples,
+        fused,
+        ref fe,
+        t0,
+        ref shade,
+        ..
+    } = c;
     let p = dir.join("fig3_speed_error.png");
     let odo: Vec<(f64, f64)> = odometer_errors(samples, reference)
         .into_iter()
@@ -320,9 +363,21 @@ pub fn write_plots(
         Some((-lim, lim)),
         &shade,
     )?;
-    files.push(p);
+    Ok(p)
+}
 
-    // Fig. 5: heading error, GPS only vs fused.
+/// Fig. 5: heading error, GPS only vs fused.
+fn fig5_heading(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
+    let &PlotContext {
+        ev,
+        reference,
+        fused,
+        ref fe,
+        t0,
+        ref shade,
+        ref opts,
+        ..
+    } = c;
     let p = dir.join("fig5_heading.png");
     let mut series = Vec::new();
     if let Some(g) = ev.run("gps_only") {
@@ -356,9 +411,19 @@ pub fn write_plots(
         Some((-5.0, 5.0)),
         &shade,
     )?;
-    files.push(p);
+    Ok(p)
+}
 
-    // Fig. 7: trajectory.
+/// Fig. 7: trajectory (truth, GPS fixes, fused; outage stretches marked).
+fn fig7_trajectory(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
+    let &PlotContext {
+        ev,
+        reference,
+        samples,
+        fused,
+        ref fe,
+        ..
+    } = c;
     let p = dir.join("fig7_trajectory.png");
     let datum = reference.datum();
     let truth: Vec<(f64, f64)> = reference
@@ -415,9 +480,18 @@ pub fn write_plots(
         ],
         &bands,
     )?;
-    files.push(p);
+    Ok(p)
+}
 
-    // Horizontal error with 2σ envelope.
+/// Horizontal error with its 2σ envelope.
+fn horizontal_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
+    let &PlotContext {
+        fused,
+        ref fe,
+        t0,
+        ref shade,
+        ..
+    } = c;
     let p = dir.join("horizontal_error.png");
     let he: Vec<(f64, f64)> = fe.iter().map(|e| (e.t_s - t0, e.horizontal_m)).collect();
     let sig: Vec<(f64, f64)> = fe.iter().map(|e| (e.t_s - t0, e.two_sigma_m)).collect();
@@ -447,6 +521,5 @@ pub fn write_plots(
         Some((0.0, top)),
         &shade,
     )?;
-    files.push(p);
-    Ok(files)
+    Ok(p)
 }
