@@ -361,7 +361,7 @@ fn fig3_speed_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalErro
             },
         ],
         Some((-lim, lim)),
-        &shade,
+        shade,
     )?;
     Ok(p)
 }
@@ -381,7 +381,7 @@ fn fig5_heading(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
     let p = dir.join("fig5_heading.png");
     let mut series = Vec::new();
     if let Some(g) = ev.run("gps_only") {
-        let ge: Vec<(f64, f64)> = epoch_errors(&g.solutions, reference, &opts)
+        let ge: Vec<(f64, f64)> = epoch_errors(&g.solutions, reference, opts)
             .iter()
             .filter_map(|e| e.heading_err_rad.map(|h| (e.t_s - t0, h.to_degrees())))
             .collect();
@@ -409,7 +409,7 @@ fn fig5_heading(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
         "heading error, deg",
         &series,
         Some((-5.0, 5.0)),
-        &shade,
+        shade,
     )?;
     Ok(p)
 }
@@ -519,7 +519,7 @@ fn horizontal_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalErro
             },
         ],
         Some((0.0, top)),
-        &shade,
+        shade,
     )?;
     Ok(p)
 }
