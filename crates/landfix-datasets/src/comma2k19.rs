@@ -29,8 +29,12 @@
 //! (11.5 − 8.0 m/s)/60 s ≈ 0.06 m/s², biases the pitch by ~0.3°).
 //!
 //! ## Caveats
-//! CAN speed reads ~2 % high: the odometer scale must be estimated (extended mode) or calibrated
-//! (`landfix calibrate odometer`). The u-blox `value` has 6 columns:
+//! The CAN speed used (`processed_log/CAN/speed`) is the mean of the four wheel speeds of CAN
+//! message 0xAA, and reads ~0.9 % **low** against `global_pose` (least-squares `true = k·raw`
+//! above 3 m/s: k = 1.0087 as stamped, 1.0089 with the 0.12 s reference offset). The dashboard
+//! speed of message 0xB4, not used, reads 2.1 % above it (~1.2 % high against `global_pose`);
+//! docs/datasets.md has the command. The odometer scale must be estimated (extended mode) or
+//! calibrated (`landfix calibrate odometer`). The u-blox `value` has 6 columns:
 //! `[lat_deg, lon_deg, speed_mps, utc_ms, altitude_m, bearing_deg]`.
 
 use crate::npy::read_npy;

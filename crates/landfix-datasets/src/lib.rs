@@ -22,7 +22,11 @@
 //! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise),
 //! and [`export`] writes solutions and references as GeoJSON, KML and GPX.
 //!
-//! The data itself is never copied into this repository; tests read it from `../shared/data`.
+//! [`evaluate`] runs every estimator and baseline on a recording and builds the typed reports of
+//! `landfix eval-dataset`.
+//!
+//! The data itself is never copied into this repository; tests read it from `../shared/data`
+//! (or `$LANDFIX_SHARED_DATA`, see [`shared_data_dir`]).
 #![forbid(unsafe_code)]
 
 pub mod calib;
@@ -117,10 +121,14 @@ pub(crate) fn sort_by_arrival(samples: &mut [Sample]) {
     });
 }
 
-/// Path of a shared recording for tests: `<repo>/../shared/data/<name>`.
+/// Path of a shared recording for tests: `$LANDFIX_SHARED_DATA/<name>`, by default
+/// `<repo>/../shared/data/<name>` (`<repo>` being this workspace's root; the default is resolved
+/// from this crate's folder at compile time, the variable is read at run time).
 #[doc(hidden)]
 pub fn shared_data_dir(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(name)
+    match std::env::var_os("LANDFIX_SHARED_DATA") {
+        Some(d) if !d.is_empty() => std::path::PathBuf::from(d),
+        _ => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+    }
+    .join(name)
 }

@@ -61,11 +61,10 @@ fn default_run(name: &str) -> &'static RunMetrics {
         .unwrap_or_else(|| panic!("no run {name}"))
 }
 
-/// The issue's targets on the default scenario and seed (extended mode). Measured (main after
-/// the nees merge and the engine-cost work, second session of 2026-12-13): speed 0.171 × odometer (≤ 0.6), heading 0.026° (≤ 0.2°), garage outage
-/// 160.6 s / 437 m with end error 0.27 % (≤ 1 %) and no output gap (0.010 s = one 100 Hz
-/// period), NEES in band 0.989 (≥ 0.9; seeds 2–8: 0.994, 0.930, 0.936, 0.976, 0.974, 0.989,
-/// 0.915).
+/// The issue's targets on the default scenario and seed (extended mode). Measured: speed 0.171 ×
+/// odometer (≤ 0.6), heading 0.026° (≤ 0.2°), garage outage 160.6 s / 437 m with end error 0.27 %
+/// (≤ 1 %) and no output gap (0.010 s = one 100 Hz period), NEES in band 0.989 (≥ 0.9). Other
+/// seeds and earlier figures: docs/notes/datasets.md.
 #[test]
 fn default_seed_meets_the_issue_targets() {
     let r = default_run("extended");
@@ -191,9 +190,8 @@ fn garage_outage_end_error_within_target_and_no_gap() {
     assert!(gps.end_error_pct.unwrap() > 10.0, "{gps:?}");
 }
 
-/// The speed target on the short scenario too. Measured: extended 0.157 × (seeds 2–5: 0.161,
-/// 0.226, 0.197, 0.376); before GNSS speed and slip detection 0.607 ×, the wet stretch's wheel
-/// slip being 90 % of the fused speed error.
+/// The speed target on the short scenario too. Measured: extended 0.157 × (other seeds and
+/// earlier figures: docs/notes/datasets.md).
 #[test]
 fn fused_speed_beats_odometer_by_target_ratio() {
     let r = run("extended");
@@ -211,8 +209,7 @@ fn fused_speed_better_than_odometer() {
 }
 
 /// The NEES target on the short scenario too (three times the multipath). Measured: extended
-/// 0.959 (seeds 2–5: 0.978, 0.991, 0.997, 0.977; before slip detection, PDOP-scaled GNSS error
-/// state and the speed-error correlation fix 0.794, seeds 3, 4: 0.376, 0.566).
+/// 0.959 (other seeds and earlier figures: docs/notes/datasets.md).
 #[test]
 fn nees_in_band_for_90_percent_of_epochs() {
     let f = run("extended").nees_in_band_fraction.unwrap();

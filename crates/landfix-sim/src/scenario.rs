@@ -188,7 +188,9 @@ pub struct ImuModel {
 pub struct OdometerModel {
     /// Output rate, Hz (must divide 1 kHz).
     pub rate_hz: f64,
-    /// Scale factor while cruising (speedometers read high: the RAV4 capture reads ≈ 1.021).
+    /// Scale factor while cruising (raw / true; speedometers read high: the comma2k19 RAV4's
+    /// dashboard speed, CAN 0xB4, reads ≈ 1.021 × its mean wheel speed, CAN 0xAA, which itself
+    /// reads ≈ 0.991 × the `global_pose` speed, see docs/datasets.md).
     pub scale_cruise: f64,
     /// Scale factor while accelerating (wheel spin).
     pub scale_accel: f64,

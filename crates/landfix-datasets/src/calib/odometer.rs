@@ -30,7 +30,9 @@ pub struct OdometerCalibConfig {
     pub step_s: f64,
     /// Half-width of the window for the reference acceleration (central difference), s.
     pub accel_half_window_s: f64,
-    /// |a| above this is accelerating / decelerating, m/s² (matches `[odometer] accel_threshold_mps2`).
+    /// |a| above this is accelerating / decelerating, m/s². The default 0.1 is below the engine's
+    /// `[odometer] accel_threshold_mps2` (0.2 by default); `landfix eval-dataset` passes the
+    /// configured value, `landfix calibrate odometer` its `--accel-threshold-mps2` (default 0.1).
     pub accel_threshold_mps2: f64,
     /// |yaw rate| below this is "straight", rad/s.
     pub straight_max_yaw_rate_radps: f64,

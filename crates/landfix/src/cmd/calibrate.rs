@@ -228,10 +228,7 @@ mod tests {
 
     #[test]
     fn odometer_snippet_on_comma2k19() {
-        let dir = PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/data/comma2k19-rav4-seg40"
-        ));
+        let dir = landfix_datasets::shared_data_dir("comma2k19-rav4-seg40");
         let args = OdoArgs {
             inputs: SpeedInputs {
                 samples: None,
