@@ -477,6 +477,18 @@ impl Config {
 
     /// Check every value; the error names the first offending key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_engine()?;
+        self.validate_speed()?;
+        self.validate_odometer()?;
+        self.validate_gyros()?;
+        self.validate_heading()?;
+        self.validate_gnss()?;
+        self.validate_position()?;
+        Ok(())
+    }
+
+    /// The `[engine]` table.
+    fn validate_engine(&self) -> Result<(), ConfigError> {
         let e = &self.engine;
         in_range("engine.output_rate_hz", e.output_rate_hz, 0.1, 1000.0)?;
         in_range("engine.reorder_window_s", e.reorder_window_s, 0.0, 5.0)?;
@@ -487,7 +499,11 @@ impl Config {
             0.1,
             1000.0,
         )?;
+        Ok(())
+    }
 
+    /// The `[speed]` table.
+    fn validate_speed(&self) -> Result<(), ConfigError> {
         let s = &self.speed;
         positive("speed.max_accel_change_mps2", s.max_accel_change_mps2)?;
         positive("speed.q_reference_period_s", s.q_reference_period_s)?;
@@ -515,7 +531,11 @@ impl Config {
             "speed.accel_bias_random_walk_mps2_per_sqrt_s",
             s.accel_bias_random_walk_mps2_per_sqrt_s,
         )?;
+        Ok(())
+    }
 
+    /// The `[odometer]` table.
+    fn validate_odometer(&self) -> Result<(), ConfigError> {
         let o = &self.odometer;
         in_range(
             "odometer.scale_accelerating",
@@ -539,7 +559,11 @@ impl Config {
         non_negative("odometer.stopped_speed_mps", o.stopped_speed_mps)?;
         non_negative("odometer.stopped_min_duration_s", o.stopped_min_duration_s)?;
         positive("odometer.timeout_s", o.timeout_s)?;
+        Ok(())
+    }
 
+    /// The `[imu]` and `[fog]` tables.
+    fn validate_gyros(&self) -> Result<(), ConfigError> {
         positive(
             "imu.gyro_arw_rad_per_sqrt_s",
             self.imu.gyro_arw_rad_per_sqrt_s,
@@ -562,7 +586,11 @@ impl Config {
             self.fog.bias_initial_sigma_radps,
         )?;
         positive("fog.timeout_s", self.fog.timeout_s)?;
+        Ok(())
+    }
 
+    /// The `[heading]` table.
+    fn validate_heading(&self) -> Result<(), ConfigError> {
         let h = &self.heading;
         non_negative(
             "heading.min_speed_for_course_mps",
@@ -592,7 +620,11 @@ impl Config {
             "heading.absolute_heading_timeout_s",
             h.absolute_heading_timeout_s,
         )?;
+        Ok(())
+    }
 
+    /// The `[gnss]` table.
+    fn validate_gnss(&self) -> Result<(), ConfigError> {
         let g = &self.gnss;
         positive("gnss.sigma_uere_m", g.sigma_uere_m)?;
         in_range("gnss.default_pdop", g.default_pdop, 0.5, 100.0)?;
@@ -600,7 +632,11 @@ impl Config {
         positive("gnss.correlation_time_s", g.correlation_time_s)?;
         positive("gnss.outage_after_s", g.outage_after_s)?;
         positive("gnss.timeout_s", g.timeout_s)?;
+        Ok(())
+    }
 
+    /// The `[position]` table.
+    fn validate_position(&self) -> Result<(), ConfigError> {
         let p = &self.position;
         if let Some(d) = p.datum {
             in_range("position.datum.lat_deg", d.lat_deg, -90.0, 90.0)?;
@@ -631,86 +667,4 @@ impl Config {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn default_file_is_the_default_config() {
-        let parsed = Config::from_toml_str(DEFAULT_CONFIG_TOML).unwrap();
-        assert_eq!(parsed, Config::default());
-    }
-
-    #[test]
-    fn default_validates() {
-        Config::default().validate().unwrap();
-    }
-
-    #[test]
-    fn paper_raw_r_normal_is_rejected_naming_the_key() {
-        let text = "[speed]\nr_normal = [[0.0031, 0.0029], [0.0029, 0.0027]]\n";
-        let err = Config::from_toml_str(text).unwrap_err();
-        let msg = err.to_string();
-        assert!(msg.contains("speed.r_normal"), "{msg}");
-        assert!(msg.contains("not positive definite"), "{msg}");
-    }
-
-    #[test]
-    fn paper_raw_r_low_is_rejected_too() {
-        // The printed R_l has det = 0.0441·0.0027 − 0.011² = −2.1e-6 < 0 as well.
-        let text = "[speed]\nr_low = [[0.0441, 0.011], [0.011, 0.0027]]\n";
-        let msg = Config::from_toml_str(text).unwrap_err().to_string();
-        assert!(msg.contains("speed.r_low"), "{msg}");
-    }
-
-    #[test]
-    fn paper_r_high_is_valid() {
-        check_spd("speed.r_high", &[[0.070, 0.013], [0.013, 0.0027]]).unwrap();
-    }
-
-    #[test]
-    fn asymmetric_rejected() {
-        let text = "[speed]\nr_high = [[0.07, 0.013], [0.012, 0.0027]]\n";
-        let msg = Config::from_toml_str(text).unwrap_err().to_string();
-        assert!(
-            msg.contains("speed.r_high") && msg.contains("symmetric"),
-            "{msg}"
-        );
-    }
-
-    #[test]
-    fn unknown_key_rejected() {
-        let msg = Config::from_toml_str("[speed]\nmax_acel = 1.0\n")
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("max_acel"), "{msg}");
-    }
-
-    #[test]
-    fn bad_numbers_name_the_key() {
-        for (text, key) in [
-            ("[engine]\noutput_rate_hz = 0.0\n", "engine.output_rate_hz"),
-            ("[gnss]\nsigma_uere_m = -1.0\n", "gnss.sigma_uere_m"),
-            (
-                "[speed]\nlow_speed_max_mps = 5.0\nnormal_speed_max_mps = 4.0\n",
-                "speed.normal_speed_max_mps",
-            ),
-            (
-                "[position]\nstart_at_datum = true\n",
-                "position.start_at_datum",
-            ),
-            (
-                "[position]\nreacquire_fixes = 0\n",
-                "position.reacquire_fixes",
-            ),
-        ] {
-            let msg = Config::from_toml_str(text).unwrap_err().to_string();
-            assert!(msg.contains(key), "{text}: {msg}");
-        }
-    }
-
-    #[test]
-    fn mode_parses() {
-        let c = Config::from_toml_str("mode = \"paper\"\n").unwrap();
-        assert_eq!(c.mode, Mode::Paper);
-    }
-}
+mod tests;

@@ -29,13 +29,13 @@ pub enum HeadingSource {
 #[derive(Debug, Clone)]
 pub struct RawHeading {
     /// Current raw heading, rad (continuous, not wrapped).
-    pub raw_rad: f64,
+    raw_rad: f64,
     /// Time of `raw_rad`, s.
-    pub t_s: f64,
+    t_s: f64,
     /// Current source.
-    pub source: HeadingSource,
-    /// Raw yaw rate over the last 50 ms, rad/s.
-    pub rate_radps: f64,
+    source: HeadingSource,
+    /// Raw yaw rate over the last RATE_WINDOW_S, rad/s.
+    rate_radps: f64,
     fog_drift_radps: f64,
     fog_timeout_s: f64,
     last_fog: Option<(f64, f64)>,
@@ -45,7 +45,7 @@ pub struct RawHeading {
 }
 
 /// Window of the raw yaw-rate estimate, s.
-const RATE_WINDOW_S: f64 = 0.05;
+pub const RATE_WINDOW_S: f64 = 0.05;
 
 /// Spacing of the raw-heading history, s.
 const HISTORY_SPACING_S: f64 = 0.01;
@@ -65,6 +65,28 @@ impl RawHeading {
             history: VecDeque::with_capacity(1024),
             history_s,
         }
+    }
+
+    /// Current raw heading, rad (continuous, not wrapped).
+    pub fn raw_rad(&self) -> f64 {
+        self.raw_rad
+    }
+
+    /// Time of [`RawHeading::raw_rad`], s.
+    #[inline]
+    pub fn t_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// The gyro in use.
+    #[inline]
+    pub fn source(&self) -> HeadingSource {
+        self.source
+    }
+
+    /// Raw yaw rate over the last [`RATE_WINDOW_S`], rad/s.
+    pub fn rate_radps(&self) -> f64 {
+        self.rate_radps
     }
 
     #[inline(always)]

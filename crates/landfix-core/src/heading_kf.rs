@@ -33,17 +33,17 @@ pub enum Update {
 #[derive(Debug, Clone)]
 pub struct HeadingKf {
     /// State [δψ (rad), b (rad/s)]; b stays 0 in paper mode.
-    pub x: Vector2<f64>,
+    x: Vector2<f64>,
     /// Covariance.
-    pub p: Matrix2<f64>,
+    p: Matrix2<f64>,
     /// Heading-error random walk density, rad²/s.
-    pub q_angle: f64,
+    q_angle: f64,
     /// Bias random walk density, (rad/s)²/s; 0 in paper mode (bias not estimated).
-    pub q_bias: f64,
+    q_bias: f64,
     estimate_bias: bool,
     bias_initial_var: f64,
     /// Initialised from a reference heading.
-    pub initialised: bool,
+    initialised: bool,
 }
 
 impl HeadingKf {
@@ -63,6 +63,52 @@ impl HeadingKf {
             bias_initial_var,
             initialised: false,
         }
+    }
+
+    /// State [δψ (rad), b (rad/s)].
+    pub fn state(&self) -> Vector2<f64> {
+        self.x
+    }
+
+    /// Heading error δψ, rad.
+    pub fn error_rad(&self) -> f64 {
+        self.x[0]
+    }
+
+    /// Residual gyro bias b, rad/s (0 in paper mode).
+    pub fn bias_radps(&self) -> f64 {
+        self.x[1]
+    }
+
+    /// Heading error δψ extrapolated `dt_s` past the filter's epoch with the bias: δψ + b·dt.
+    #[inline]
+    pub fn error_after(&self, dt_s: f64) -> f64 {
+        self.x[0] + self.x[1] * dt_s
+    }
+
+    /// Covariance of [δψ, b].
+    pub fn covariance(&self) -> Matrix2<f64> {
+        self.p
+    }
+
+    /// Variance of δψ, rad².
+    pub fn error_var(&self) -> f64 {
+        self.p[(0, 0)]
+    }
+
+    /// Variance of b, (rad/s)².
+    pub fn bias_var(&self) -> f64 {
+        self.p[(1, 1)]
+    }
+
+    /// Noise densities (q_angle rad²/s, q_bias (rad/s)²/s).
+    pub fn noise_densities(&self) -> (f64, f64) {
+        (self.q_angle, self.q_bias)
+    }
+
+    /// True once initialised from a reference heading.
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
     }
 
     /// Initialise δψ from ψ_raw − ψ_ref with the reference's variance.
@@ -110,7 +156,7 @@ impl HeadingKf {
         )
     }
 
-    /// Propagate over dt. Returns F (for the position filter's consider covariance).
+    /// Eq. (8): propagate over dt. Returns F (for the position filter's consider covariance).
     pub fn predict(&mut self, dt_s: f64) -> Matrix2<f64> {
         let f = Self::transition(dt_s);
         if dt_s > 0.0 {
@@ -126,7 +172,7 @@ impl HeadingKf {
         self.x[0] += d_raw_rad;
     }
 
-    /// Heading measurement: `z = ψ_raw(t_m) − ψ_ref` (any wrap), taken `lag_s` before now.
+    /// Eq. (9), heading measurement: `z = ψ_raw(t_m) − ψ_ref` (any wrap), taken `lag_s` before now.
     /// `gate` = chi-square threshold, or None to fuse unconditionally.
     /// Returns the outcome and `I − K H` (for the consider covariance), identity when rejected.
     pub fn update_angle(

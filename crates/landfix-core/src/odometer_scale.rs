@@ -44,9 +44,9 @@ impl Motion {
 #[derive(Debug, Clone)]
 pub struct OdometerScale {
     /// [k_acc, k_cruise, k_dec].
-    pub k: Vector3<f64>,
+    k: Vector3<f64>,
     /// Covariance of k.
-    pub p: Matrix3<f64>,
+    p: Matrix3<f64>,
     q_per_s: f64,
 }
 

@@ -1,7 +1,9 @@
 //! Position Kalman filter, paper §4.3, eqs. (10)–(11).
 //!
 //! State x = [x_e, x_n] in the local ENU frame. Prediction is dead reckoning (eq. 10):
-//! x ← x + V·T·[cos ψ, sin ψ] with ψ the ENU yaw (from East, counter-clockwise). The measurement is
+//! x ← x + V·T·[cos ψ, sin ψ] with ψ the ENU yaw (from East, counter-clockwise), run in two parts:
+//! the mean at every output step ([`PositionKf::move_mean`]) and the covariance at the
+//! covariance rate ([`PositionKf::predict_covariance`]). The measurement is
 //! the GNSS ENU position, H = I (eq. 11), R = (PDOP·σ_UERE)²·I or the receiver's own σ.
 //!
 //! Process noise is not a constant: it is the speed and heading variances propagated through the
@@ -69,7 +71,7 @@ pub struct PositionKf {
     /// Cross-covariance with the consider parameters [e_δψ, e_b, e_s].
     p_sc: Matrix4x3<f64>,
     /// Time of the state, s.
-    pub t_s: f64,
+    t_s: f64,
     consider: bool,
     gnss: GnssErrorModel,
     /// Variance of the correlated GNSS error last seen (it scales with PDOP), m².
@@ -77,24 +79,21 @@ pub struct PositionKf {
     history: VecDeque<Past>,
     history_s: f64,
     /// Soft NIS threshold above which fixes are down-weighted (None: plain Kalman update).
-    pub robust_chi2: Option<f64>,
+    robust_chi2: Option<f64>,
     /// True once initialised.
-    pub initialised: bool,
+    initialised: bool,
     /// Last (Δt, φ(Δt)).
     phi_cache: (f64, f64),
     /// Displacement of the mean since the last covariance step, m.
     disp_m: Vector2<f64>,
 }
 
-/// Inputs of one dead-reckoning step.
+/// Inputs of one covariance step of eq. (10) (the mean has moved by [`PositionKf::move_mean`]).
 #[derive(Debug, Clone, Copy)]
 pub struct DrStep {
     /// Step length, s.
     pub dt_s: f64,
-    /// Speed over the step, m/s (used by `predict`; `predict_covariance` uses the displacement
-    /// accumulated by `move_mean`).
-    pub speed_mps: f64,
-    /// Mid-step ENU yaw, rad: direction of the move (`predict`) and of the white speed error J_v.
+    /// Mean ENU yaw over the step, rad: the direction of the white speed error J_v.
     pub yaw_rad: f64,
     /// Speed variance (white part), (m/s)².
     pub var_speed: f64,
@@ -129,6 +128,28 @@ impl PositionKf {
             phi_cache: (f64::NAN, f64::NAN),
             disp_m: Vector2::zeros(),
         }
+    }
+
+    /// Soft NIS threshold above which fixes are down-weighted (None: plain Kalman update).
+    pub fn set_robust_chi2(&mut self, chi2: Option<f64>) {
+        self.robust_chi2 = chi2;
+    }
+
+    /// True once initialised.
+    #[inline]
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// Time of the state, s.
+    pub fn t_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Restart the filter's clock at `t_s` without moving it (the first sample of a log, when the
+    /// filter was initialised at a configured datum before any time was known).
+    pub fn restart_clock(&mut self, t_s: f64) {
+        self.t_s = t_s;
     }
 
     /// Position [east, north], m.
@@ -214,16 +235,8 @@ impl PositionKf {
         self.phi_cache.1
     }
 
-    /// Dead-reckoning prediction (eq. 10) to `t_s`: [`PositionKf::move_mean`] by V·T along ψ,
-    /// then [`PositionKf::predict_covariance`] over the same step.
-    pub fn predict(&mut self, t_s: f64, step: &DrStep) {
-        let (sn, cs) = step.yaw_rad.sin_cos();
-        let d = step.speed_mps * step.dt_s;
-        self.move_mean(t_s, d * cs, d * sn);
-        self.predict_covariance(step);
-    }
-
-    /// Move the position (eq. 10's mean) by a dead-reckoned displacement, m, to time `t_s`. The
+    /// Eq. (10), mean: move the position by a dead-reckoned displacement V·T·[cos ψ, sin ψ], m,
+    /// to time `t_s`. The
     /// covariance follows at the next [`PositionKf::predict_covariance`], which uses the
     /// displacement accumulated since the previous one.
     #[inline]
@@ -235,7 +248,8 @@ impl PositionKf {
         self.t_s = t_s;
     }
 
-    /// Covariance over the `step.dt_s` since the last call, with the displacement Δ moved in the
+    /// Eq. (10), covariance: P over the `step.dt_s` since the last call, with the displacement Δ
+    /// moved in the
     /// meantime: J_ψ = [−Δn, Δe] (a constant heading error rotates Δ), J_s = Δ (a scale error
     /// stretches it), J_v = [cos ψ, sin ψ]·T with `step.yaw_rad` the mean yaw.
     ///
@@ -519,220 +533,4 @@ fn floor_psd(p: &mut Matrix4<f64>) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use approx::assert_abs_diff_eq;
-
-    const WHITE: GnssErrorModel = GnssErrorModel {
-        correlated_fraction: 0.0,
-        correlation_time_s: 1.0,
-    };
-
-    fn step(dt: f64, v: f64, yaw: f64) -> DrStep {
-        DrStep {
-            dt_s: dt,
-            speed_mps: v,
-            yaw_rad: yaw,
-            var_speed: 0.0,
-            var_yaw: 0.0,
-            p_cc: Matrix3::zeros(),
-            f_c: Matrix3::identity(),
-        }
-    }
-
-    /// The element-by-element prediction equals the textbook matrix form
-    /// P ← F P Fᵀ + Q_b + J_v J_vᵀ σv² + F P_sc J_cᵀ + J_c (F P_sc)ᵀ + J_c P_cc J_cᵀ,
-    /// P_sc ← (F P_sc + J_c P_cc) F_cᵀ, on random states (relative error < 1e-12).
-    #[test]
-    fn predict_matches_the_matrix_form() {
-        use rand::{RngExt, SeedableRng};
-        let gm = GnssErrorModel {
-            correlated_fraction: 0.6,
-            correlation_time_s: 20.0,
-        };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let mut u = |lo: f64, hi: f64| rng.random_range(lo..hi);
-        for _ in 0..200 {
-            let a = Matrix4::from_fn(|_, _| u(-1.0, 1.0));
-            let c = Matrix3::from_fn(|_, _| u(-1.0, 1.0));
-            let mut kf = PositionKf::new(true, 1.0, gm);
-            kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
-            kf.p = a * a.transpose() + Matrix4::identity();
-            kf.p_sc = Matrix4x3::from_fn(|_, _| u(-0.1, 0.1));
-            kf.bias_var_m2 = u(0.0, 2.0);
-            let mut f_c = Matrix3::identity();
-            f_c[(0, 1)] = -u(0.0, 0.02);
-            let st = DrStep {
-                dt_s: u(0.001, 0.1),
-                speed_mps: u(-2.0, 30.0),
-                yaw_rad: u(-4.0, 4.0),
-                var_speed: u(0.0, 0.1),
-                var_yaw: 0.0,
-                p_cc: c * c.transpose(),
-                f_c,
-            };
-            let (p0, psc0, bv) = (kf.p, kf.p_sc, kf.bias_var_m2);
-            kf.predict(st.dt_s, &st);
-            // Reference: the generic matrix algebra.
-            let (sn, cs) = st.yaw_rad.sin_cos();
-            let d = st.speed_mps * st.dt_s;
-            let phi = (-st.dt_s / gm.correlation_time_s).exp();
-            let f = Matrix4::from_diagonal(&Vector4::new(1.0, 1.0, phi, phi));
-            let jv = Vector4::new(cs, sn, 0.0, 0.0) * st.dt_s;
-            let mut js = Matrix4x3::zeros();
-            js[(0, 0)] = sn * d;
-            js[(1, 0)] = -cs * d;
-            js[(0, 2)] = cs * d;
-            js[(1, 2)] = sn * d;
-            let qb = bv * (1.0 - phi * phi);
-            let fpsc = f * psc0;
-            let p_ref = f * p0 * f.transpose()
-                + Matrix4::from_diagonal(&Vector4::new(0.0, 0.0, qb, qb))
-                + jv * jv.transpose() * st.var_speed
-                + fpsc * js.transpose()
-                + js * fpsc.transpose()
-                + js * st.p_cc * js.transpose();
-            let psc_ref = (fpsc + js * st.p_cc) * st.f_c.transpose();
-            let scale = p_ref.norm();
-            assert!((kf.p - p_ref).norm() < 1e-12 * scale, "{}", kf.p - p_ref);
-            assert!((kf.p_sc - psc_ref).norm() < 1e-12 * scale.max(1.0));
-        }
-    }
-
-    /// Eq. 10 with ψ counted from East, counter-clockwise: heading North (ψ = π/2) moves +north.
-    #[test]
-    fn straight_line_perfect_sensors() {
-        let mut kf = PositionKf::new(true, 1.0, WHITE);
-        kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
-        for k in 1..=1000 {
-            kf.predict(
-                k as f64 * 0.01,
-                &step(0.01, 10.0, std::f64::consts::FRAC_PI_2),
-            );
-        }
-        assert_abs_diff_eq!(kf.position()[0], 0.0, epsilon = 1e-9);
-        assert_abs_diff_eq!(kf.position()[1], 100.0, epsilon = 1e-9);
-        // Heading East.
-        let mut kf = PositionKf::new(false, 1.0, WHITE);
-        kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
-        kf.predict(1.0, &step(1.0, 5.0, 0.0));
-        assert_abs_diff_eq!(kf.position()[0], 5.0, epsilon = 1e-12);
-    }
-
-    #[test]
-    fn late_fix_equals_in_time_fix() {
-        // Filter A gets the fix at its epoch; filter B gets it 0.2 s late via the history.
-        let mk = || {
-            let mut kf = PositionKf::new(false, 1.0, WHITE);
-            kf.initialise(0.0, Vector2::zeros(), Matrix2::identity() * 4.0);
-            kf
-        };
-        let mut a = mk();
-        let mut b = mk();
-        let mut st = step(0.01, 10.0, 0.3);
-        st.var_speed = 0.01;
-        st.var_yaw = 1e-4;
-        let z = Vector2::new(5.5, 1.0);
-        let r = Matrix2::identity();
-        for k in 1..=70 {
-            let t = k as f64 * 0.01;
-            a.predict(t, &st);
-            b.predict(t, &st);
-            if k == 50 {
-                a.update(t, &z, &r, None);
-            }
-        }
-        b.update(0.5, &z, &r, None);
-        assert_abs_diff_eq!(a.position(), b.position(), epsilon = 1e-9);
-        assert_abs_diff_eq!(a.position_cov(), b.position_cov(), epsilon = 1e-9);
-    }
-
-    #[test]
-    fn consider_heading_error_grows_linearly_with_distance() {
-        // A constant heading error σ = 0.01 rad over 1000 m gives a 10 m cross-track σ; white
-        // per-step noise with the same σ would give only √N·d·σ.
-        let mut kf = PositionKf::new(true, 1.0, WHITE);
-        kf.initialise(0.0, Vector2::zeros(), Matrix2::identity() * 1e-6);
-        let mut st = step(0.1, 10.0, 0.0);
-        st.p_cc = Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-4, 0.0, 0.0));
-        for k in 1..=1000 {
-            kf.predict(k as f64 * 0.1, &st);
-        }
-        assert_abs_diff_eq!(kf.position_cov()[(1, 1)].sqrt(), 10.0, epsilon = 1e-6);
-        assert_abs_diff_eq!(kf.position_cov()[(0, 0)].sqrt(), 1e-3, epsilon = 1e-6);
-    }
-
-    /// Oracle: the paper-mode filter's linear part (F = I, Q = J·P·Jᵀ, H = I, eq. 11) against
-    /// adskalman. Speed 0 makes the dead-reckoning control input vanish (adskalman has none).
-    #[test]
-    fn matches_adskalman_in_paper_mode() {
-        use crate::oracle::{Identity, Motion};
-        use adskalman::{KalmanFilterNoControl, StateAndCovariance};
-
-        let mut st = step(0.1, 0.0, 0.3);
-        st.var_speed = 2.0;
-        let (s, c) = 0.3f64.sin_cos();
-        let jv = Vector2::new(c, s) * 0.1;
-        let motion = Motion::new(Matrix2::identity(), jv * jv.transpose() * 2.0);
-        let r = Matrix2::new(2.0, 0.0, 0.0, 3.0);
-        let obs = Identity::new(r);
-        let oracle = KalmanFilterNoControl::new(&motion, &obs);
-        let p0 = Matrix2::new(4.0, 0.5, 0.5, 5.0);
-        let mut est = StateAndCovariance::new(Vector2::new(1.0, -1.0), p0);
-        let mut kf = PositionKf::new(false, 1.0, WHITE);
-        kf.initialise(0.0, Vector2::new(1.0, -1.0), p0);
-        for k in 1..=40 {
-            let t = k as f64 * 0.1;
-            let z = Vector2::new((t * 0.7).sin(), (t * 0.3).cos());
-            est = oracle.step(&est, &z).unwrap();
-            kf.predict(t, &st);
-            kf.update(t, &z, &r, None);
-            assert_abs_diff_eq!(kf.position(), *est.state(), epsilon = 1e-9);
-            assert_abs_diff_eq!(kf.position_cov(), *est.covariance(), epsilon = 1e-9);
-        }
-    }
-
-    /// The correlated GNSS error is PDOP-scaled: when the fix σ doubles, so do the error
-    /// state's σ (and its share of the innovation), instead of lagging by the correlation time.
-    #[test]
-    fn correlated_error_state_follows_the_fix_sigma() {
-        let gm = GnssErrorModel {
-            correlated_fraction: 0.5,
-            correlation_time_s: 20.0,
-        };
-        let mut kf = PositionKf::new(true, 1.0, gm);
-        let r1 = Matrix2::identity();
-        kf.initialise(0.0, Vector2::zeros(), r1);
-        for k in 1..=100 {
-            let t = k as f64 * 0.05;
-            kf.predict(t, &step(0.05, 0.0, 0.0));
-            kf.update(t, &Vector2::zeros(), &r1, None);
-        }
-        let pbb_1 = kf.p[(2, 2)];
-        let r2 = r1 * 4.0;
-        kf.predict(5.05, &step(0.05, 0.0, 0.0));
-        let before = kf.p[(2, 2)];
-        kf.rescale_bias(2.0);
-        assert_abs_diff_eq!(kf.p[(2, 2)], 4.0 * before, epsilon = 1e-12);
-        kf.rescale_bias(0.5);
-        kf.update(5.05, &Vector2::zeros(), &r2, None);
-        // Rescaled (×4) before the update, which then shrinks it only a little.
-        assert!(kf.p[(2, 2)] > 3.0 * pbb_1, "{} vs {pbb_1}", kf.p[(2, 2)]);
-    }
-
-    #[test]
-    fn gate_rejects_and_history_too_late() {
-        let mut kf = PositionKf::new(true, 0.5, WHITE);
-        kf.initialise(0.0, Vector2::zeros(), Matrix2::identity());
-        for k in 1..=100 {
-            kf.predict(k as f64 * 0.01, &step(0.01, 1.0, 0.0));
-        }
-        let r = Matrix2::identity();
-        let out = kf.update(1.0, &Vector2::new(30.0, 0.0), &r, Some(13.82));
-        assert!(matches!(out, FixOutcome::Rejected { .. }));
-        assert_eq!(
-            kf.update(0.1, &Vector2::new(0.1, 0.0), &r, None),
-            FixOutcome::TooLate
-        );
-    }
-}
+mod tests;

@@ -32,7 +32,7 @@ pub struct SpeedKf {
     r_normal: Matrix2<f64>,
     r_high: Matrix2<f64>,
     /// Extra variance of the odometer speed while its wheels are seen slipping, (m/s)².
-    pub odometer_slip_var: f64,
+    odometer_slip_var: f64,
 }
 
 fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
@@ -91,6 +91,16 @@ impl SpeedKf {
         self.p3.fixed_view::<2, 2>(0, 0).into_owned()
     }
 
+    /// Extra variance of the odometer speed while its wheels are seen slipping, (m/s)².
+    pub fn odometer_slip_var(&self) -> f64 {
+        self.odometer_slip_var
+    }
+
+    /// Set the odometer's slip variance, (m/s)² (0: the wheels are trusted as calibrated).
+    pub fn set_odometer_slip_var(&mut self, var: f64) {
+        self.odometer_slip_var = var;
+    }
+
     /// Accelerometer bias estimate, m/s² (0 in paper mode).
     pub fn accel_bias_mps2(&self) -> f64 {
         self.x3[2]
@@ -143,7 +153,7 @@ impl SpeedKf {
         }
     }
 
-    /// Propagate by T seconds.
+    /// Eq. (2) with Q of eq. (6): propagate by T seconds.
     pub fn predict(&mut self, t_s: f64) {
         if t_s <= 0.0 {
             return;
@@ -339,7 +349,7 @@ mod tests {
                 kf.predict(0.1);
                 kf.update_joint(6.0, 0.0);
             }
-            kf.odometer_slip_var = slip_var;
+            kf.set_odometer_slip_var(slip_var);
             kf.predict(0.1);
             kf.update_joint(6.5, 0.0);
             kf.x()[0] - 6.0
