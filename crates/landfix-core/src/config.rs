@@ -100,7 +100,7 @@ pub struct SpeedConfig {
     /// Δa, the maximum change of acceleration per update period, m/s² (paper: 0.5).
     pub max_accel_change_mps2: f64,
     /// Extended mode scales Q by T / this period so that it does not depend on the odometer rate;
-    /// at this period Q equals the paper's eq. 6, s.
+    /// at this period Q equals the paper's eq. (6), s.
     pub q_reference_period_s: f64,
     /// Upper bound of the low-speed interval, m/s (paper: 4).
     pub low_speed_max_mps: f64,
@@ -268,7 +268,7 @@ pub struct HeadingConfig {
     pub bias_random_walk_radps_per_sqrt_s: f64,
     /// Extended: initial 1σ of the MEMS gyro bias, rad/s.
     pub bias_initial_sigma_radps: f64,
-    /// Paper mode: random walk of the heading error (ε_drift + ε_noise of eq. 8), rad/√s.
+    /// Paper mode: random walk of the heading error (ε_drift + ε_noise of eq. (8)), rad/√s.
     pub paper_error_random_walk_rad_per_sqrt_s: f64,
     /// Extended: chi-square gate on the course innovation (1 dof; 10.83 = 99.9 %).
     pub gate_chi2: f64,

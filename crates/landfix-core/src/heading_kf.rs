@@ -2,11 +2,11 @@
 //!
 //! The gyro (FOG integrated angle, or a rate gyro integrated by [`crate::gyro::RawHeading`]) gives
 //! a raw heading ψ_raw = ψ_true + δψ. The filter estimates the error, not the heading:
-//! - paper mode, state [δψ]: δψₖ₊₁ = δψₖ + ε_drift + ε_noise (eq. 8), a random walk;
+//! - paper mode, state [δψ]: δψₖ₊₁ = δψₖ + ε_drift + ε_noise (eq. (8)), a random walk;
 //! - extended mode, state [δψ, b]: δψ̇ = b (residual gyro bias), ḃ = white noise. This is what
 //!   lets a MEMS rate gyro stand in for the FOG.
 //!
-//! Measurement (eq. 9): z = ψ_raw(t_m) − ψ_ref, wrapped to ±π, where ψ_ref is the GNSS course (or an
+//! Measurement (eq. (9)): z = ψ_raw(t_m) − ψ_ref, wrapped to ±π, where ψ_ref is the GNSS course (or an
 //! absolute heading). A measurement taken `lag_s` before the filter time is modelled exactly:
 //! δψ(t_m) = δψ(now) − b·lag, so H = [1, −lag]. The output heading is ψ_raw − δψ̂.
 

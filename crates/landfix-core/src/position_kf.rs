@@ -1,10 +1,10 @@
 //! Position Kalman filter, paper §4.3, eqs. (10)–(11).
 //!
-//! State x = [x_e, x_n] in the local ENU frame. Prediction is dead reckoning (eq. 10):
+//! State x = [x_e, x_n] in the local ENU frame. Prediction is dead reckoning (eq. (10)):
 //! x ← x + V·T·[cos ψ, sin ψ] with ψ the ENU yaw (from East, counter-clockwise), run in two parts:
 //! the mean at every output step ([`PositionKf::move_mean`]) and the covariance at the
 //! covariance rate ([`PositionKf::predict_covariance`]). The measurement is
-//! the GNSS ENU position, H = I (eq. 11), R = (PDOP·σ_UERE)²·I or the receiver's own σ.
+//! the GNSS ENU position, H = I (eq. (11)), R = (PDOP·σ_UERE)²·I or the receiver's own σ.
 //!
 //! Process noise is not a constant: it is the speed and heading variances propagated through the
 //! motion, Q = J·diag(σv², σψ²)·Jᵀ with J = ∂Δx/∂(V, ψ) (paper mode).
@@ -428,7 +428,7 @@ impl PositionKf {
         Some((z - H * past.s, H * past.p * H.transpose() + r_white))
     }
 
-    /// GNSS update (eq. 11) with a fix measured at `t_meas_s`; `gate` is the chi-square threshold.
+    /// GNSS update (eq. (11)) with a fix measured at `t_meas_s`; `gate` is the chi-square threshold.
     pub fn update(
         &mut self,
         t_meas_s: f64,

@@ -1,9 +1,9 @@
 //! Speed Kalman filter, paper §4.1, eqs. (1)–(7).
 //!
 //! State x = [v, a] (forward speed m/s, forward acceleration m/s²), constant-acceleration model
-//! x⁺ = A x with A = [[1, T], [0, 1]] (eq. 2). The process noise is W = [T, 1]ᵀ·Δa, Δa being the
-//! maximum change of acceleration, so Q = Δa²·[[T², T], [T, 1]] (eq. 6 gives the 10 Hz value).
-//! Measurement z = [v_odometer, a_imu], H = I₂ (eq. 5), R switched by speed interval (eq. 7).
+//! x⁺ = A x with A = [[1, T], [0, 1]] (eq. (2)). The process noise is W = [T, 1]ᵀ·Δa, Δa being the
+//! maximum change of acceleration, so Q = Δa²·[[T², T], [T, 1]] (eq. (6) gives the 10 Hz value).
+//! Measurement z = [v_odometer, a_imu], H = I₂ (eq. (5)), R switched by speed interval (eq. (7)).
 //!
 //! The filter runs at its measurement rate (the paper's "update frequency"): `predict(T)` is called
 //! with the time since the previous update, never in many small steps — the paper's Q is a
@@ -13,7 +13,7 @@ use nalgebra::{Matrix2, Matrix2x3, Matrix3, RowVector3, Vector2, Vector3};
 
 use crate::config::{Mode, SpeedConfig};
 
-/// The speed filter: the paper's [v, a] plus, in extended mode, the accelerometer bias b
+/// The speed filter: the paper's [v, a] (eq. (1)) plus, in extended mode, the accelerometer bias b
 /// (a_imu = a + b + noise). In paper mode b is pinned at 0 with zero variance, which makes the
 /// filter exactly the paper's 2-state one.
 #[derive(Debug, Clone)]
@@ -124,12 +124,13 @@ impl SpeedKf {
         self.x3[1] = a_mps2;
     }
 
-    /// Transition matrix A(T) (eq. 2).
+    /// Transition matrix A(T) (eq. (2)).
     pub fn transition(t_s: f64) -> Matrix2<f64> {
         Matrix2::new(1.0, t_s, 0.0, 1.0)
     }
 
-    /// Process noise Q(T) = Δa²·[[T², T], [T, 1]] (eq. 6); extended mode scales it by T/T_ref so
+    /// Process noise W = [T, 1]ᵀ·Δa (eq. (3)), Q(T) = Δa²·[[T², T], [T, 1]] (eq. (4); eq. (6) is its
+    /// 10 Hz value); extended mode scales it by T/T_ref so
     /// the accumulated noise per second does not depend on the odometer rate.
     pub fn process_noise(&self, t_s: f64) -> Matrix2<f64> {
         let scale = if self.rate_invariant_q {
@@ -141,7 +142,7 @@ impl SpeedKf {
         Matrix2::new(d2 * t_s * t_s, d2 * t_s, d2 * t_s, d2)
     }
 
-    /// Measurement covariance for the current speed interval (eq. 7).
+    /// Measurement covariance for the current speed interval (eq. (7)).
     pub fn measurement_noise(&self, speed_mps: f64) -> Matrix2<f64> {
         let v = speed_mps.abs();
         if v <= self.low_max_mps {
@@ -169,7 +170,7 @@ impl SpeedKf {
         self.p3 = (self.p3 + self.p3.transpose()) * 0.5;
     }
 
-    /// Joint update with z = [v_odometer, a_imu] (eq. 5: H = I₂ on [v, a]; the IMU also sees b).
+    /// Joint update with z = [v_odometer, a_imu] (eq. (5): H = I₂ on [v, a]; the IMU also sees b).
     pub fn update_joint(&mut self, v_odo_mps: f64, a_imu_mps2: f64) {
         let mut r = self.measurement_noise(v_odo_mps);
         r[(0, 0)] += self.odometer_slip_var;

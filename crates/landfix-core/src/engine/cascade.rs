@@ -1,7 +1,19 @@
 //! The cascade of paper Fig. 1: speed KF (§4.1) and heading KF (§4.2) feed the position KF
 //! (§4.3). Each stage owns its filter and the filter's time; the engine moves them in time here
 //! (`step_to`: the means at every output step; `covariance_step`: the covariances at the
-//! covariance rate). How measurements enter is in [`super::measurements`].
+//! covariance rate). How measurements enter is in `super::measurements`.
+//!
+//! ```text
+//!  odometer ─► OdometerStage (scale §3.4) ─┐
+//!  IMU accel ─► ImuState ──────────────────┴► SpeedStage::odometer_update   eqs. (1)–(7)
+//!                                                 │ SpeedStage::at(t) → v, σv²
+//!  FOG / IMU gyro ─► HeadingStage::raw ──┐        ▼
+//!  GNSS course ─► heading_measurement ───┴► HeadingKf  eqs. (8)–(9)  → ψ = ψ_raw − δψ
+//!                                                 │
+//!  step_to ─► PositionKf::move_mean (eq. (10) mean) ◄──┘  at every output step
+//!  covariance_step ─► PositionKf::predict_covariance (eq. (10) covariance), HeadingKf::predict
+//!  GNSS position ─► supervisor gate ─► PositionKf::update  eq. (11)
+//! ```
 
 use std::collections::VecDeque;
 
@@ -37,7 +49,7 @@ const SIN_COS_SERIES_MAX_RAD: f64 = 0.05;
 const SIN_COS_EXACT_EVERY: u32 = 256;
 
 /// Speed and acceleration extrapolated from the speed filter's epoch: x = A x, P = A P Aᵀ + Q
-/// (eq. 2 and eq. 6 over the time since the last update).
+/// (eq. (2) and eq. (6) over the time since the last update).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct SpeedAt {
     pub v_mps: f64,

@@ -1,6 +1,6 @@
-//! How each released measurement enters the cascade: odometer and IMU → speed KF (eqs. 1–7),
-//! gyros → raw heading, GNSS course and absolute heading → heading KF (eq. 9), GNSS position →
-//! position KF (eq. 11, through the supervisor), GNSS speed → odometer scale and speed KF.
+//! How each released measurement enters the cascade: odometer and IMU → speed KF (eqs. (1)–(7)),
+//! gyros → raw heading, GNSS course and absolute heading → heading KF (eq. (9)), GNSS position →
+//! position KF (eq. (11), through the supervisor), GNSS speed → odometer scale and speed KF.
 
 use nalgebra::{Matrix2, Vector2};
 
@@ -102,7 +102,7 @@ impl Engine {
         self.follow_gyro_source();
     }
 
-    /// Odometer: calibrated (§3.4) and fused with the mean IMU acceleration (eq. 5).
+    /// Odometer: calibrated (§3.4) and fused with the mean IMU acceleration (eq. (5)).
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
         self.sup.imu_only_since_s = None;
         if t - self.odo.slip.t_s > SLIP_MEMORY_S {
@@ -203,7 +203,7 @@ impl Engine {
             .unwrap_or(r[(0, 0)].sqrt() * SIGMA_UP_PER_HORIZONTAL);
     }
 
-    /// A GNSS fix fans out to the three filters: position (eq. 11), course (eq. 9), speed.
+    /// A GNSS fix fans out to the three filters: position (eq. (11)), course (eq. (9)), speed.
     fn on_gnss(&mut self, t_meas: f64, fix: &GnssFix) {
         if !fix.quality.is_usable() {
             return;
@@ -237,7 +237,7 @@ impl Engine {
         self.gnss_speed(t_meas, fix);
     }
 
-    /// Course → heading filter (eq. 9), only when moving.
+    /// Course → heading filter (eq. (9)), only when moving.
     fn gnss_course(&mut self, t_meas: f64, fix: &GnssFix) {
         let (Some(course_deg), Some(v)) = (fix.course_deg, fix.speed_mps) else {
             return;

@@ -2,19 +2,19 @@
 //!
 //! From a sample's arrival to a solution:
 //! 1. [`Engine::push`] checks the sample (non-finite, implausible, stamped in the future: counted
-//!    in [`RejectCounts`], never fused) and advances the arrival clock ([`scheduler`]).
+//!    in [`RejectCounts`], never fused) and advances the arrival clock (`scheduler`).
 //! 2. A FOG sample takes the fast path: only its newest angle is kept, and the raw heading is
 //!    integrated when something reads it. Every other sample enters the reorder buffer.
 //! 3. When the clock has passed a buffered sample's measurement time by `engine.reorder_window_s`
 //!    it is released, in measurement-time order: the output grid runs up to it, and for GNSS or an
-//!    absolute heading the filters are brought to its epoch first ([`scheduler`]).
-//! 4. It enters the cascade ([`measurements`]): odometer + IMU → speed KF (eqs. 1–7); gyro → raw
-//!    heading, GNSS course → heading KF (eqs. 8–9); GNSS position → position KF (eq. 11) through
-//!    the [`supervisor`]'s gate and staged re-acquisition.
+//!    absolute heading the filters are brought to its epoch first (`scheduler`).
+//! 4. It enters the cascade (`measurements`): odometer + IMU → speed KF (eqs. (1)–(7)); gyro → raw
+//!    heading, GNSS course → heading KF (eqs. (8)–(9)); GNSS position → position KF (eq. (11)) through
+//!    the `supervisor`'s gate and staged re-acquisition.
 //! 5. Every output grid point moves the position mean by dead reckoning with the speed and heading
-//!    at that time (eq. 10, [`cascade`]); covariances follow at `engine.covariance_rate_hz`.
-//! 6. [`solution_out`] assembles the [`Solution`]: blended position, speed, heading, their σ, and
-//!    the status, health and reject counters kept by the [`supervisor`].
+//!    at that time (eq. (10), `cascade`); covariances follow at `engine.covariance_rate_hz`.
+//! 6. `solution_out` assembles the [`Solution`]: blended position, speed, heading, their σ, and
+//!    the status, health and reject counters kept by the `supervisor`.
 //!
 //! Late measurements (GNSS fixes, typically 50–200 ms late) are applied at their own epoch through
 //! the filters' short state histories (extended mode) or at arrival (paper mode, as printed).
