@@ -8,9 +8,9 @@
 //! 3. When the clock has passed a buffered sample's measurement time by `engine.reorder_window_s`
 //!    it is released, in measurement-time order: the output grid runs up to it, and for GNSS or an
 //!    absolute heading the filters are brought to its epoch first (`scheduler`).
-//! 4. It enters the cascade (`measurements`): odometer + IMU → speed KF (eqs. (1)–(7)); gyro → raw
-//!    heading, GNSS course → heading KF (eqs. (8)–(9)); GNSS position → position KF (eq. (11)) through
-//!    the `supervisor`'s gate and staged re-acquisition.
+//! 4. It enters the cascade (`measurements`): odometer + IMU → speed KF (eqs. (1)–(7)); gyro →
+//!    raw heading, GNSS course → heading KF (eqs. (8)–(9)); GNSS position → position KF
+//!    (eq. (11)) through the `supervisor`'s gate and staged re-acquisition.
 //! 5. Every output grid point moves the position mean by dead reckoning with the speed and heading
 //!    at that time (eq. (10), `cascade`); covariances follow at `engine.covariance_rate_hz`.
 //! 6. `solution_out` assembles the [`Solution`]: blended position, speed, heading, their σ, and
