@@ -46,6 +46,7 @@
 pub mod config;
 pub mod engine;
 pub mod geodesy;
+pub mod gps_time;
 pub mod gyro;
 pub mod heading_kf;
 pub mod odometer_scale;

@@ -15,6 +15,7 @@
 
 use crate::ReferenceTrack;
 use landfix_core::Solution;
+use landfix_core::gps_time::iso8601_utc;
 use landfix_core::solution::Status;
 use std::fmt::Write as _;
 
@@ -151,33 +152,6 @@ pub fn to_kml(tracks: &[Track]) -> String {
     s
 }
 
-/// ISO 8601 UTC time from Unix seconds (proleptic Gregorian, millisecond precision).
-pub fn iso8601_utc(unix_s: f64) -> String {
-    let ms_total = (unix_s * 1000.0).round() as i64;
-    let (days, ms_day) = (
-        ms_total.div_euclid(86_400_000),
-        ms_total.rem_euclid(86_400_000),
-    );
-    // Civil from days (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = if m <= 2 { y + 1 } else { y };
-    let (h, mi, sec, ms) = (
-        ms_day / 3_600_000,
-        ms_day / 60_000 % 60,
-        ms_day / 1000 % 60,
-        ms_day % 1000,
-    );
-    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{sec:02}.{ms:03}Z")
-}
-
 /// GPX 1.1, one `<trk>` per track. `t0_unix_s`: Unix time of t = 0, for `<time>` elements.
 pub fn to_gpx(tracks: &[Track], t0_unix_s: Option<f64>) -> String {
     let mut s = String::from(
@@ -285,12 +259,5 @@ mod tests {
         assert!(g.contains("<trkpt lat=\"52.50010000\" lon=\"13.37020000\"><ele>41.000</ele><time>2018-08-02T16:14:49.500Z</time></trkpt>"));
         let g2 = to_gpx(&[track()], None);
         assert!(g2.contains("<desc>t=1.500s</desc>"));
-    }
-
-    #[test]
-    fn iso_time() {
-        assert_eq!(iso8601_utc(0.0), "1970-01-01T00:00:00.000Z");
-        assert_eq!(iso8601_utc(951_782_400.0), "2000-02-29T00:00:00.000Z");
-        assert_eq!(iso8601_utc(1_432_235_498.039), "2015-05-21T19:11:38.039Z");
     }
 }

@@ -21,16 +21,14 @@
 use crate::IoError;
 use crate::time_map::{SECONDS_PER_WEEK, TimeMapper};
 use landfix_core::geodesy::heading_deg_to_yaw;
+use landfix_core::gps_time::{days_from_civil, gps_of_utc};
 use landfix_core::{
     FixQuality, FogAngle, GnssDop, GnssFix, HeadingSample, ImuSample, OdometerSpeed, Sample,
     SensorData,
 };
-use landfix_proto::{FixQuality as WireQuality, Format, Message};
+use landfix_proto::novatel::{PositionType, SolutionStatus};
+use landfix_proto::{Format, Message};
 
-/// GPS − UTC, s.
-const LEAP_S: f64 = crate::output::GPS_UTC_LEAP_S;
-/// Days from 1970-01-01 to the GPS epoch 1980-01-06.
-const GPS_EPOCH_DAYS: i64 = 3657;
 /// Window of the GPS time mapper, s.
 const MAPPER_WINDOW_S: f64 = 30.0;
 
@@ -66,30 +64,71 @@ pub struct SourceConverter {
     pub unusable: u64,
 }
 
-/// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
-pub fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y.rem_euclid(400);
-    let mp = i64::from((m + 9) % 12);
-    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    era * 146_097 + doe - 719_468
+// The one mapping from each receiver's native quality code to the estimator's `FixQuality`.
+// landfix-proto keeps the codes as the wire has them; types computed by the receiver's own INS or
+// by propagation are dead reckoning (not a GNSS measurement, never fused).
+
+/// NovAtel solution status + position type → fix quality (`NoFix` unless SOL_COMPUTED).
+pub fn novatel_fix_quality(status: SolutionStatus, pos_type: PositionType) -> FixQuality {
+    if status != SolutionStatus::SOL_COMPUTED {
+        return FixQuality::NoFix;
+    }
+    use PositionType as P;
+    match pos_type {
+        P::SINGLE | P::FIXEDPOS | P::FIXEDHEIGHT => FixQuality::Single,
+        P::PSRDIFF
+        | P::WAAS
+        | P::OMNISTAR
+        | P::OMNISTAR_HP
+        | P::OMNISTAR_XP
+        | P::CDGPS
+        | P::PPP_CONVERGING
+        | P::PPP => FixQuality::Differential,
+        P::FLOATCONV
+        | P::WIDELANE
+        | P::NARROWLANE
+        | P::L1_FLOAT
+        | P::IONOFREE_FLOAT
+        | P::NARROW_FLOAT => FixQuality::RtkFloat,
+        P::L1_INT | P::WIDE_INT | P::NARROW_INT => FixQuality::RtkFixed,
+        P::PROPAGATED
+        | P::RTK_DIRECT_INS
+        | P::INS
+        | P::INS_PSRSP
+        | P::INS_PSRDIFF
+        | P::INS_RTKFLOAT
+        | P::INS_RTKFIXED => FixQuality::DeadReckoning,
+        _ => FixQuality::NoFix, // NONE, DOPPLER_VELOCITY and unknown types
+    }
 }
 
-/// GPS seconds since the GPS epoch of a UTC date and seconds of day.
-fn gps_of_utc(days_1970: i64, sod: f64) -> f64 {
-    (days_1970 - GPS_EPOCH_DAYS) as f64 * 86_400.0 + sod + LEAP_S
-}
-
-fn quality(q: WireQuality) -> FixQuality {
+/// NMEA GGA quality digit → fix quality (9 = WAAS on old NovAtel firmware).
+pub fn gga_fix_quality(q: u8) -> FixQuality {
     match q {
-        WireQuality::NoFix => FixQuality::NoFix,
-        WireQuality::DeadReckoning => FixQuality::DeadReckoning,
-        WireQuality::Single => FixQuality::Single,
-        WireQuality::Differential => FixQuality::Differential,
-        WireQuality::RtkFloat => FixQuality::RtkFloat,
-        WireQuality::RtkFixed => FixQuality::RtkFixed,
+        1 | 3 => FixQuality::Single,
+        2 | 9 => FixQuality::Differential,
+        4 => FixQuality::RtkFixed,
+        5 => FixQuality::RtkFloat,
+        6 => FixQuality::DeadReckoning,
+        _ => FixQuality::NoFix,
+    }
+}
+
+/// UBX NAV-PVT fixType + flags → fix quality (`NoFix` unless gnssFixOK, flags bit 0; carrSoln in
+/// bits 6–7, diffSoln in bit 1).
+pub fn ubx_fix_quality(fix_type: u8, flags: u8) -> FixQuality {
+    if flags & 1 == 0 {
+        return FixQuality::NoFix;
+    }
+    match fix_type {
+        1 => FixQuality::DeadReckoning,
+        2..=4 => match flags >> 6 {
+            1 => FixQuality::RtkFloat,
+            2 => FixQuality::RtkFixed,
+            _ if flags & 2 != 0 => FixQuality::Differential,
+            _ => FixQuality::Single,
+        },
+        _ => FixQuality::NoFix,
     }
 }
 
@@ -150,7 +189,7 @@ impl SourceConverter {
                 let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
                 let t = self.by_gps(t_arrival_s, gps);
                 let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
-                fix.quality = quality(p.fix_quality());
+                fix.quality = novatel_fix_quality(p.solution_status, p.position_type);
                 fix.num_sats = p.num_svs_used;
                 fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
                 fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
@@ -165,7 +204,7 @@ impl SourceConverter {
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::BestVel(v) => {
-                if v.solution_status == landfix_proto::novatel::SolutionStatus::SOL_COMPUTED {
+                if v.solution_status == SolutionStatus::SOL_COMPUTED {
                     let gps = f64::from(v.header.gps_week) * SECONDS_PER_WEEK + v.header.gps_tow_s;
                     self.last_vel = Some((gps, v.hor_speed_mps, v.trk_gnd_deg, v.vert_speed_mps));
                 }
@@ -193,7 +232,7 @@ impl SourceConverter {
                     _ => self.by_arrival(t_arrival_s),
                 };
                 let mut fix = GnssFix::position(lat, lon, h);
-                fix.quality = quality(g.fix_quality);
+                fix.quality = gga_fix_quality(g.quality);
                 fix.num_sats = g.num_sats.unwrap_or(0);
                 if let (Some(sod), Some((s_sod, speed, course))) = (g.utc_time_s, self.nmea_speed)
                     && (sod - s_sod).abs() < 1e-3
@@ -241,7 +280,7 @@ impl SourceConverter {
                     self.by_arrival(t_arrival_s)
                 };
                 let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
-                fix.quality = quality(p.fix_quality());
+                fix.quality = ubx_fix_quality(p.fix_type, p.flags);
                 fix.num_sats = p.num_sv;
                 fix.pdop = Some(p.pdop);
                 let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
@@ -435,13 +474,60 @@ mod tests {
     use super::*;
 
     #[test]
-    fn civil_days() {
-        assert_eq!(days_from_civil(1970, 1, 1), 0);
-        assert_eq!(days_from_civil(1980, 1, 6), GPS_EPOCH_DAYS);
-        assert_eq!(days_from_civil(2000, 3, 1), 11_017);
-        // Round trip with the output module's inverse.
-        let (d, _) = crate::output::gps_to_utc(gps_of_utc(days_from_civil(2026, 12, 13), 3600.0));
-        assert_eq!((d.year, d.month, d.day), (2026, 12, 13));
+    fn native_quality_codes_map_to_fix_quality() {
+        use FixQuality::*;
+        let ok = SolutionStatus::SOL_COMPUTED;
+        for (t, q) in [
+            (PositionType::NONE, NoFix),
+            (PositionType::SINGLE, Single),
+            (PositionType::FIXEDPOS, Single),
+            (PositionType::PSRDIFF, Differential),
+            (PositionType::WAAS, Differential),
+            (PositionType::PPP, Differential),
+            (PositionType::NARROW_FLOAT, RtkFloat),
+            (PositionType::L1_FLOAT, RtkFloat),
+            (PositionType::NARROW_INT, RtkFixed),
+            (PositionType::WIDE_INT, RtkFixed),
+            (PositionType::PROPAGATED, DeadReckoning),
+            (PositionType::INS_RTKFIXED, DeadReckoning),
+            (PositionType::DOPPLER_VELOCITY, NoFix),
+            (PositionType(99), NoFix),
+        ] {
+            assert_eq!(novatel_fix_quality(ok, t), q, "{t:?}");
+        }
+        let bad = SolutionStatus::INSUFFICIENT_OBS;
+        assert_eq!(novatel_fix_quality(bad, PositionType::NARROW_INT), NoFix);
+
+        let gga = [
+            NoFix,
+            Single,
+            Differential,
+            Single,
+            RtkFixed,
+            RtkFloat,
+            DeadReckoning,
+        ];
+        for (digit, q) in gga.into_iter().enumerate() {
+            assert_eq!(gga_fix_quality(digit as u8), q, "GGA {digit}");
+        }
+        assert_eq!(
+            (gga_fix_quality(7), gga_fix_quality(9)),
+            (NoFix, Differential)
+        );
+
+        // (fixType, flags): gnssFixOK = bit 0, diffSoln = bit 1, carrSoln = bits 6-7.
+        for (fix_type, flags, q) in [
+            (3, 0b0000_0000, NoFix),
+            (0, 0b0000_0001, NoFix),
+            (1, 0b0000_0001, DeadReckoning),
+            (2, 0b0000_0001, Single),
+            (3, 0b0000_0011, Differential),
+            (4, 0b0100_0001, RtkFloat),
+            (3, 0b1000_0011, RtkFixed),
+            (5, 0b0000_0001, NoFix),
+        ] {
+            assert_eq!(ubx_fix_quality(fix_type, flags), q, "{fix_type} {flags:#b}");
+        }
     }
 
     fn spec(format: Format) -> ConverterSpec {
@@ -464,7 +550,7 @@ mod tests {
             utc_time_s: Some(3600.5),
             lat_deg: Some(52.5),
             lon_deg: Some(13.4),
-            fix_quality: WireQuality::Single,
+            quality: 1,
             height_msl_m: Some(40.0),
             undulation_m: Some(2.0),
             ..Gga::default()

@@ -15,9 +15,6 @@ use crate::pose_packet::{FLAG_STALE, PacketTime, PosePacket};
 use landfix_core::{Solution, Status};
 use std::net::{SocketAddr, UdpSocket};
 
-/// GPS − UTC, s (leap seconds since 1980; 18 since 2017-01-01, unchanged since).
-pub const GPS_UTC_LEAP_S: f64 = 18.0;
-
 /// Counters of one sender.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SendStats {
@@ -150,35 +147,17 @@ impl TextSender {
     }
 }
 
-/// GPS seconds since 1980-01-06 → (UTC date, UTC seconds of day).
+/// GPS seconds since 1980-01-06 → (UTC date as NMEA carries it, UTC seconds of day).
 pub fn gps_to_utc(gps_s: f64) -> (landfix_proto::nmea::UtcDate, f64) {
-    let utc = gps_s - GPS_UTC_LEAP_S;
-    let days = (utc / 86_400.0).floor();
-    let sod = utc - days * 86_400.0;
-    // 1980-01-06 is day 3657 after 1970-01-01.
-    let (y, m, d) = civil_from_days(days as i64 + 3657);
+    let (d, sod) = landfix_core::gps_time::utc_of_gps(gps_s);
     (
         landfix_proto::nmea::UtcDate {
-            year: y as u16,
-            month: m as u8,
-            day: d as u8,
+            year: d.year as u16,
+            month: d.month as u8,
+            day: d.day as u8,
         },
         sod,
     )
-}
-
-/// Days since 1970-01-01 → (year, month, day), proleptic Gregorian (H. Hinnant's algorithm).
-fn civil_from_days(z: i64) -> (i64, u32, u32) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
 /// Render a solution as `$GNGGA`, `$GNRMC`, `$GNVTG`, `$GNHDT` (CR LF each) into `out`.
@@ -280,18 +259,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gps_epoch_dates() {
-        // GPS 0 = 1980-01-06 00:00:00 GPS = 1980-01-05 23:59:42 UTC (leap offset applied).
-        let (d, sod) = gps_to_utc(0.0);
-        assert_eq!((d.year, d.month, d.day), (1980, 1, 5));
-        assert!((sod - (86_400.0 - 18.0)).abs() < 1e-9);
-        // Week 2209, TOW 511740 (a PSRDOP2 vector in protocols.md) = 2022-05-13 22:08:42 UTC.
+    fn gps_epoch_date_as_nmea_date() {
+        // The calendar arithmetic is tested in landfix_core::gps_time; this is the narrowing.
         let (d, sod) = gps_to_utc(2209.0 * 604_800.0 + 511_740.0);
         assert_eq!((d.year, d.month, d.day), (2022, 5, 13));
-        assert!(
-            (sod - (22.0 * 3600.0 + 8.0 * 60.0 + 42.0)).abs() < 1e-6,
-            "{sod}"
-        );
+        assert!((sod - (22.0 * 3600.0 + 8.0 * 60.0 + 42.0)).abs() < 1e-6);
     }
 
     /// The NMEA we send must decode with the same framer that reads receivers.

@@ -22,8 +22,7 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-/// Seconds per GPS week.
-pub const SECONDS_PER_WEEK: f64 = 604_800.0;
+pub use landfix_core::gps_time::SECONDS_PER_WEEK;
 
 /// The daemon's monotonic clock: nanoseconds since creation.
 #[derive(Debug, Clone, Copy)]
@@ -122,13 +121,7 @@ impl TimeMapper {
     /// GPS week and time of week of a monotonic epoch, when the device time is GPS seconds since
     /// the GPS epoch (1980-01-06).
     pub fn gps_week_tow(&self, mono_s: f64) -> Option<(u16, f64)> {
-        let g = self.device_time_of(mono_s)?;
-        if g.is_nan() || g < 0.0 {
-            return None;
-        }
-        let week = (g / SECONDS_PER_WEEK).floor();
-        let tow = g - week * SECONDS_PER_WEEK;
-        u16::try_from(week as i64).ok().map(|w| (w, tow))
+        landfix_core::gps_time::gps_week_tow(self.device_time_of(mono_s)?)
     }
 }
 

@@ -209,26 +209,6 @@ impl FormatChoice {
     }
 }
 
-/// Receiver fix quality, mapped from NovAtel position type, GGA quality or UBX fixType.
-/// Mirrors `landfix_core::sample::FixQuality` variant for variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum FixQuality {
-    /// No position.
-    #[default]
-    NoFix,
-    /// The receiver's own dead reckoning / INS.
-    DeadReckoning,
-    /// Autonomous single point.
-    Single,
-    /// Differential / SBAS.
-    Differential,
-    /// RTK float.
-    RtkFloat,
-    /// RTK fixed.
-    RtkFixed,
-}
-
 /// One decoded message, of any format.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "type")]

@@ -13,13 +13,13 @@
 //! see docs/wire-formats.md for the figures.
 //!
 //! Sentences with a valid checksum but unusable content (a GGA with quality 0) are still
-//! delivered, with `fix_quality = NoFix`, so the consumer sees the receiver is alive.
+//! delivered, with their raw `quality` digit, so the consumer sees the receiver is alive.
 
 use serde::Serialize;
 
+use crate::Message;
 use crate::framing::{Scan, parse_hex, push_hex};
 use crate::text::{FixedVec, ShortStr, f64_field, u32_field};
-use crate::{FixQuality, Message};
 
 /// Longest sentence accepted (`$` to checksum).
 pub const MAX_SENTENCE_BYTES: usize = 256;
@@ -39,8 +39,6 @@ pub struct Gga {
     pub lon_deg: Option<f64>,
     /// Raw quality indicator (0 invalid, 1 GPS, 2 DGPS, 4 RTK fixed, 5 RTK float, 6 DR, 9 WAAS on old NovAtel).
     pub quality: u8,
-    /// Mapped fix quality.
-    pub fix_quality: FixQuality,
     /// Satellites in use.
     pub num_sats: Option<u8>,
     /// Horizontal DOP.
@@ -155,18 +153,6 @@ pub struct Hdt {
     pub talker: ShortStr<2>,
     /// Heading, deg from true north, clockwise.
     pub heading_deg: Option<f64>,
-}
-
-/// Maps a GGA quality indicator to the estimator's fix quality.
-pub fn gga_fix_quality(q: u8) -> FixQuality {
-    match q {
-        1 | 3 => FixQuality::Single,
-        2 | 9 => FixQuality::Differential,
-        4 => FixQuality::RtkFixed,
-        5 => FixQuality::RtkFloat,
-        6 => FixQuality::DeadReckoning,
-        _ => FixQuality::NoFix,
-    }
 }
 
 /// Scans one sentence starting at `$`/`!` (used by the NMEA stream and by NovAtel/UBX framers).
@@ -325,7 +311,6 @@ fn decode_one(frame: &[u8]) -> Message {
                 lat_deg: angle(f[2], f[3])?,
                 lon_deg: angle(f[4], f[5])?,
                 quality,
-                fix_quality: gga_fix_quality(quality),
                 num_sats: if f[7].is_empty() {
                     None
                 } else {

@@ -15,9 +15,9 @@
 
 use serde::{Serialize, Serializer, ser::SerializeMap};
 
+use crate::Message;
 use crate::framing::Scan;
 use crate::text::FixedVec;
-use crate::{FixQuality, Message};
 
 /// Largest payload accepted (a corrupt length beyond this is a false sync, not a 64 KiB wait).
 pub const MAX_PAYLOAD_BYTES: usize = 8 * 1024;
@@ -140,25 +140,6 @@ pub struct NavPvt {
     pub mag_dec_deg: f64,
     /// Magnetic declination accuracy, deg.
     pub mag_acc_deg: f64,
-}
-
-impl NavPvt {
-    /// Fix quality for the estimator (`NoFix` unless gnssFixOK).
-    pub fn fix_quality(&self) -> FixQuality {
-        if self.flags & 1 == 0 {
-            return FixQuality::NoFix;
-        }
-        match self.fix_type {
-            1 => FixQuality::DeadReckoning,
-            2..=4 => match self.flags >> 6 {
-                1 => FixQuality::RtkFloat,
-                2 => FixQuality::RtkFixed,
-                _ if self.flags & 2 != 0 => FixQuality::Differential,
-                _ => FixQuality::Single,
-            },
-            _ => FixQuality::NoFix,
-        }
-    }
 }
 
 /// NAV-DOP: dilution of precision (values × 0.01 on the wire).

@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use landfix_proto::nmea::{self, Gga, Gsa, Gst, Hdt, Rmc, UtcDate, Vtg};
-use landfix_proto::{DecoderOptions, FixQuality, FixedVec, Format, Message, ShortStr};
+use landfix_proto::{DecoderOptions, FixedVec, Format, Message, ShortStr};
 use proptest::prelude::*;
 
 const VECTORS: &[&str] = &[
@@ -37,10 +37,7 @@ fn real_sentences_decode_with_units() {
     assert_eq!(g.utc_time_s, Some(13.0 * 3600.0 + 46.0 * 60.0 + 58.0));
     assert!((g.lat_deg.unwrap() - (51.0 + 6.9792 / 60.0)).abs() < 1e-12);
     assert!((g.lon_deg.unwrap() + (114.0 + 2.3003 / 60.0)).abs() < 1e-12);
-    assert_eq!(
-        (g.quality, g.fix_quality, g.num_sats),
-        (2, FixQuality::Differential, Some(9))
-    );
+    assert_eq!((g.quality, g.num_sats), (2, Some(9)));
     assert_eq!(
         (g.height_msl_m, g.undulation_m, g.diff_age_s),
         (Some(1048.47), Some(-16.27), Some(8.0))
@@ -159,10 +156,7 @@ fn quality_zero_is_delivered_as_no_fix_and_other_talkers_work() {
     let Message::Gga(g) = m[0] else {
         panic!("{m:?}")
     };
-    assert_eq!(
-        (g.talker.as_str(), g.fix_quality, g.lat_deg),
-        ("GN", FixQuality::NoFix, None)
-    );
+    assert_eq!((g.talker.as_str(), g.quality, g.lat_deg), ("GN", 0, None));
     let Message::Gsa(a) = m[1] else {
         panic!("{m:?}")
     };
@@ -197,7 +191,7 @@ fn lowercase_checksum_and_long_novatel_sentences_accepted() {
     let Message::Gga(g) = m[0] else {
         panic!("{m:?}")
     };
-    assert_eq!(g.fix_quality, FixQuality::RtkFixed);
+    assert_eq!(g.quality, 4);
 }
 
 #[test]
@@ -242,7 +236,7 @@ proptest! {
         let talker = ShortStr::new(talker.as_bytes());
         let t = f64::from(t_cs) / 100.0;
         let g = Gga { talker, utc_time_s: Some(t), lat_deg: Some(lat), lon_deg: Some(lon), quality: q,
-            fix_quality: nmea::gga_fix_quality(q), num_sats: Some(sats), hdop: Some(f64::from(hdop_d) / 10.0),
+            num_sats: Some(sats), hdop: Some(f64::from(hdop_d) / 10.0),
             height_msl_m: Some(alt_mm as f64 / 1000.0), undulation_m: opt(und_mm as f64 / 1000.0, on),
             diff_age_s: opt(3.0, on), station_id: on.then(|| ShortStr::new(b"0123")) };
         let r = Rmc { talker, utc_time_s: Some(t), valid: on, lat_deg: Some(lat), lon_deg: Some(lon),

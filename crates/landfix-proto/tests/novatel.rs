@@ -6,7 +6,7 @@ use common::*;
 use landfix_proto::novatel::{
     self, BestPos, BestVel, Encoding, Header, InsPva, PositionType, PsrDop, SolutionStatus,
 };
-use landfix_proto::{DecoderOptions, FixQuality, FixedVec, Format, Message};
+use landfix_proto::{DecoderOptions, FixedVec, Format, Message};
 use proptest::prelude::*;
 
 const APN030_BESTPOS: &str = "#BESTPOSA,COM1,0,65.5,FINESTEERING,1254,412250.000,00000000,4ca6,34084;SOL_COMPUTED,SINGLE,51.11638281392,-114.03823667672,1057.5312,-16.2713,WGS84,1.7067,1.3294,2.6578,\"\",0.000,0.000,8,8,0,0,0,0,0,0*f8a1c3e1\r\n";
@@ -55,12 +55,11 @@ fn apn030_bestpos_ascii_decodes() {
     assert_eq!(p.datum_id, 61);
     assert_eq!(p.sigma_lat_m, 1.7067);
     assert_eq!(p.num_svs_used, 8);
-    assert_eq!(p.fix_quality(), FixQuality::Single);
     assert!((p.height_ellipsoid_m() - (1057.5312 - 16.2713)).abs() < 1e-5);
 }
 
 #[test]
-fn rtk_bestpos_with_station_id_maps_to_rtk_fixed() {
+fn rtk_bestpos_with_station_id_decodes() {
     let Message::BestPos(p) = one(Format::Novatel, SWRI_BESTPOS_RTK.as_bytes()) else {
         panic!()
     };
@@ -68,7 +67,7 @@ fn rtk_bestpos_with_station_id_maps_to_rtk_fixed() {
     assert_eq!(p.base_station_id.as_str(), "AAAA");
     assert_eq!(p.diff_age_s, 1.0);
     assert_eq!(p.header.receiver_status, 0x0200_0040);
-    assert_eq!(p.fix_quality(), FixQuality::RtkFixed);
+    assert_eq!(p.solution_status, SolutionStatus::SOL_COMPUTED);
     assert_eq!(p.ext_sol_status, 1);
 }
 

@@ -56,7 +56,7 @@ fn every_stream_round_trips() {
         let SensorData::Gnss(g) = s.data else {
             unreachable!()
         };
-        let usable = p.fix_quality() >= landfix_proto::FixQuality::Single;
+        let usable = p.solution_status == landfix_proto::novatel::SolutionStatus::SOL_COMPUTED;
         assert_eq!(usable, g.quality.is_usable());
         assert!((p.header.gps_tow_s - wire::TOW_OFFSET_S - s.t_meas_s).abs() < 5e-4);
         if usable {

@@ -76,23 +76,6 @@ novatel_enum!(
     }
 );
 
-impl PositionType {
-    /// Maps the position type onto the estimator's fix quality. Types the receiver computes
-    /// from its own INS or propagation are dead reckoning (not a GNSS measurement).
-    pub fn fix_quality(self) -> crate::FixQuality {
-        use crate::FixQuality as Q;
-        match self.0 {
-            0 => Q::NoFix,
-            16 | 1 | 2 => Q::Single,
-            17 | 18 | 20 | 64 | 65 | 66 | 68 | 69 => Q::Differential,
-            4 | 5 | 6 | 32 | 33 | 34 => Q::RtkFloat,
-            48..=50 => Q::RtkFixed,
-            19 | 51..=56 => Q::DeadReckoning,
-            _ => Q::NoFix,
-        }
-    }
-}
-
 /// Port address ↔ ASCII name (COM1 = 0x20 seen in real logs; 0xA0 = ICOM1 is inferred).
 pub(crate) fn port_name(addr: u8) -> &'static str {
     match addr {

@@ -215,14 +215,6 @@ impl BestPos {
     pub fn height_ellipsoid_m(&self) -> f64 {
         self.height_msl_m + f64::from(self.undulation_m)
     }
-    /// Fix quality for the estimator: [`FixQuality::NoFix`](crate::FixQuality) unless the
-    /// solution status is SOL_COMPUTED.
-    pub fn fix_quality(&self) -> crate::FixQuality {
-        if self.solution_status != SolutionStatus::SOL_COMPUTED {
-            return crate::FixQuality::NoFix;
-        }
-        self.position_type.fix_quality()
-    }
 }
 
 /// BESTVEL (99): best available velocity.
