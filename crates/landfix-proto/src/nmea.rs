@@ -262,9 +262,12 @@ pub(crate) fn decode(frame: &[u8], out: &mut dyn FnMut(Message)) {
     out(decode_one(frame));
 }
 
+/// The comma-separated fields of one sentence, address first.
+type Fields<'a> = [&'a [u8]; MAX_FIELDS];
+
 fn decode_one(frame: &[u8]) -> Message {
     let body = &frame[1..frame.len() - 3];
-    let mut f: [&[u8]; MAX_FIELDS] = [&[]; MAX_FIELDS];
+    let mut f: Fields = [&[]; MAX_FIELDS];
     let mut n = 0;
     for x in body.split(|&b| b == b',') {
         if n == MAX_FIELDS {
@@ -296,133 +299,12 @@ fn decode_one(frame: &[u8]) -> Message {
     let (talker_bytes, kind) = addr.split_at(addr.len() - 3);
     let talker = ShortStr::new(talker_bytes);
     let r = match kind {
-        b"GGA" => (|| {
-            if n < 15 {
-                return None;
-            }
-            let quality = if f[6].is_empty() {
-                0
-            } else {
-                u8::try_from(u32_field(f[6])?).ok()?
-            };
-            Some(Message::Gga(Gga {
-                talker,
-                utc_time_s: utc_time(f[1])?,
-                lat_deg: angle(f[2], f[3])?,
-                lon_deg: angle(f[4], f[5])?,
-                quality,
-                num_sats: if f[7].is_empty() {
-                    None
-                } else {
-                    Some(u8::try_from(u32_field(f[7])?).ok()?)
-                },
-                hdop: opt_f64(f[8])?,
-                height_msl_m: opt_f64(f[9])?,
-                undulation_m: opt_f64(f[11])?,
-                diff_age_s: opt_f64(f[13])?,
-                station_id: if f[14].is_empty() {
-                    None
-                } else {
-                    Some(ShortStr::new(f[14]))
-                },
-            }))
-        })(),
-        b"RMC" => (|| {
-            if n < 10 {
-                return None;
-            }
-            let date = if f[9].is_empty() {
-                None
-            } else {
-                let d = f[9];
-                if d.len() != 6 || !d.iter().all(u8::is_ascii_digit) {
-                    return None;
-                }
-                let two = |i: usize| (d[i] - b'0') * 10 + (d[i + 1] - b'0');
-                Some(UtcDate {
-                    day: two(0),
-                    month: two(2),
-                    year: 2000 + u16::from(two(4)),
-                })
-            };
-            let mag = if n > 11 && !f[10].is_empty() {
-                let v = f64_field(f[10])?;
-                Some(if f[11] == b"W" { -v } else { v })
-            } else {
-                None
-            };
-            Some(Message::Rmc(Rmc {
-                talker,
-                utc_time_s: utc_time(f[1])?,
-                valid: f[2] == b"A",
-                lat_deg: angle(f[3], f[4])?,
-                lon_deg: angle(f[5], f[6])?,
-                speed_mps: opt_f64(f[7])?.map(|k| k * KNOT_MPS),
-                course_deg: opt_f64(f[8])?,
-                utc_date: date,
-                mag_var_deg: mag,
-                mode: if n > 12 { opt_char(f[12]) } else { None },
-            }))
-        })(),
-        b"VTG" => (|| {
-            if n < 9 {
-                return None;
-            }
-            let knots = opt_f64(f[5])?;
-            let kmh = opt_f64(f[7])?;
-            Some(Message::Vtg(Vtg {
-                talker,
-                course_true_deg: opt_f64(f[1])?,
-                course_mag_deg: opt_f64(f[3])?,
-                speed_mps: knots.map(|k| k * KNOT_MPS).or(kmh.map(|k| k / 3.6)),
-                mode: if n > 9 { opt_char(f[9]) } else { None },
-            }))
-        })(),
-        b"GSA" => (|| {
-            if n < 18 {
-                return None;
-            }
-            let mut prns = FixedVec::default();
-            for p in &f[3..15] {
-                if !p.is_empty() {
-                    prns.push(u16::try_from(u32_field(p)?).ok()?);
-                }
-            }
-            Some(Message::Gsa(Gsa {
-                talker,
-                auto_mode: f[1] == b"A",
-                fix_type: u8::try_from(u32_field(f[2])?).ok()?,
-                prns,
-                pdop: opt_f64(f[15])?,
-                hdop: opt_f64(f[16])?,
-                vdop: opt_f64(f[17])?,
-            }))
-        })(),
-        b"GST" => (|| {
-            if n < 9 {
-                return None;
-            }
-            Some(Message::Gst(Gst {
-                talker,
-                utc_time_s: utc_time(f[1])?,
-                rms_m: opt_f64(f[2])?,
-                sigma_semi_major_m: opt_f64(f[3])?,
-                sigma_semi_minor_m: opt_f64(f[4])?,
-                orientation_deg: opt_f64(f[5])?,
-                sigma_lat_m: opt_f64(f[6])?,
-                sigma_lon_m: opt_f64(f[7])?,
-                sigma_alt_m: opt_f64(f[8])?,
-            }))
-        })(),
-        b"HDT" => (|| {
-            if n < 3 {
-                return None;
-            }
-            Some(Message::Hdt(Hdt {
-                talker,
-                heading_deg: opt_f64(f[1])?,
-            }))
-        })(),
+        b"GGA" => decode_gga(talker, &f, n),
+        b"RMC" => decode_rmc(talker, &f, n),
+        b"VTG" => decode_vtg(talker, &f, n),
+        b"GSA" => decode_gsa(talker, &f, n),
+        b"GST" => decode_gst(talker, &f, n),
+        b"HDT" => decode_hdt(talker, &f, n),
         _ => {
             return Message::Other {
                 format: crate::Format::Nmea,
@@ -432,6 +314,145 @@ fn decode_one(frame: &[u8]) -> Message {
         }
     };
     r.unwrap_or_else(|| malformed("bad field"))
+}
+
+/// GGA fields (after the address) → [`Gga`]; `None` when a field does not parse.
+fn decode_gga(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 15 {
+        return None;
+    }
+    let quality = if f[6].is_empty() {
+        0
+    } else {
+        u8::try_from(u32_field(f[6])?).ok()?
+    };
+    Some(Message::Gga(Gga {
+        talker,
+        utc_time_s: utc_time(f[1])?,
+        lat_deg: angle(f[2], f[3])?,
+        lon_deg: angle(f[4], f[5])?,
+        quality,
+        num_sats: if f[7].is_empty() {
+            None
+        } else {
+            Some(u8::try_from(u32_field(f[7])?).ok()?)
+        },
+        hdop: opt_f64(f[8])?,
+        height_msl_m: opt_f64(f[9])?,
+        undulation_m: opt_f64(f[11])?,
+        diff_age_s: opt_f64(f[13])?,
+        station_id: if f[14].is_empty() {
+            None
+        } else {
+            Some(ShortStr::new(f[14]))
+        },
+    }))
+}
+
+/// RMC fields → [`Rmc`] (2-digit year taken as 20yy).
+fn decode_rmc(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 10 {
+        return None;
+    }
+    let date = if f[9].is_empty() {
+        None
+    } else {
+        let d = f[9];
+        if d.len() != 6 || !d.iter().all(u8::is_ascii_digit) {
+            return None;
+        }
+        let two = |i: usize| (d[i] - b'0') * 10 + (d[i + 1] - b'0');
+        Some(UtcDate {
+            day: two(0),
+            month: two(2),
+            year: 2000 + u16::from(two(4)),
+        })
+    };
+    let mag = if n > 11 && !f[10].is_empty() {
+        let v = f64_field(f[10])?;
+        Some(if f[11] == b"W" { -v } else { v })
+    } else {
+        None
+    };
+    Some(Message::Rmc(Rmc {
+        talker,
+        utc_time_s: utc_time(f[1])?,
+        valid: f[2] == b"A",
+        lat_deg: angle(f[3], f[4])?,
+        lon_deg: angle(f[5], f[6])?,
+        speed_mps: opt_f64(f[7])?.map(|k| k * KNOT_MPS),
+        course_deg: opt_f64(f[8])?,
+        utc_date: date,
+        mag_var_deg: mag,
+        mode: if n > 12 { opt_char(f[12]) } else { None },
+    }))
+}
+
+/// VTG fields → [`Vtg`] (knots, else km/h).
+fn decode_vtg(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 9 {
+        return None;
+    }
+    let knots = opt_f64(f[5])?;
+    let kmh = opt_f64(f[7])?;
+    Some(Message::Vtg(Vtg {
+        talker,
+        course_true_deg: opt_f64(f[1])?,
+        course_mag_deg: opt_f64(f[3])?,
+        speed_mps: knots.map(|k| k * KNOT_MPS).or(kmh.map(|k| k / 3.6)),
+        mode: if n > 9 { opt_char(f[9]) } else { None },
+    }))
+}
+
+/// GSA fields → [`Gsa`].
+fn decode_gsa(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 18 {
+        return None;
+    }
+    let mut prns = FixedVec::default();
+    for p in &f[3..15] {
+        if !p.is_empty() {
+            prns.push(u16::try_from(u32_field(p)?).ok()?);
+        }
+    }
+    Some(Message::Gsa(Gsa {
+        talker,
+        auto_mode: f[1] == b"A",
+        fix_type: u8::try_from(u32_field(f[2])?).ok()?,
+        prns,
+        pdop: opt_f64(f[15])?,
+        hdop: opt_f64(f[16])?,
+        vdop: opt_f64(f[17])?,
+    }))
+}
+
+/// GST fields → [`Gst`].
+fn decode_gst(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 9 {
+        return None;
+    }
+    Some(Message::Gst(Gst {
+        talker,
+        utc_time_s: utc_time(f[1])?,
+        rms_m: opt_f64(f[2])?,
+        sigma_semi_major_m: opt_f64(f[3])?,
+        sigma_semi_minor_m: opt_f64(f[4])?,
+        orientation_deg: opt_f64(f[5])?,
+        sigma_lat_m: opt_f64(f[6])?,
+        sigma_lon_m: opt_f64(f[7])?,
+        sigma_alt_m: opt_f64(f[8])?,
+    }))
+}
+
+/// HDT fields → [`Hdt`].
+fn decode_hdt(talker: ShortStr<2>, f: &Fields<'_>, n: usize) -> Option<Message> {
+    if n < 3 {
+        return None;
+    }
+    Some(Message::Hdt(Hdt {
+        talker,
+        heading_deg: opt_f64(f[1])?,
+    }))
 }
 
 /// The 3-letter sentence type packed in an `Other`/`Malformed` id, as text.

@@ -6,9 +6,13 @@
 //! ([`message_name`] knows the common names). u-blox ports also emit NMEA (`$GNTXT` start-up
 //! banners, or NMEA output enabled alongside UBX), so `$` sentences are passed to the NMEA decoder.
 //!
-//! Why not the `ublox` crate? Its parser is good, but it keeps no framing statistics (bytes
-//! skipped, checksum failures), has no NMEA pass-through, and the simulator needs *encoders* for
-//! NAV-PVT / ESF-MEAS which it does not provide; the four layouts are ~150 lines here.
+//! Why not the `ublox` crate (0.10)? Its parser drops skipped bytes without counting them, while
+//! `FramingStats` (bytes skipped, resyncs) feed auto-detection and the live health; its NMEA
+//! branch hands out unchecked bytes up to CR LF and clears its buffer past 82 characters, where
+//! ours frames and checksums NMEA with the shared framer (longer NovAtel-style sentences, the
+//! same messages however the bytes are chunked); it can build ESF-MEAS but not NAV-PVT, NAV-DOP or
+//! ESF-STATUS, which the simulator and tests encode; and it would add chrono, bitflags,
+//! num-traits and a proc-macro crate for four fixed layouts. Re-evaluated in docs/notes/proto.md.
 //!
 //! Time: `gps_tow_ms` (iTOW) is GPS time of week in ms; NAV-PVT's `year..second + nano_ns` is UTC.
 //! ESF-MEAS `time_tag_ms` is the receiver's *sensor* time tag (ms, its own epoch), not GPS time.
@@ -371,6 +375,43 @@ pub(crate) fn decode(frame: &[u8], out: &mut dyn FnMut(Message)) {
     out(decode_ubx(frame));
 }
 
+/// The 92-byte NAV-PVT payload (length checked by the caller).
+fn nav_pvt(r: &Le<'_>) -> NavPvt {
+    NavPvt {
+        gps_tow_ms: r.u32(0),
+        year: r.u16(4),
+        month: r.u8(6),
+        day: r.u8(7),
+        hour: r.u8(8),
+        minute: r.u8(9),
+        second: r.u8(10),
+        valid: r.u8(11),
+        time_acc_ns: r.u32(12),
+        nano_ns: r.i32(16),
+        fix_type: r.u8(20),
+        flags: r.u8(21),
+        flags2: r.u8(22),
+        num_sv: r.u8(23),
+        lon_deg: f64::from(r.i32(24)) * 1e-7,
+        lat_deg: f64::from(r.i32(28)) * 1e-7,
+        height_ellipsoid_m: f64::from(r.i32(32)) * 1e-3,
+        height_msl_m: f64::from(r.i32(36)) * 1e-3,
+        h_acc_m: f64::from(r.u32(40)) * 1e-3,
+        v_acc_m: f64::from(r.u32(44)) * 1e-3,
+        vel_north_mps: f64::from(r.i32(48)) * 1e-3,
+        vel_east_mps: f64::from(r.i32(52)) * 1e-3,
+        vel_down_mps: f64::from(r.i32(56)) * 1e-3,
+        ground_speed_mps: f64::from(r.i32(60)) * 1e-3,
+        head_mot_deg: f64::from(r.i32(64)) * 1e-5,
+        speed_acc_mps: f64::from(r.u32(68)) * 1e-3,
+        head_acc_deg: f64::from(r.u32(72)) * 1e-5,
+        pdop: f64::from(r.u16(76)) * 0.01,
+        head_veh_deg: f64::from(r.i32(84)) * 1e-5,
+        mag_dec_deg: f64::from(r.i16(88)) * 1e-2,
+        mag_acc_deg: f64::from(r.u16(90)) * 1e-2,
+    }
+}
+
 fn decode_ubx(frame: &[u8]) -> Message {
     let (class, mid) = (frame[2], frame[3]);
     let p = &frame[6..frame.len() - 2];
@@ -386,39 +427,7 @@ fn decode_ubx(frame: &[u8]) -> Message {
             if p.len() < 92 {
                 return malformed("NAV-PVT shorter than 92 bytes");
             }
-            Message::NavPvt(NavPvt {
-                gps_tow_ms: r.u32(0),
-                year: r.u16(4),
-                month: r.u8(6),
-                day: r.u8(7),
-                hour: r.u8(8),
-                minute: r.u8(9),
-                second: r.u8(10),
-                valid: r.u8(11),
-                time_acc_ns: r.u32(12),
-                nano_ns: r.i32(16),
-                fix_type: r.u8(20),
-                flags: r.u8(21),
-                flags2: r.u8(22),
-                num_sv: r.u8(23),
-                lon_deg: f64::from(r.i32(24)) * 1e-7,
-                lat_deg: f64::from(r.i32(28)) * 1e-7,
-                height_ellipsoid_m: f64::from(r.i32(32)) * 1e-3,
-                height_msl_m: f64::from(r.i32(36)) * 1e-3,
-                h_acc_m: f64::from(r.u32(40)) * 1e-3,
-                v_acc_m: f64::from(r.u32(44)) * 1e-3,
-                vel_north_mps: f64::from(r.i32(48)) * 1e-3,
-                vel_east_mps: f64::from(r.i32(52)) * 1e-3,
-                vel_down_mps: f64::from(r.i32(56)) * 1e-3,
-                ground_speed_mps: f64::from(r.i32(60)) * 1e-3,
-                head_mot_deg: f64::from(r.i32(64)) * 1e-5,
-                speed_acc_mps: f64::from(r.u32(68)) * 1e-3,
-                head_acc_deg: f64::from(r.u32(72)) * 1e-5,
-                pdop: f64::from(r.u16(76)) * 0.01,
-                head_veh_deg: f64::from(r.i32(84)) * 1e-5,
-                mag_dec_deg: f64::from(r.i16(88)) * 1e-2,
-                mag_acc_deg: f64::from(r.u16(90)) * 1e-2,
-            })
+            Message::NavPvt(nav_pvt(&r))
         }
         id::NAV_DOP => {
             if p.len() < 18 {

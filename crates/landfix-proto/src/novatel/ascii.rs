@@ -45,6 +45,58 @@ fn hex_u8(f: &[u8]) -> Option<u8> {
     parse_hex(f).and_then(|v| u8::try_from(v).ok())
 }
 
+/// The 10 header fields of an ASCII log.
+fn parse_header(hf: &[&[u8]; MAX_FIELDS], message_id: u16) -> Option<Header> {
+    let tow_s = f64_field(hf[6])?;
+    Some(Header {
+        message_id,
+        encoding: Encoding::Ascii,
+        port_address: port_address(hf[1]),
+        sequence: u16::try_from(u32_field(hf[2])?).ok()?,
+        idle_time_pct: f32f(hf[3])?,
+        time_status: TimeStatus::from_name(hf[4])?,
+        gps_week: u16::try_from(u32_field(hf[5])?).ok()?,
+        gps_tow_ms: (tow_s * 1000.0).round() as u32,
+        gps_tow_s: tow_s,
+        receiver_status: parse_hex(hf[7])?,
+        reserved: u16::try_from(parse_hex(hf[8])?).ok()?,
+        sw_version: u16::try_from(u32_field(hf[9])?).ok()?,
+    })
+}
+
+/// The 21 BESTPOS body fields.
+fn parse_bestpos(h: Header, f: &[&[u8]; MAX_FIELDS]) -> Option<Message> {
+    let stn = f[10].strip_prefix(b"\"")?.strip_suffix(b"\"")?;
+    Some(Message::BestPos(BestPos {
+        header: h,
+        solution_status: SolutionStatus::from_name(f[0])?,
+        position_type: PositionType::from_name(f[1])?,
+        lat_deg: f64_field(f[2])?,
+        lon_deg: f64_field(f[3])?,
+        height_msl_m: f64_field(f[4])?,
+        undulation_m: f32f(f[5])?,
+        datum_id: if f[6] == b"WGS84" {
+            61
+        } else {
+            u32_field(f[6])?
+        },
+        sigma_lat_m: f32f(f[7])?,
+        sigma_lon_m: f32f(f[8])?,
+        sigma_height_m: f32f(f[9])?,
+        base_station_id: ShortStr::new(stn),
+        diff_age_s: f32f(f[11])?,
+        solution_age_s: f32f(f[12])?,
+        num_svs_tracked: u8::try_from(u32_field(f[13])?).ok()?,
+        num_svs_used: u8::try_from(u32_field(f[14])?).ok()?,
+        num_l1_used: u8::try_from(u32_field(f[15])?).ok()?,
+        num_multi_used: u8::try_from(u32_field(f[16])?).ok()?,
+        reserved: hex_u8(f[17])?,
+        ext_sol_status: hex_u8(f[18])?,
+        galileo_beidou_sig_mask: hex_u8(f[19])?,
+        gps_glonass_sig_mask: hex_u8(f[20])?,
+    }))
+}
+
 pub(super) fn decode(frame: &[u8]) -> Message {
     // frame = '#' … '*' + 8 hex
     let inner = &frame[1..frame.len() - 9];
@@ -59,23 +111,7 @@ pub(super) fn decode(frame: &[u8]) -> Message {
     let name = hf[0];
     let base = name.strip_suffix(b"A").unwrap_or(name);
     let message_id = log_id(base).unwrap_or(0);
-    let header = (|| {
-        let tow_s = f64_field(hf[6])?;
-        Some(Header {
-            message_id,
-            encoding: Encoding::Ascii,
-            port_address: port_address(hf[1]),
-            sequence: u16::try_from(u32_field(hf[2])?).ok()?,
-            idle_time_pct: f32f(hf[3])?,
-            time_status: TimeStatus::from_name(hf[4])?,
-            gps_week: u16::try_from(u32_field(hf[5])?).ok()?,
-            gps_tow_ms: (tow_s * 1000.0).round() as u32,
-            gps_tow_s: tow_s,
-            receiver_status: parse_hex(hf[7])?,
-            reserved: u16::try_from(parse_hex(hf[8])?).ok()?,
-            sw_version: u16::try_from(u32_field(hf[9])?).ok()?,
-        })
-    })();
+    let header = parse_header(&hf, message_id);
     let Some(h) = header else {
         return malformed(message_id, "bad header field");
     };
@@ -86,37 +122,7 @@ pub(super) fn decode(frame: &[u8]) -> Message {
             if n != 21 {
                 return malformed(message_id, "BESTPOS body field count is not 21");
             }
-            (|| {
-                let stn = f[10].strip_prefix(b"\"")?.strip_suffix(b"\"")?;
-                Some(Message::BestPos(BestPos {
-                    header: h,
-                    solution_status: SolutionStatus::from_name(f[0])?,
-                    position_type: PositionType::from_name(f[1])?,
-                    lat_deg: f64_field(f[2])?,
-                    lon_deg: f64_field(f[3])?,
-                    height_msl_m: f64_field(f[4])?,
-                    undulation_m: f32f(f[5])?,
-                    datum_id: if f[6] == b"WGS84" {
-                        61
-                    } else {
-                        u32_field(f[6])?
-                    },
-                    sigma_lat_m: f32f(f[7])?,
-                    sigma_lon_m: f32f(f[8])?,
-                    sigma_height_m: f32f(f[9])?,
-                    base_station_id: ShortStr::new(stn),
-                    diff_age_s: f32f(f[11])?,
-                    solution_age_s: f32f(f[12])?,
-                    num_svs_tracked: u8::try_from(u32_field(f[13])?).ok()?,
-                    num_svs_used: u8::try_from(u32_field(f[14])?).ok()?,
-                    num_l1_used: u8::try_from(u32_field(f[15])?).ok()?,
-                    num_multi_used: u8::try_from(u32_field(f[16])?).ok()?,
-                    reserved: hex_u8(f[17])?,
-                    ext_sol_status: hex_u8(f[18])?,
-                    galileo_beidou_sig_mask: hex_u8(f[19])?,
-                    gps_glonass_sig_mask: hex_u8(f[20])?,
-                }))
-            })()
+            parse_bestpos(h, &f)
         }
         id::BESTVEL => {
             if n != 8 {
