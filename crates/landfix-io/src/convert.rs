@@ -142,6 +142,36 @@ fn speed_to_mps(v: f64, unit: &str) -> Option<f64> {
     }
 }
 
+/// An Xsens record with acceleration and rate of turn → IMU sample in body forward-left-up.
+fn imu_of(x: &landfix_proto::xsens::MtData) -> Option<ImuSample> {
+    let (Some(acc), Some(gyr)) = (x.acceleration_mps2, x.rate_of_turn_radps) else {
+        return None;
+    };
+    use landfix_proto::xsens::CoordFrame;
+    // Sensor axes → body forward-left-up; Euler [roll, pitch, yaw] in deg.
+    let (fl, pitch_sign) = match x.frame {
+        CoordFrame::Enu | CoordFrame::Nwu => ([1.0, 1.0, 1.0], -1.0),
+        CoordFrame::Ned => ([1.0, -1.0, -1.0], 1.0),
+    };
+    let (pitch, roll) = match x.euler_deg {
+        Some(e) => (
+            Some(pitch_sign * e[1].to_radians()),
+            Some(e[0].to_radians()),
+        ),
+        None => (None, None),
+    };
+    Some(ImuSample {
+        accel_fwd_mps2: fl[0] * acc[0],
+        accel_left_mps2: fl[1] * acc[1],
+        accel_up_mps2: fl[2] * acc[2],
+        gyro_fwd_radps: fl[0] * gyr[0],
+        gyro_left_radps: fl[1] * gyr[1],
+        gyro_up_radps: fl[2] * gyr[2],
+        pitch_rad: pitch,
+        roll_rad: roll,
+    })
+}
+
 impl SourceConverter {
     /// A converter for one source.
     pub fn new(spec: ConverterSpec) -> Self {
@@ -177,6 +207,105 @@ impl SourceConverter {
         self.mapper.observe(t_arrival_s, gps_s)
     }
 
+    /// A CAN frame carrying the configured speed signal → odometer sample.
+    fn convert_can(
+        &mut self,
+        f: &landfix_proto::can::CanFrame,
+        t_arrival_s: f64,
+        out: &mut Vec<Sample>,
+    ) {
+        let Some(dec) = &self.spec.can_signal else {
+            self.unusable += 1;
+            return;
+        };
+        if f.id != dec.message_id() {
+            return; // other traffic on the bus: not an error, not counted
+        }
+        let Some(v) = dec.decode(f).and_then(|v| speed_to_mps(v, dec.unit())) else {
+            self.unusable += 1;
+            return;
+        };
+        let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
+            (true, Some(ts), Format::Candump) => self.mapper.observe(t_arrival_s, ts as f64 * 1e-9),
+            _ => self.by_arrival(t_arrival_s),
+        };
+        out.push(Sample {
+            t_meas_s: t,
+            t_arrival_s,
+            data: SensorData::Odometer(OdometerSpeed { speed_mps: v }),
+        });
+    }
+
+    /// BESTPOS → (epoch, fix), with speed and course from a BESTVEL of the same epoch.
+    fn bestpos_fix(
+        &mut self,
+        p: &landfix_proto::novatel::BestPos,
+        t_arrival_s: f64,
+    ) -> (f64, GnssFix) {
+        let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
+        let t = self.by_gps(t_arrival_s, gps);
+        let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
+        fix.quality = novatel_fix_quality(p.solution_status, p.position_type);
+        fix.num_sats = p.num_svs_used;
+        fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
+        fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
+        fix.sigma_u_m = Some(f64::from(p.sigma_height_m));
+        if let Some((tv, speed, course, vert)) = self.last_vel
+            && (tv - gps).abs() < 1e-3
+        {
+            fix.speed_mps = Some(speed);
+            fix.course_deg = Some(course);
+            fix.vel_up_mps = Some(vert);
+        }
+        (t, fix)
+    }
+
+    /// NAV-PVT → (epoch, fix): GPS time from its UTC date and time when both are valid.
+    fn nav_pvt_fix(&mut self, p: &landfix_proto::ubx::NavPvt, t_arrival_s: f64) -> (f64, GnssFix) {
+        let t = if p.valid & 0b11 == 0b11 {
+            let days = days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
+            let sod = f64::from(p.hour) * 3600.0
+                + f64::from(p.minute) * 60.0
+                + f64::from(p.second)
+                + f64::from(p.nano_ns) * 1e-9;
+            self.by_gps(t_arrival_s, gps_of_utc(days, sod))
+        } else {
+            self.by_arrival(t_arrival_s)
+        };
+        let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
+        fix.quality = ubx_fix_quality(p.fix_type, p.flags);
+        fix.num_sats = p.num_sv;
+        fix.pdop = Some(p.pdop);
+        let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
+        fix.sigma_e_m = Some(s_h);
+        fix.sigma_n_m = Some(s_h);
+        fix.sigma_u_m = Some(p.v_acc_m);
+        fix.speed_mps = Some(p.ground_speed_mps);
+        fix.course_deg = Some(p.head_mot_deg);
+        fix.sigma_speed_mps = Some(p.speed_acc_mps);
+        fix.vel_up_mps = Some(-p.vel_down_mps);
+        (t, fix)
+    }
+
+    /// The FOG angle after one KVH record (integrated from rate or increments, signed to
+    /// counter-clockwise); `None` for an invalid or empty record.
+    fn integrate_fog(&mut self, k: &landfix_proto::kvh::KvhSample) -> Option<f64> {
+        if !k.valid {
+            return None;
+        }
+        let sign = self.spec.gyro_sign;
+        if let Some(a) = k.angle_rad {
+            self.fog_angle_rad = sign * a;
+        } else if let Some(d) = k.delta_angle_rad {
+            self.fog_angle_rad += sign * d;
+        } else if let Some(r) = k.rate_radps {
+            self.fog_angle_rad += sign * r * self.spec.gyro_period_s;
+        } else {
+            return None;
+        }
+        Some(self.fog_angle_rad)
+    }
+
     /// Convert one message that arrived at `t_arrival_s`; pushes 0, 1 or 2 samples.
     pub fn convert(&mut self, m: &Message, t_arrival_s: f64, out: &mut Vec<Sample>) {
         let sample = |t_meas_s: f64, data: SensorData| Sample {
@@ -186,21 +315,7 @@ impl SourceConverter {
         };
         match m {
             Message::BestPos(p) => {
-                let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
-                let t = self.by_gps(t_arrival_s, gps);
-                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
-                fix.quality = novatel_fix_quality(p.solution_status, p.position_type);
-                fix.num_sats = p.num_svs_used;
-                fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
-                fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
-                fix.sigma_u_m = Some(f64::from(p.sigma_height_m));
-                if let Some((tv, speed, course, vert)) = self.last_vel
-                    && (tv - gps).abs() < 1e-3
-                {
-                    fix.speed_mps = Some(speed);
-                    fix.course_deg = Some(course);
-                    fix.vel_up_mps = Some(vert);
-                }
+                let (t, fix) = self.bestpos_fix(p, t_arrival_s);
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::BestVel(v) => {
@@ -268,29 +383,7 @@ impl SourceConverter {
                 None => self.unusable += 1,
             },
             Message::NavPvt(p) => {
-                let t = if p.valid & 0b11 == 0b11 {
-                    let days =
-                        days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
-                    let sod = f64::from(p.hour) * 3600.0
-                        + f64::from(p.minute) * 60.0
-                        + f64::from(p.second)
-                        + f64::from(p.nano_ns) * 1e-9;
-                    self.by_gps(t_arrival_s, gps_of_utc(days, sod))
-                } else {
-                    self.by_arrival(t_arrival_s)
-                };
-                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
-                fix.quality = ubx_fix_quality(p.fix_type, p.flags);
-                fix.num_sats = p.num_sv;
-                fix.pdop = Some(p.pdop);
-                let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
-                fix.sigma_e_m = Some(s_h);
-                fix.sigma_n_m = Some(s_h);
-                fix.sigma_u_m = Some(p.v_acc_m);
-                fix.speed_mps = Some(p.ground_speed_mps);
-                fix.course_deg = Some(p.head_mot_deg);
-                fix.sigma_speed_mps = Some(p.speed_acc_mps);
-                fix.vel_up_mps = Some(-p.vel_down_mps);
+                let (t, fix) = self.nav_pvt_fix(p, t_arrival_s);
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::NavDop(d) => out.push(sample(
@@ -300,84 +393,18 @@ impl SourceConverter {
                     hdop: Some(d.hdop),
                 }),
             )),
-            Message::Kvh(k) => {
-                if !k.valid {
-                    self.unusable += 1;
-                    return;
-                }
-                let sign = self.spec.gyro_sign;
-                if let Some(a) = k.angle_rad {
-                    self.fog_angle_rad = sign * a;
-                } else if let Some(d) = k.delta_angle_rad {
-                    self.fog_angle_rad += sign * d;
-                } else if let Some(r) = k.rate_radps {
-                    self.fog_angle_rad += sign * r * self.spec.gyro_period_s;
-                } else {
-                    self.unusable += 1;
-                    return;
-                }
-                out.push(sample(
+            Message::Kvh(k) => match self.integrate_fog(k) {
+                Some(angle_rad) => out.push(sample(
                     self.by_arrival(t_arrival_s),
-                    SensorData::Fog(FogAngle {
-                        angle_rad: self.fog_angle_rad,
-                    }),
-                ));
-            }
-            Message::XsensData(x) => {
-                let (Some(acc), Some(gyr)) = (x.acceleration_mps2, x.rate_of_turn_radps) else {
-                    self.unusable += 1;
-                    return;
-                };
-                use landfix_proto::xsens::CoordFrame;
-                // Sensor axes → body forward-left-up; Euler [roll, pitch, yaw] in deg.
-                let (fl, pitch_sign) = match x.frame {
-                    CoordFrame::Enu | CoordFrame::Nwu => ([1.0, 1.0, 1.0], -1.0),
-                    CoordFrame::Ned => ([1.0, -1.0, -1.0], 1.0),
-                };
-                let (pitch, roll) = match x.euler_deg {
-                    Some(e) => (
-                        Some(pitch_sign * e[1].to_radians()),
-                        Some(e[0].to_radians()),
-                    ),
-                    None => (None, None),
-                };
-                out.push(sample(
-                    self.by_arrival(t_arrival_s),
-                    SensorData::Imu(ImuSample {
-                        accel_fwd_mps2: fl[0] * acc[0],
-                        accel_left_mps2: fl[1] * acc[1],
-                        accel_up_mps2: fl[2] * acc[2],
-                        gyro_fwd_radps: fl[0] * gyr[0],
-                        gyro_left_radps: fl[1] * gyr[1],
-                        gyro_up_radps: fl[2] * gyr[2],
-                        pitch_rad: pitch,
-                        roll_rad: roll,
-                    }),
-                ));
-            }
-            Message::Can(f) => {
-                let Some(dec) = &self.spec.can_signal else {
-                    self.unusable += 1;
-                    return;
-                };
-                if f.id != dec.message_id() {
-                    return; // other traffic on the bus: not an error, not counted
-                }
-                let Some(v) = dec.decode(f).and_then(|v| speed_to_mps(v, dec.unit())) else {
-                    self.unusable += 1;
-                    return;
-                };
-                let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
-                    (true, Some(ts), Format::Candump) => {
-                        self.mapper.observe(t_arrival_s, ts as f64 * 1e-9)
-                    }
-                    _ => self.by_arrival(t_arrival_s),
-                };
-                out.push(sample(
-                    t,
-                    SensorData::Odometer(OdometerSpeed { speed_mps: v }),
-                ));
-            }
+                    SensorData::Fog(FogAngle { angle_rad }),
+                )),
+                None => self.unusable += 1,
+            },
+            Message::XsensData(x) => match imu_of(x) {
+                Some(imu) => out.push(sample(self.by_arrival(t_arrival_s), SensorData::Imu(imu))),
+                None => self.unusable += 1,
+            },
+            Message::Can(f) => self.convert_can(f, t_arrival_s, out),
             _ => self.unusable += 1,
         }
     }
