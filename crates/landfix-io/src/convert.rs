@@ -21,16 +21,14 @@
 use crate::IoError;
 use crate::time_map::{SECONDS_PER_WEEK, TimeMapper};
 use landfix_core::geodesy::heading_deg_to_yaw;
+use landfix_core::gps_time::{days_from_civil, gps_of_utc};
 use landfix_core::{
     FixQuality, FogAngle, GnssDop, GnssFix, HeadingSample, ImuSample, OdometerSpeed, Sample,
     SensorData,
 };
-use landfix_proto::{FixQuality as WireQuality, Format, Message};
+use landfix_proto::novatel::{PositionType, SolutionStatus};
+use landfix_proto::{Format, Message};
 
-/// GPS − UTC, s.
-const LEAP_S: f64 = crate::output::GPS_UTC_LEAP_S;
-/// Days from 1970-01-01 to the GPS epoch 1980-01-06.
-const GPS_EPOCH_DAYS: i64 = 3657;
 /// Window of the GPS time mapper, s.
 const MAPPER_WINDOW_S: f64 = 30.0;
 
@@ -66,30 +64,71 @@ pub struct SourceConverter {
     pub unusable: u64,
 }
 
-/// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm).
-pub fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y.rem_euclid(400);
-    let mp = i64::from((m + 9) % 12);
-    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    era * 146_097 + doe - 719_468
+// The one mapping from each receiver's native quality code to the estimator's `FixQuality`.
+// landfix-proto keeps the codes as the wire has them; types computed by the receiver's own INS or
+// by propagation are dead reckoning (not a GNSS measurement, never fused).
+
+/// NovAtel solution status + position type → fix quality (`NoFix` unless SOL_COMPUTED).
+pub fn novatel_fix_quality(status: SolutionStatus, pos_type: PositionType) -> FixQuality {
+    if status != SolutionStatus::SOL_COMPUTED {
+        return FixQuality::NoFix;
+    }
+    use PositionType as P;
+    match pos_type {
+        P::SINGLE | P::FIXEDPOS | P::FIXEDHEIGHT => FixQuality::Single,
+        P::PSRDIFF
+        | P::WAAS
+        | P::OMNISTAR
+        | P::OMNISTAR_HP
+        | P::OMNISTAR_XP
+        | P::CDGPS
+        | P::PPP_CONVERGING
+        | P::PPP => FixQuality::Differential,
+        P::FLOATCONV
+        | P::WIDELANE
+        | P::NARROWLANE
+        | P::L1_FLOAT
+        | P::IONOFREE_FLOAT
+        | P::NARROW_FLOAT => FixQuality::RtkFloat,
+        P::L1_INT | P::WIDE_INT | P::NARROW_INT => FixQuality::RtkFixed,
+        P::PROPAGATED
+        | P::RTK_DIRECT_INS
+        | P::INS
+        | P::INS_PSRSP
+        | P::INS_PSRDIFF
+        | P::INS_RTKFLOAT
+        | P::INS_RTKFIXED => FixQuality::DeadReckoning,
+        _ => FixQuality::NoFix, // NONE, DOPPLER_VELOCITY and unknown types
+    }
 }
 
-/// GPS seconds since the GPS epoch of a UTC date and seconds of day.
-fn gps_of_utc(days_1970: i64, sod: f64) -> f64 {
-    (days_1970 - GPS_EPOCH_DAYS) as f64 * 86_400.0 + sod + LEAP_S
-}
-
-fn quality(q: WireQuality) -> FixQuality {
+/// NMEA GGA quality digit → fix quality (9 = WAAS on old NovAtel firmware).
+pub fn gga_fix_quality(q: u8) -> FixQuality {
     match q {
-        WireQuality::NoFix => FixQuality::NoFix,
-        WireQuality::DeadReckoning => FixQuality::DeadReckoning,
-        WireQuality::Single => FixQuality::Single,
-        WireQuality::Differential => FixQuality::Differential,
-        WireQuality::RtkFloat => FixQuality::RtkFloat,
-        WireQuality::RtkFixed => FixQuality::RtkFixed,
+        1 | 3 => FixQuality::Single,
+        2 | 9 => FixQuality::Differential,
+        4 => FixQuality::RtkFixed,
+        5 => FixQuality::RtkFloat,
+        6 => FixQuality::DeadReckoning,
+        _ => FixQuality::NoFix,
+    }
+}
+
+/// UBX NAV-PVT fixType + flags → fix quality (`NoFix` unless gnssFixOK, flags bit 0; carrSoln in
+/// bits 6–7, diffSoln in bit 1).
+pub fn ubx_fix_quality(fix_type: u8, flags: u8) -> FixQuality {
+    if flags & 1 == 0 {
+        return FixQuality::NoFix;
+    }
+    match fix_type {
+        1 => FixQuality::DeadReckoning,
+        2..=4 => match flags >> 6 {
+            1 => FixQuality::RtkFloat,
+            2 => FixQuality::RtkFixed,
+            _ if flags & 2 != 0 => FixQuality::Differential,
+            _ => FixQuality::Single,
+        },
+        _ => FixQuality::NoFix,
     }
 }
 
@@ -101,6 +140,36 @@ fn speed_to_mps(v: f64, unit: &str) -> Option<f64> {
         "mph" => Some(v * 0.447_04),
         _ => None,
     }
+}
+
+/// An Xsens record with acceleration and rate of turn → IMU sample in body forward-left-up.
+fn imu_of(x: &landfix_proto::xsens::MtData) -> Option<ImuSample> {
+    let (Some(acc), Some(gyr)) = (x.acceleration_mps2, x.rate_of_turn_radps) else {
+        return None;
+    };
+    use landfix_proto::xsens::CoordFrame;
+    // Sensor axes → body forward-left-up; Euler [roll, pitch, yaw] in deg.
+    let (fl, pitch_sign) = match x.frame {
+        CoordFrame::Enu | CoordFrame::Nwu => ([1.0, 1.0, 1.0], -1.0),
+        CoordFrame::Ned => ([1.0, -1.0, -1.0], 1.0),
+    };
+    let (pitch, roll) = match x.euler_deg {
+        Some(e) => (
+            Some(pitch_sign * e[1].to_radians()),
+            Some(e[0].to_radians()),
+        ),
+        None => (None, None),
+    };
+    Some(ImuSample {
+        accel_fwd_mps2: fl[0] * acc[0],
+        accel_left_mps2: fl[1] * acc[1],
+        accel_up_mps2: fl[2] * acc[2],
+        gyro_fwd_radps: fl[0] * gyr[0],
+        gyro_left_radps: fl[1] * gyr[1],
+        gyro_up_radps: fl[2] * gyr[2],
+        pitch_rad: pitch,
+        roll_rad: roll,
+    })
 }
 
 impl SourceConverter {
@@ -138,6 +207,105 @@ impl SourceConverter {
         self.mapper.observe(t_arrival_s, gps_s)
     }
 
+    /// A CAN frame carrying the configured speed signal → odometer sample.
+    fn convert_can(
+        &mut self,
+        f: &landfix_proto::can::CanFrame,
+        t_arrival_s: f64,
+        out: &mut Vec<Sample>,
+    ) {
+        let Some(dec) = &self.spec.can_signal else {
+            self.unusable += 1;
+            return;
+        };
+        if f.id != dec.message_id() {
+            return; // other traffic on the bus: not an error, not counted
+        }
+        let Some(v) = dec.decode(f).and_then(|v| speed_to_mps(v, dec.unit())) else {
+            self.unusable += 1;
+            return;
+        };
+        let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
+            (true, Some(ts), Format::Candump) => self.mapper.observe(t_arrival_s, ts as f64 * 1e-9),
+            _ => self.by_arrival(t_arrival_s),
+        };
+        out.push(Sample {
+            t_meas_s: t,
+            t_arrival_s,
+            data: SensorData::Odometer(OdometerSpeed { speed_mps: v }),
+        });
+    }
+
+    /// BESTPOS → (epoch, fix), with speed and course from a BESTVEL of the same epoch.
+    fn bestpos_fix(
+        &mut self,
+        p: &landfix_proto::novatel::BestPos,
+        t_arrival_s: f64,
+    ) -> (f64, GnssFix) {
+        let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
+        let t = self.by_gps(t_arrival_s, gps);
+        let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
+        fix.quality = novatel_fix_quality(p.solution_status, p.position_type);
+        fix.num_sats = p.num_svs_used;
+        fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
+        fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
+        fix.sigma_u_m = Some(f64::from(p.sigma_height_m));
+        if let Some((tv, speed, course, vert)) = self.last_vel
+            && (tv - gps).abs() < 1e-3
+        {
+            fix.speed_mps = Some(speed);
+            fix.course_deg = Some(course);
+            fix.vel_up_mps = Some(vert);
+        }
+        (t, fix)
+    }
+
+    /// NAV-PVT → (epoch, fix): GPS time from its UTC date and time when both are valid.
+    fn nav_pvt_fix(&mut self, p: &landfix_proto::ubx::NavPvt, t_arrival_s: f64) -> (f64, GnssFix) {
+        let t = if p.valid & 0b11 == 0b11 {
+            let days = days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
+            let sod = f64::from(p.hour) * 3600.0
+                + f64::from(p.minute) * 60.0
+                + f64::from(p.second)
+                + f64::from(p.nano_ns) * 1e-9;
+            self.by_gps(t_arrival_s, gps_of_utc(days, sod))
+        } else {
+            self.by_arrival(t_arrival_s)
+        };
+        let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
+        fix.quality = ubx_fix_quality(p.fix_type, p.flags);
+        fix.num_sats = p.num_sv;
+        fix.pdop = Some(p.pdop);
+        let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
+        fix.sigma_e_m = Some(s_h);
+        fix.sigma_n_m = Some(s_h);
+        fix.sigma_u_m = Some(p.v_acc_m);
+        fix.speed_mps = Some(p.ground_speed_mps);
+        fix.course_deg = Some(p.head_mot_deg);
+        fix.sigma_speed_mps = Some(p.speed_acc_mps);
+        fix.vel_up_mps = Some(-p.vel_down_mps);
+        (t, fix)
+    }
+
+    /// The FOG angle after one KVH record (integrated from rate or increments, signed to
+    /// counter-clockwise); `None` for an invalid or empty record.
+    fn integrate_fog(&mut self, k: &landfix_proto::kvh::KvhSample) -> Option<f64> {
+        if !k.valid {
+            return None;
+        }
+        let sign = self.spec.gyro_sign;
+        if let Some(a) = k.angle_rad {
+            self.fog_angle_rad = sign * a;
+        } else if let Some(d) = k.delta_angle_rad {
+            self.fog_angle_rad += sign * d;
+        } else if let Some(r) = k.rate_radps {
+            self.fog_angle_rad += sign * r * self.spec.gyro_period_s;
+        } else {
+            return None;
+        }
+        Some(self.fog_angle_rad)
+    }
+
     /// Convert one message that arrived at `t_arrival_s`; pushes 0, 1 or 2 samples.
     pub fn convert(&mut self, m: &Message, t_arrival_s: f64, out: &mut Vec<Sample>) {
         let sample = |t_meas_s: f64, data: SensorData| Sample {
@@ -147,25 +315,11 @@ impl SourceConverter {
         };
         match m {
             Message::BestPos(p) => {
-                let gps = f64::from(p.header.gps_week) * SECONDS_PER_WEEK + p.header.gps_tow_s;
-                let t = self.by_gps(t_arrival_s, gps);
-                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m());
-                fix.quality = quality(p.fix_quality());
-                fix.num_sats = p.num_svs_used;
-                fix.sigma_e_m = Some(f64::from(p.sigma_lon_m));
-                fix.sigma_n_m = Some(f64::from(p.sigma_lat_m));
-                fix.sigma_u_m = Some(f64::from(p.sigma_height_m));
-                if let Some((tv, speed, course, vert)) = self.last_vel
-                    && (tv - gps).abs() < 1e-3
-                {
-                    fix.speed_mps = Some(speed);
-                    fix.course_deg = Some(course);
-                    fix.vel_up_mps = Some(vert);
-                }
+                let (t, fix) = self.bestpos_fix(p, t_arrival_s);
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::BestVel(v) => {
-                if v.solution_status == landfix_proto::novatel::SolutionStatus::SOL_COMPUTED {
+                if v.solution_status == SolutionStatus::SOL_COMPUTED {
                     let gps = f64::from(v.header.gps_week) * SECONDS_PER_WEEK + v.header.gps_tow_s;
                     self.last_vel = Some((gps, v.hor_speed_mps, v.trk_gnd_deg, v.vert_speed_mps));
                 }
@@ -193,7 +347,7 @@ impl SourceConverter {
                     _ => self.by_arrival(t_arrival_s),
                 };
                 let mut fix = GnssFix::position(lat, lon, h);
-                fix.quality = quality(g.fix_quality);
+                fix.quality = gga_fix_quality(g.quality);
                 fix.num_sats = g.num_sats.unwrap_or(0);
                 if let (Some(sod), Some((s_sod, speed, course))) = (g.utc_time_s, self.nmea_speed)
                     && (sod - s_sod).abs() < 1e-3
@@ -229,29 +383,7 @@ impl SourceConverter {
                 None => self.unusable += 1,
             },
             Message::NavPvt(p) => {
-                let t = if p.valid & 0b11 == 0b11 {
-                    let days =
-                        days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
-                    let sod = f64::from(p.hour) * 3600.0
-                        + f64::from(p.minute) * 60.0
-                        + f64::from(p.second)
-                        + f64::from(p.nano_ns) * 1e-9;
-                    self.by_gps(t_arrival_s, gps_of_utc(days, sod))
-                } else {
-                    self.by_arrival(t_arrival_s)
-                };
-                let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
-                fix.quality = quality(p.fix_quality());
-                fix.num_sats = p.num_sv;
-                fix.pdop = Some(p.pdop);
-                let s_h = p.h_acc_m / std::f64::consts::SQRT_2;
-                fix.sigma_e_m = Some(s_h);
-                fix.sigma_n_m = Some(s_h);
-                fix.sigma_u_m = Some(p.v_acc_m);
-                fix.speed_mps = Some(p.ground_speed_mps);
-                fix.course_deg = Some(p.head_mot_deg);
-                fix.sigma_speed_mps = Some(p.speed_acc_mps);
-                fix.vel_up_mps = Some(-p.vel_down_mps);
+                let (t, fix) = self.nav_pvt_fix(p, t_arrival_s);
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::NavDop(d) => out.push(sample(
@@ -261,84 +393,18 @@ impl SourceConverter {
                     hdop: Some(d.hdop),
                 }),
             )),
-            Message::Kvh(k) => {
-                if !k.valid {
-                    self.unusable += 1;
-                    return;
-                }
-                let sign = self.spec.gyro_sign;
-                if let Some(a) = k.angle_rad {
-                    self.fog_angle_rad = sign * a;
-                } else if let Some(d) = k.delta_angle_rad {
-                    self.fog_angle_rad += sign * d;
-                } else if let Some(r) = k.rate_radps {
-                    self.fog_angle_rad += sign * r * self.spec.gyro_period_s;
-                } else {
-                    self.unusable += 1;
-                    return;
-                }
-                out.push(sample(
+            Message::Kvh(k) => match self.integrate_fog(k) {
+                Some(angle_rad) => out.push(sample(
                     self.by_arrival(t_arrival_s),
-                    SensorData::Fog(FogAngle {
-                        angle_rad: self.fog_angle_rad,
-                    }),
-                ));
-            }
-            Message::XsensData(x) => {
-                let (Some(acc), Some(gyr)) = (x.acceleration_mps2, x.rate_of_turn_radps) else {
-                    self.unusable += 1;
-                    return;
-                };
-                use landfix_proto::xsens::CoordFrame;
-                // Sensor axes → body forward-left-up; Euler [roll, pitch, yaw] in deg.
-                let (fl, pitch_sign) = match x.frame {
-                    CoordFrame::Enu | CoordFrame::Nwu => ([1.0, 1.0, 1.0], -1.0),
-                    CoordFrame::Ned => ([1.0, -1.0, -1.0], 1.0),
-                };
-                let (pitch, roll) = match x.euler_deg {
-                    Some(e) => (
-                        Some(pitch_sign * e[1].to_radians()),
-                        Some(e[0].to_radians()),
-                    ),
-                    None => (None, None),
-                };
-                out.push(sample(
-                    self.by_arrival(t_arrival_s),
-                    SensorData::Imu(ImuSample {
-                        accel_fwd_mps2: fl[0] * acc[0],
-                        accel_left_mps2: fl[1] * acc[1],
-                        accel_up_mps2: fl[2] * acc[2],
-                        gyro_fwd_radps: fl[0] * gyr[0],
-                        gyro_left_radps: fl[1] * gyr[1],
-                        gyro_up_radps: fl[2] * gyr[2],
-                        pitch_rad: pitch,
-                        roll_rad: roll,
-                    }),
-                ));
-            }
-            Message::Can(f) => {
-                let Some(dec) = &self.spec.can_signal else {
-                    self.unusable += 1;
-                    return;
-                };
-                if f.id != dec.message_id() {
-                    return; // other traffic on the bus: not an error, not counted
-                }
-                let Some(v) = dec.decode(f).and_then(|v| speed_to_mps(v, dec.unit())) else {
-                    self.unusable += 1;
-                    return;
-                };
-                let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
-                    (true, Some(ts), Format::Candump) => {
-                        self.mapper.observe(t_arrival_s, ts as f64 * 1e-9)
-                    }
-                    _ => self.by_arrival(t_arrival_s),
-                };
-                out.push(sample(
-                    t,
-                    SensorData::Odometer(OdometerSpeed { speed_mps: v }),
-                ));
-            }
+                    SensorData::Fog(FogAngle { angle_rad }),
+                )),
+                None => self.unusable += 1,
+            },
+            Message::XsensData(x) => match imu_of(x) {
+                Some(imu) => out.push(sample(self.by_arrival(t_arrival_s), SensorData::Imu(imu))),
+                None => self.unusable += 1,
+            },
+            Message::Can(f) => self.convert_can(f, t_arrival_s, out),
             _ => self.unusable += 1,
         }
     }
@@ -435,13 +501,60 @@ mod tests {
     use super::*;
 
     #[test]
-    fn civil_days() {
-        assert_eq!(days_from_civil(1970, 1, 1), 0);
-        assert_eq!(days_from_civil(1980, 1, 6), GPS_EPOCH_DAYS);
-        assert_eq!(days_from_civil(2000, 3, 1), 11_017);
-        // Round trip with the output module's inverse.
-        let (d, _) = crate::output::gps_to_utc(gps_of_utc(days_from_civil(2026, 12, 13), 3600.0));
-        assert_eq!((d.year, d.month, d.day), (2026, 12, 13));
+    fn native_quality_codes_map_to_fix_quality() {
+        use FixQuality::*;
+        let ok = SolutionStatus::SOL_COMPUTED;
+        for (t, q) in [
+            (PositionType::NONE, NoFix),
+            (PositionType::SINGLE, Single),
+            (PositionType::FIXEDPOS, Single),
+            (PositionType::PSRDIFF, Differential),
+            (PositionType::WAAS, Differential),
+            (PositionType::PPP, Differential),
+            (PositionType::NARROW_FLOAT, RtkFloat),
+            (PositionType::L1_FLOAT, RtkFloat),
+            (PositionType::NARROW_INT, RtkFixed),
+            (PositionType::WIDE_INT, RtkFixed),
+            (PositionType::PROPAGATED, DeadReckoning),
+            (PositionType::INS_RTKFIXED, DeadReckoning),
+            (PositionType::DOPPLER_VELOCITY, NoFix),
+            (PositionType(99), NoFix),
+        ] {
+            assert_eq!(novatel_fix_quality(ok, t), q, "{t:?}");
+        }
+        let bad = SolutionStatus::INSUFFICIENT_OBS;
+        assert_eq!(novatel_fix_quality(bad, PositionType::NARROW_INT), NoFix);
+
+        let gga = [
+            NoFix,
+            Single,
+            Differential,
+            Single,
+            RtkFixed,
+            RtkFloat,
+            DeadReckoning,
+        ];
+        for (digit, q) in gga.into_iter().enumerate() {
+            assert_eq!(gga_fix_quality(digit as u8), q, "GGA {digit}");
+        }
+        assert_eq!(
+            (gga_fix_quality(7), gga_fix_quality(9)),
+            (NoFix, Differential)
+        );
+
+        // (fixType, flags): gnssFixOK = bit 0, diffSoln = bit 1, carrSoln = bits 6-7.
+        for (fix_type, flags, q) in [
+            (3, 0b0000_0000, NoFix),
+            (0, 0b0000_0001, NoFix),
+            (1, 0b0000_0001, DeadReckoning),
+            (2, 0b0000_0001, Single),
+            (3, 0b0000_0011, Differential),
+            (4, 0b0100_0001, RtkFloat),
+            (3, 0b1000_0011, RtkFixed),
+            (5, 0b0000_0001, NoFix),
+        ] {
+            assert_eq!(ubx_fix_quality(fix_type, flags), q, "{fix_type} {flags:#b}");
+        }
     }
 
     fn spec(format: Format) -> ConverterSpec {
@@ -464,7 +577,7 @@ mod tests {
             utc_time_s: Some(3600.5),
             lat_deg: Some(52.5),
             lon_deg: Some(13.4),
-            fix_quality: WireQuality::Single,
+            quality: 1,
             height_msl_m: Some(40.0),
             undulation_m: Some(2.0),
             ..Gga::default()
