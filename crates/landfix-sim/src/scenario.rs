@@ -386,8 +386,13 @@ impl Scenario {
         {
             return bad("gnss outlier/dropout ranges: max must be ≥ min".into());
         }
+        self.validate_route()
+    }
+
+    /// The route's legs: each kind needs its own fields in range.
+    fn validate_route(&self) -> Result<(), SimError> {
         if self.route.is_empty() {
-            return bad("route is empty".into());
+            return Err(SimError::Scenario("route is empty".into()));
         }
         for (i, l) in self.route.iter().enumerate() {
             let at = |m: &str| SimError::Scenario(format!("route[{i}] ({:?}): {m}", l.kind));

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::fog::Fog;
 use crate::gnss::{Gnss, GnssState};
 use crate::imu::Imu;
-use crate::motion::Driver;
+use crate::motion::{Driver, Kinematics};
 use crate::odometer::Odometer;
 use crate::route::Route;
 use crate::scenario::{Scenario, Zone};
@@ -186,29 +186,7 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimOutput, SimError> {
             samples.push(odo.sample(&k));
         }
         if step.is_multiple_of(n_truth) {
-            let (lat, lon, h) = datum.enu_to_geodetic(k.enu_m);
-            let yaw = wrap_pi(k.yaw_unwrapped_rad);
-            truth.push(TruthPoint {
-                t_s: t,
-                lat_deg: lat,
-                lon_deg: lon,
-                height_m: h,
-                yaw_rad: yaw,
-                speed_mps: k.v_mps,
-                east_m: k.enu_m[0],
-                north_m: k.enu_m[1],
-                up_m: k.enu_m[2],
-                heading_deg: yaw_to_heading_deg(yaw),
-                accel_mps2: k.a_mps2,
-                yaw_rate_radps: k.yaw_rate_radps,
-                pitch_rad: k.pitch_rad,
-                roll_rad: k.roll_rad,
-                distance_m: k.dist_h_m,
-                zone: k.zone,
-                wet: k.wet,
-                pdop: last_pdop,
-                gnss: last_state,
-            });
+            truth.push(truth_point(&k, t, &datum, last_pdop, last_state));
         }
         step += 1;
         if driver.finished() {
@@ -226,9 +204,64 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimOutput, SimError> {
     samples.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
 
     let outages = outage_windows(&gnss_epochs);
-    let last = truth.last().copied();
+    let stats = sim_stats(
+        &samples,
+        &truth,
+        &gnss_epochs,
+        &outages,
+        max_speed,
+        &gnss,
+        (&fog, &imu),
+    );
+    Ok(SimOutput {
+        scenario: sc,
+        samples,
+        truth,
+        outages,
+        stats,
+    })
+}
+
+/// The true state at `t`, as a `truth.csv` row.
+fn truth_point(k: &Kinematics, t: f64, datum: &Datum, pdop: f64, gnss: GnssState) -> TruthPoint {
+    let (lat, lon, h) = datum.enu_to_geodetic(k.enu_m);
+    let yaw = wrap_pi(k.yaw_unwrapped_rad);
+    TruthPoint {
+        t_s: t,
+        lat_deg: lat,
+        lon_deg: lon,
+        height_m: h,
+        yaw_rad: yaw,
+        speed_mps: k.v_mps,
+        east_m: k.enu_m[0],
+        north_m: k.enu_m[1],
+        up_m: k.enu_m[2],
+        heading_deg: yaw_to_heading_deg(yaw),
+        accel_mps2: k.a_mps2,
+        yaw_rate_radps: k.yaw_rate_radps,
+        pitch_rad: k.pitch_rad,
+        roll_rad: k.roll_rad,
+        distance_m: k.dist_h_m,
+        zone: k.zone,
+        wet: k.wet,
+        pdop,
+        gnss,
+    }
+}
+
+/// Counts and extremes of a finished run.
+fn sim_stats(
+    samples: &[Sample],
+    truth: &[TruthPoint],
+    gnss_epochs: &[(f64, GnssState)],
+    outages: &[SimOutage],
+    max_speed: f64,
+    gnss: &Gnss,
+    (fog, imu): (&Fog, &Imu),
+) -> SimStats {
+    let last = truth.last();
     let count = |f: fn(&SensorData) -> bool| samples.iter().filter(|s| f(&s.data)).count();
-    let stats = SimStats {
+    SimStats {
         duration_s: last.map_or(0.0, |p| p.t_s),
         distance_m: last.map_or(0.0, |p| p.distance_m),
         max_speed_mps: max_speed,
@@ -242,14 +275,7 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimOutput, SimError> {
         dropouts: gnss.dropouts,
         fog_drift_degps: fog.drift_radps.to_degrees(),
         accel_fwd_bias_mps2: imu.accel_bias_mps2[0],
-    };
-    Ok(SimOutput {
-        scenario: sc,
-        samples,
-        truth,
-        outages,
-        stats,
-    })
+    }
 }
 
 /// Group receiver epochs without a fix into windows from the last fix before to the first fix

@@ -23,7 +23,7 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use landfix_core::{FixQuality, Sample, SensorData};
+use landfix_core::{FixQuality, GnssFix, Sample, SensorData};
 use landfix_proto::can::{candump, dbc};
 use landfix_proto::kvh::{self, KvhMode, KvhSample};
 use landfix_proto::novatel::{
@@ -104,6 +104,74 @@ fn gps_ms(t_s: f64) -> u32 {
     ((TOW_OFFSET_S + t_s) * 1000.0).round() as u32
 }
 
+/// One receiver epoch as NovAtel binary logs: PSRDOP (at most once a second), BESTVEL, BESTPOS.
+fn novatel_epoch(g: &GnssFix, tm: f64, last_dop_s: &mut f64, out: &mut Vec<u8>) {
+    let ms = gps_ms(tm);
+    let ok = g.quality.is_usable();
+    let status = if ok {
+        SolutionStatus::SOL_COMPUTED
+    } else {
+        SolutionStatus::INSUFFICIENT_OBS
+    };
+    if let Some(pdop) = g.pdop
+        && tm - *last_dop_s >= 1.0 - 1e-9
+    {
+        *last_dop_s = tm;
+        let d = PsrDop {
+            header: Header::new(174, GPS_WEEK, ms),
+            gdop: (pdop * 1.15) as f32,
+            pdop: pdop as f32,
+            hdop: (pdop * 0.8) as f32,
+            htdop: (pdop * 0.9) as f32,
+            tdop: (pdop * 0.5) as f32,
+            elev_cutoff_deg: 5.0,
+            ..Default::default()
+        };
+        novatel::encode_psrdop_binary(&d, GPS_WEEK, ms, out);
+    }
+    let v = BestVel {
+        header: Header::new(99, GPS_WEEK, ms),
+        solution_status: if g.speed_mps.is_some() {
+            status
+        } else {
+            SolutionStatus::INSUFFICIENT_OBS
+        },
+        velocity_type: if ok {
+            PositionType::DOPPLER_VELOCITY
+        } else {
+            PositionType::NONE
+        },
+        hor_speed_mps: g.speed_mps.unwrap_or(0.0),
+        trk_gnd_deg: g.course_deg.unwrap_or(0.0),
+        vert_speed_mps: g.vel_up_mps.unwrap_or(0.0),
+        ..Default::default()
+    };
+    novatel::encode_bestvel_binary(&v, GPS_WEEK, ms, out);
+    let p = BestPos {
+        header: Header::new(42, GPS_WEEK, ms),
+        solution_status: status,
+        position_type: match g.quality {
+            FixQuality::Differential => PositionType::PSRDIFF,
+            FixQuality::RtkFloat => PositionType::NARROW_FLOAT,
+            FixQuality::RtkFixed => PositionType::NARROW_INT,
+            q if q.is_usable() => PositionType::SINGLE,
+            _ => PositionType::NONE,
+        },
+        lat_deg: g.lat_deg,
+        lon_deg: g.lon_deg,
+        height_msl_m: g.height_m,
+        datum_id: 61,
+        sigma_lat_m: g.sigma_n_m.unwrap_or(0.0) as f32,
+        sigma_lon_m: g.sigma_e_m.unwrap_or(0.0) as f32,
+        sigma_height_m: g.sigma_u_m.unwrap_or(0.0) as f32,
+        num_svs_tracked: g.num_sats.saturating_add(2),
+        num_svs_used: g.num_sats,
+        num_l1_used: g.num_sats,
+        ..Default::default()
+    };
+    novatel::encode_bestpos_binary(&p, GPS_WEEK, ms, out);
+}
+
 /// Encode samples (in the order given: arrival order) into the four streams.
 pub fn encode(samples: &[Sample]) -> Result<WireStreams, SimError> {
     let mut w = WireStreams::default();
@@ -119,72 +187,8 @@ pub fn encode(samples: &[Sample]) -> Result<WireStreams, SimError> {
         let (tm, ta) = (s.t_meas_s, s.t_arrival_s);
         match s.data {
             SensorData::Gnss(g) => {
-                let ms = gps_ms(tm);
-                let ok = g.quality.is_usable();
-                let status = if ok {
-                    SolutionStatus::SOL_COMPUTED
-                } else {
-                    SolutionStatus::INSUFFICIENT_OBS
-                };
-                w.novatel.push(tm, ta, |out| {
-                    if let Some(pdop) = g.pdop
-                        && tm - last_dop_s >= 1.0 - 1e-9
-                    {
-                        last_dop_s = tm;
-                        let d = PsrDop {
-                            header: Header::new(174, GPS_WEEK, ms),
-                            gdop: (pdop * 1.15) as f32,
-                            pdop: pdop as f32,
-                            hdop: (pdop * 0.8) as f32,
-                            htdop: (pdop * 0.9) as f32,
-                            tdop: (pdop * 0.5) as f32,
-                            elev_cutoff_deg: 5.0,
-                            ..Default::default()
-                        };
-                        novatel::encode_psrdop_binary(&d, GPS_WEEK, ms, out);
-                    }
-                    let v = BestVel {
-                        header: Header::new(99, GPS_WEEK, ms),
-                        solution_status: if g.speed_mps.is_some() {
-                            status
-                        } else {
-                            SolutionStatus::INSUFFICIENT_OBS
-                        },
-                        velocity_type: if ok {
-                            PositionType::DOPPLER_VELOCITY
-                        } else {
-                            PositionType::NONE
-                        },
-                        hor_speed_mps: g.speed_mps.unwrap_or(0.0),
-                        trk_gnd_deg: g.course_deg.unwrap_or(0.0),
-                        vert_speed_mps: g.vel_up_mps.unwrap_or(0.0),
-                        ..Default::default()
-                    };
-                    novatel::encode_bestvel_binary(&v, GPS_WEEK, ms, out);
-                    let p = BestPos {
-                        header: Header::new(42, GPS_WEEK, ms),
-                        solution_status: status,
-                        position_type: match g.quality {
-                            FixQuality::Differential => PositionType::PSRDIFF,
-                            FixQuality::RtkFloat => PositionType::NARROW_FLOAT,
-                            FixQuality::RtkFixed => PositionType::NARROW_INT,
-                            q if q.is_usable() => PositionType::SINGLE,
-                            _ => PositionType::NONE,
-                        },
-                        lat_deg: g.lat_deg,
-                        lon_deg: g.lon_deg,
-                        height_msl_m: g.height_m,
-                        datum_id: 61,
-                        sigma_lat_m: g.sigma_n_m.unwrap_or(0.0) as f32,
-                        sigma_lon_m: g.sigma_e_m.unwrap_or(0.0) as f32,
-                        sigma_height_m: g.sigma_u_m.unwrap_or(0.0) as f32,
-                        num_svs_tracked: g.num_sats.saturating_add(2),
-                        num_svs_used: g.num_sats,
-                        num_l1_used: g.num_sats,
-                        ..Default::default()
-                    };
-                    novatel::encode_bestpos_binary(&p, GPS_WEEK, ms, out);
-                });
+                w.novatel
+                    .push(tm, ta, |out| novatel_epoch(&g, tm, &mut last_dop_s, out));
             }
             SensorData::Fog(f) => {
                 // Clockwise-positive gyro: the wire carries the negated angle.
