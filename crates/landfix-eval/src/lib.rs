@@ -45,7 +45,7 @@ pub use outage::{
 };
 pub use reference::{Reference, ReferenceEnu, ReferencePoint};
 pub use report::Report;
-pub use run::{Evaluation, RunAllOptions, RunSeries, run_all};
+pub use run::{Evaluation, RunAllOptions, RunSeries, run_all, score_runs};
 
 /// Errors of the evaluation harness.
 #[derive(Debug, thiserror::Error)]

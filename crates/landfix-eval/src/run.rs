@@ -17,7 +17,7 @@ use crate::EvalError;
 use crate::baselines::{DrOptions, dead_reckoning, gps_only};
 use crate::cpu::timed;
 use crate::full_ekf::{self, FullEkfConfig};
-use crate::metrics::{EvalOptions, evaluate};
+use crate::metrics::{EvalOptions, RunMetrics, evaluate};
 use crate::outage::OutageWindow;
 use crate::reference::Reference;
 use crate::report::Report;
@@ -159,23 +159,33 @@ pub fn run_all(
             });
         }
     }
-    let metrics = runs
-        .iter()
-        .map(|r| {
-            evaluate(
-                &r.name,
-                &r.solutions,
-                reference,
-                &arrival,
-                outages,
-                Some(r.cpu_s),
-                &opt.eval,
-            )
-        })
-        .collect();
+    let metrics = score_runs(&runs, reference, &arrival, outages, &opt.eval);
     Ok(Evaluation {
         report: Report::new(metrics, notes),
         runs,
         outages: outages.to_vec(),
     })
+}
+
+/// Score every run against the reference on the same samples (`arrival`: in arrival order).
+pub fn score_runs(
+    runs: &[RunSeries],
+    reference: &Reference,
+    arrival: &[Sample],
+    outages: &[OutageWindow],
+    opts: &EvalOptions,
+) -> Vec<RunMetrics> {
+    runs.iter()
+        .map(|r| {
+            evaluate(
+                &r.name,
+                &r.solutions,
+                reference,
+                arrival,
+                outages,
+                Some(r.cpu_s),
+                opts,
+            )
+        })
+        .collect()
 }

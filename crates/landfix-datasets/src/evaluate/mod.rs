@@ -25,9 +25,7 @@ use crate::{DatasetError, ReferenceTrack};
 use landfix_core::config::Config;
 use landfix_core::geodesy::{Datum, ecef_to_geodetic, geodetic_to_ecef, wrap_pi};
 use landfix_core::{FogAngle, Sample, SensorData, Solution, Status};
-use landfix_eval::{
-    Evaluation, OutageWindow, Reference, ReferencePoint, Report, RunAllOptions, evaluate,
-};
+use landfix_eval::{Evaluation, OutageWindow, Reference, ReferencePoint, Report, RunAllOptions};
 use std::path::PathBuf;
 
 /// What to run.
@@ -221,21 +219,7 @@ pub fn run_all_full(
     }
     let mut arrival = samples.to_vec();
     arrival.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
-    let metrics = ev
-        .runs
-        .iter()
-        .map(|r| {
-            evaluate(
-                &r.name,
-                &r.solutions,
-                reference,
-                &arrival,
-                wins,
-                Some(r.cpu_s),
-                &opts.eval,
-            )
-        })
-        .collect();
+    let metrics = landfix_eval::score_runs(&ev.runs, reference, &arrival, wins, &opts.eval);
     let mut notes = notes;
     notes.push("dead_reckoning / full_ekf baselines: virtual FOG = integrated IMU gyro_up (no FOG in this recording)".into());
     ev.report = Report::new(metrics, notes);
