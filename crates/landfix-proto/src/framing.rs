@@ -74,6 +74,27 @@ pub(crate) struct FrameBuffer {
     buf: Vec<u8>,
     skipping: bool,
     pub(crate) stats: FramingStats,
+    pub(crate) runs: RunLength,
+}
+
+/// Consecutive valid frames (no skipped byte in between), for format detection.
+#[derive(Debug, Default, Clone, Copy)]
+pub(crate) struct RunLength {
+    current: u64,
+    /// The longest run of consecutive valid frames so far.
+    pub(crate) longest: u64,
+}
+
+impl RunLength {
+    #[inline]
+    fn frame(&mut self) {
+        self.current += 1;
+        self.longest = self.longest.max(self.current);
+    }
+    #[inline]
+    fn skip(&mut self) {
+        self.current = 0;
+    }
 }
 
 impl FrameBuffer {
@@ -100,7 +121,7 @@ impl FrameBuffer {
             // Fast path: scan the caller's slice directly, keep only the undecided tail.
             let used = run(
                 bytes,
-                &mut self.stats,
+                (&mut self.stats, &mut self.runs),
                 &mut self.skipping,
                 &mut scan,
                 &mut on_frame,
@@ -110,7 +131,7 @@ impl FrameBuffer {
             self.buf.extend_from_slice(bytes);
             let used = run(
                 &self.buf,
-                &mut self.stats,
+                (&mut self.stats, &mut self.runs),
                 &mut self.skipping,
                 &mut scan,
                 &mut on_frame,
@@ -134,7 +155,7 @@ impl FrameBuffer {
         };
         let used = run(
             &self.buf,
-            &mut self.stats,
+            (&mut self.stats, &mut self.runs),
             &mut self.skipping,
             &mut eof_scan,
             &mut on_frame,
@@ -146,7 +167,7 @@ impl FrameBuffer {
 
 fn run<S, F>(
     data: &[u8],
-    stats: &mut FramingStats,
+    (stats, runs): (&mut FramingStats, &mut RunLength),
     skipping: &mut bool,
     scan: &mut S,
     on_frame: &mut F,
@@ -162,6 +183,7 @@ where
                 debug_assert!(n > 0 && pos + n <= data.len());
                 let n = n.clamp(1, data.len() - pos);
                 stats.frames += 1;
+                runs.frame();
                 if *skipping {
                     stats.resyncs += 1;
                     *skipping = false;
@@ -174,6 +196,7 @@ where
             Scan::Skip { n, bad_checksum } => {
                 let n = n.clamp(1, data.len() - pos);
                 stats.bytes_skipped += n as u64;
+                runs.skip();
                 if bad_checksum {
                     stats.checksum_failures += 1;
                 }

@@ -39,6 +39,7 @@
 #![warn(missing_docs)]
 
 pub mod can;
+pub mod detect;
 mod framing;
 pub mod kvh;
 pub mod nmea;
@@ -106,49 +107,15 @@ impl Format {
         }
     }
 
-    /// Guesses the format from the first bytes of a stream (for `--format auto`): decodes a
-    /// prefix with every decoder and picks the one with the most frames and fewest skipped
-    /// bytes. `None` when nothing decodes.
+    /// Detects the format from the first bytes of a stream (for `--format auto`) on positive
+    /// evidence (see [`detect`](crate::detect)); `None` when no format has enough.
     pub fn detect(prefix: &[u8]) -> Option<Format> {
-        Self::detect_among(prefix, &Format::ALL)
+        detect::detect_among(prefix, &Format::ALL).ok()
     }
 
     /// Like [`detect`](Self::detect) among the two KVH variants (`--format kvh`).
     pub fn detect_kvh(prefix: &[u8]) -> Option<Format> {
-        Self::detect_among(prefix, &[Format::KvhAscii, Format::KvhBinary])
-    }
-
-    fn detect_among(prefix: &[u8], candidates: &[Format]) -> Option<Format> {
-        let prefix = &prefix[..prefix.len().min(64 * 1024)];
-        let mut best: Option<(Format, i64)> = None;
-        for &f in candidates {
-            let mut d = StreamDecoder::new(f);
-            let mut typed = 0i64;
-            let mut native = 0i64;
-            d.feed(prefix, &mut |m| {
-                if !matches!(m, Message::Other { .. } | Message::Malformed { .. }) {
-                    typed += 1;
-                }
-                if m.native_format() == Some(f)
-                    || (f == Format::KvhAscii && m.native_format() == Some(Format::KvhBinary))
-                {
-                    native += 1;
-                }
-            });
-            let s = d.stats();
-            if s.frames == 0 {
-                continue;
-            }
-            // Bytes explained by frames, penalising skipped bytes; messages native to the
-            // candidate break ties (a pure NMEA stream decodes as well under NovAtel or UBX,
-            // which pass NMEA through).
-            let covered = prefix.len() as i64 - s.bytes_skipped as i64 - d.pending_bytes() as i64;
-            let score = 4 * covered - 8 * s.bytes_skipped as i64 + typed + 2 * native;
-            if best.is_none_or(|(_, b)| score > b) {
-                best = Some((f, score));
-            }
-        }
-        best.map(|(f, _)| f)
+        detect::detect_among(prefix, &[Format::KvhAscii, Format::KvhBinary]).ok()
     }
 }
 
@@ -201,10 +168,17 @@ impl FromStr for FormatChoice {
 impl FormatChoice {
     /// Resolves to a format using the first bytes of the stream.
     pub fn resolve(self, prefix: &[u8]) -> Option<Format> {
+        self.resolve_checked(prefix).ok()
+    }
+
+    /// Like [`resolve`](Self::resolve), saying why detection found no format.
+    pub fn resolve_checked(self, prefix: &[u8]) -> Result<Format, detect::Undetected> {
         match self {
-            FormatChoice::Fixed(f) => Some(f),
-            FormatChoice::Kvh => Format::detect_kvh(prefix),
-            FormatChoice::Auto => Format::detect(prefix),
+            FormatChoice::Fixed(f) => Ok(f),
+            FormatChoice::Kvh => {
+                detect::detect_among(prefix, &[Format::KvhAscii, Format::KvhBinary])
+            }
+            FormatChoice::Auto => detect::detect_among(prefix, &Format::ALL),
         }
     }
 }
@@ -464,6 +438,11 @@ impl StreamDecoder {
     /// Framing statistics so far.
     pub fn stats(&self) -> FramingStats {
         self.buf.stats
+    }
+
+    /// The longest run of consecutive valid frames so far (no skipped byte between them).
+    pub fn longest_run(&self) -> u64 {
+        self.buf.runs.longest
     }
 
     /// Bytes held back as the possible start of a frame (at the end of a file: an incomplete

@@ -8,7 +8,7 @@ use std::fs::File;
 use std::io::{BufWriter, Read, Write};
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use landfix_proto::can::dbc::SignalDecoder;
 use landfix_proto::kvh::KvhMode;
@@ -158,13 +158,9 @@ fn decode<W: Write>(a: DecodeArgs, out: W) -> Result<()> {
         n += k;
     }
     prefix.truncate(n);
-    let Some(format) = choice.resolve(&prefix) else {
-        bail!(
-            "could not detect the format of {} (no frame of any known format in the first {} bytes)",
-            a.file.display(),
-            prefix.len()
-        );
-    };
+    let format = choice
+        .resolve_checked(&prefix)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.file.display()))?;
     let opts = DecoderOptions {
         kvh_ascii_mode: match a.kvh_mode {
             KvhModeArg::Rate => KvhMode::Rate,
