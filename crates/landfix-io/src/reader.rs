@@ -6,6 +6,10 @@
 //! consumer only* and counts it ([`SourceCounters`]); the reader goes straight back to reading,
 //! so a stalled estimator or a slow disk can never make it miss bytes from the device.
 //!
+//! Offline sources (a candump log file, a serial source whose path is a regular file) are the
+//! exception: nothing is lost by waiting, so their context is `offline` and a full queue makes
+//! the reader wait (back-pressure, checking the stop flag) instead of dropping the chunk.
+//!
 //! Serial devices vanish (USB unplug, cable, adapter reset): any read error other than a time-out
 //! closes the port, marks the source disconnected, and the reader retries `open` every
 //! `REOPEN_INTERVAL` until the path is back — a stable `/dev/serial/by-id/…` symlink makes that
@@ -45,6 +49,8 @@ pub struct ReaderContext {
     pub counters: Arc<SourceCounters>,
     /// Set to stop.
     pub stop: Arc<AtomicBool>,
+    /// Offline source (file): block on a full queue instead of dropping (back-pressure).
+    pub offline: bool,
 }
 
 impl ReaderContext {
@@ -54,7 +60,34 @@ impl ReaderContext {
         self.dispatch_at(bytes, t_arrival_ns);
     }
 
-    /// Dispatch one read with a given arrival stamp.
+    /// Offline sources: wait until the queue takes `item` (or stop / disconnect). `Ok` when sent.
+    fn send_blocking<T>(&self, tx: &Sender<T>, item: T) -> Result<(), TrySendError<T>> {
+        let mut item = item;
+        loop {
+            match tx.send_timeout(item, READ_TIMEOUT) {
+                Ok(()) => return Ok(()),
+                Err(crossbeam_channel::SendTimeoutError::Timeout(back)) => {
+                    if self.stopped() {
+                        return Err(TrySendError::Full(back));
+                    }
+                    item = back;
+                }
+                Err(crossbeam_channel::SendTimeoutError::Disconnected(back)) => {
+                    return Err(TrySendError::Disconnected(back));
+                }
+            }
+        }
+    }
+
+    fn offer<T>(&self, tx: &Sender<T>, item: T) -> Result<(), TrySendError<T>> {
+        if self.offline {
+            self.send_blocking(tx, item)
+        } else {
+            tx.try_send(item)
+        }
+    }
+
+    /// Dispatch one read with a given arrival stamp (live: never blocks; offline: waits for room).
     pub fn dispatch_at(&self, bytes: &[u8], t_arrival_ns: u64) {
         let chunk = Chunk {
             source: self.source,
@@ -67,7 +100,7 @@ impl ReaderContext {
         c.bytes.fetch_add(bytes.len() as u64, Ordering::Relaxed);
         // Recorder first: its copy is the one that must not be lost.
         if let Some(tx) = &self.recorder_tx {
-            match tx.try_send(RecItem::Raw(chunk.clone())) {
+            match self.offer(tx, RecItem::Raw(chunk.clone())) {
                 Ok(()) => {}
                 Err(TrySendError::Full(_)) => {
                     let n = c.recorder_overflow.fetch_add(1, Ordering::Relaxed);
@@ -79,7 +112,7 @@ impl ReaderContext {
                 Err(TrySendError::Disconnected(_)) => {}
             }
         }
-        match self.estimator_tx.try_send(chunk) {
+        match self.offer(&self.estimator_tx, chunk) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => {
                 let n = c.estimator_overflow.fetch_add(1, Ordering::Relaxed);
@@ -119,6 +152,38 @@ fn open_serial(spec: &SerialSpec) -> Result<serialport::TTYPort, serialport::Err
         .stop_bits(serialport::StopBits::One)
         .flow_control(serialport::FlowControl::None)
         .open_native()
+}
+
+/// A serial source whose path is a regular file (a capture): read offline, to the end.
+pub fn is_file_source(spec: &SerialSpec) -> bool {
+    std::fs::metadata(&spec.path).is_ok_and(|m| m.is_file())
+}
+
+/// Thread body of a file-backed serial source: the file's bytes in 4 KiB reads, once, with
+/// back-pressure (the context should be `offline`), then the source ends.
+pub fn file_reader(ctx: ReaderContext, path: PathBuf) {
+    let mut f = match std::fs::File::open(&path) {
+        Ok(f) => f,
+        Err(e) => {
+            tracing::warn!(source = %ctx.name, path = %path.display(), error = %e, "cannot open file");
+            return;
+        }
+    };
+    ctx.counters.opens.fetch_add(1, Ordering::Relaxed);
+    ctx.counters.connected.store(true, Ordering::Relaxed);
+    let mut buf = vec![0u8; 4096];
+    while !ctx.stopped() {
+        match f.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => ctx.dispatch(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => {
+                tracing::warn!(source = %ctx.name, path = %path.display(), error = %e, "read failed");
+                break;
+            }
+        }
+    }
+    ctx.counters.connected.store(false, Ordering::Relaxed);
 }
 
 /// Thread body of a serial reader: read until `stop`, reopening whenever the device vanishes.
@@ -348,6 +413,39 @@ mod tests {
         assert_eq!(s, "(0.000000) vcan0 12345678#\n");
     }
 
+    /// Offline sources wait for room: with a queue of 2 and a slow consumer, all 50 arrive in
+    /// order and nothing is counted as dropped (live sources would drop 48).
+    #[test]
+    fn offline_sources_wait_instead_of_dropping() {
+        let (etx, erx) = crossbeam_channel::bounded(2);
+        let ctx = ReaderContext {
+            source: 0,
+            name: "f".into(),
+            clock: MonoClock::new(),
+            seq: Arc::new(AtomicU32::new(0)),
+            estimator_tx: etx,
+            recorder_tx: None,
+            counters: Arc::new(SourceCounters::default()),
+            stop: Arc::new(AtomicBool::new(false)),
+            offline: true,
+        };
+        let consumer = std::thread::spawn(move || {
+            let mut seqs = Vec::new();
+            while let Ok(c) = erx.recv() {
+                std::thread::sleep(Duration::from_micros(200));
+                seqs.push(c.seq);
+            }
+            seqs
+        });
+        for _ in 0..50 {
+            ctx.dispatch(b"abc");
+        }
+        let counters = ctx.counters.clone();
+        drop(ctx);
+        assert_eq!(consumer.join().unwrap(), (0..50).collect::<Vec<u32>>());
+        assert_eq!(counters.snapshot().estimator_overflow, 0);
+    }
+
     #[test]
     fn full_queues_count_and_never_block() {
         let (etx, _erx) = crossbeam_channel::bounded(2);
@@ -361,6 +459,7 @@ mod tests {
             recorder_tx: Some(rtx),
             counters: Arc::new(SourceCounters::default()),
             stop: Arc::new(AtomicBool::new(false)),
+            offline: false,
         };
         for _ in 0..10 {
             ctx.dispatch(b"abc");

@@ -7,7 +7,8 @@
 //!                                              └──► recorder thread ──► FILE.mcap
 //! ```
 //!
-//! - Readers never block ([`crate::reader`]); a full queue is counted and logged.
+//! - Live readers never block ([`crate::reader`]); a full queue is counted and logged. Offline
+//!   sources (candump logs, serial sources that are files) wait for room instead: nothing lost.
 //! - The estimator thread drains its queue in batches, runs the [`Pipeline`], sends one pose
 //!   packet per solution, and tells the recorder which reads it consumed in which order (that is
 //!   what makes replay exact). With no new solution for `heartbeat_s` it sends a stale packet
@@ -22,10 +23,11 @@ use crate::output::{PoseSender, TextSender, jsonl_line, nmea_sentences, sending_
 use crate::pipeline::{Pipeline, load_dbc_files};
 use crate::pose_packet::{FLAG_INPUT_OVERFLOW, FLAG_RECORDING_FAULT, PacketTime};
 use crate::reader::{
-    ReaderContext, SerialSpec, candump_log_reader, serial_reader, socketcan_reader,
+    ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source, serial_reader,
+    socketcan_reader,
 };
 use crate::record::{
-    Chunk, McapRecorder, RecItem, RecorderReport, RecordingHeader, spawn_recorder,
+    Chunk, McapRecorder, RecItem, RecorderReport, RecorderThread, RecordingHeader, spawn_recorder,
 };
 use crate::time_map::{MonoClock, ns_to_s};
 use landfix_core::Solution;
@@ -112,6 +114,76 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     let clock = opts.clock;
     let dbc_files = load_dbc_files(cfg)?;
     let mut pipe = Pipeline::new(cfg, &dbc_files)?;
+    let (names, formats) = source_names_and_formats(cfg);
+    // Recorder first, so no read is missed.
+    let recorder = start_recorder(cfg, &opts, &dbc_files, &names, &formats)?;
+    let rec_tx = recorder.as_ref().map(|r| r.tx.clone());
+    let mut senders = OutputSenders::open(cfg)?;
+
+    let (est_tx, est_rx) = crossbeam_channel::bounded::<Chunk>(cfg.queues.estimator);
+    let reader_stop = Arc::new(AtomicBool::new(false));
+    let counters: Vec<Arc<SourceCounters>> = names
+        .iter()
+        .map(|_| Arc::new(SourceCounters::default()))
+        .collect();
+    let shared = ReaderShared {
+        names: &names,
+        clock,
+        seq: Arc::new(AtomicU32::new(0)),
+        estimator_tx: est_tx,
+        recorder_tx: rec_tx.clone(),
+        counters: &counters,
+        stop: reader_stop.clone(),
+    };
+    let threads = spawn_readers(cfg, shared)?;
+    if let Some(o) = &opts.observer {
+        let _ = o.send(counters.clone());
+    }
+
+    let mut report = RunReport::default();
+    let mut out = Outputs {
+        pose: &mut senders.pose,
+        nmea: senders.nmea.as_mut(),
+        jsonl: senders.jsonl.as_mut(),
+        text_buf: Vec::with_capacity(512),
+        rec_tx: rec_tx.clone(),
+        rec_status: recorder.as_ref().map(|r| r.status.clone()),
+        counters: &counters,
+        last_overflow: 0,
+        rec_dropped: 0,
+        clock,
+    };
+    estimator_loop(cfg, &opts, &est_rx, &mut pipe, &mut out, &mut report);
+
+    // Clean stop: readers first (bounded by their read time-out), then flush the estimator.
+    reader_stop.store(true, Ordering::Relaxed);
+    for t in threads {
+        let _ = t.join();
+    }
+    drain_and_finish(&est_rx, &mut pipe, &mut out, &mut report);
+    let rec_order_dropped = out.rec_dropped;
+    drop(out);
+    drop(rec_tx);
+    report.packets_sent = senders.pose.stats.sent;
+    report.heartbeats = senders.pose.stats.heartbeats;
+    report.sources = pipe
+        .health()
+        .iter()
+        .zip(&counters)
+        .map(|(h, c)| SourceReport {
+            health: h.clone(),
+            counters: c.snapshot(),
+        })
+        .collect();
+    if let Some(r) = recorder {
+        report.recorder = Some(close_recorder(r, rec_order_dropped)?);
+    }
+    log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
+    Ok(report)
+}
+
+/// Source names (serial devices, then CAN sources) and their decoder format names.
+fn source_names_and_formats(cfg: &DaemonConfig) -> (Vec<String>, Vec<String>) {
     let names: Vec<String> = cfg
         .serial
         .iter()
@@ -127,97 +199,149 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
             _ => "candump".to_string(),
         }))
         .collect();
+    (names, formats)
+}
 
-    // Recorder first, so no read is missed.
+/// Opens the MCAP recording (`--record` overrides `[record] path`) and starts its thread.
+fn start_recorder(
+    cfg: &DaemonConfig,
+    opts: &RunOptions,
+    dbc_files: &std::collections::BTreeMap<String, String>,
+    names: &[String],
+    formats: &[String],
+) -> Result<Option<RecorderThread>, IoError> {
     let record_path = opts
         .record
         .clone()
         .or_else(|| cfg.record.as_ref().map(|r| r.path.clone()));
     let flush_s = cfg.record.as_ref().map_or(1.0, |r| r.flush_s);
-    let recorder = match &record_path {
-        Some(p) => {
-            let header = RecordingHeader {
-                layout_version: 1,
-                config_toml: opts.config_text.clone(),
-                dbc_files: dbc_files.clone(),
-                sources: names.clone(),
-                wall_start_unix_ns: std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_nanos() as u64),
-            };
-            let rec = McapRecorder::create(p, &header, &formats)?;
-            tracing::info!(path = %p.display(), "recording");
-            Some(spawn_recorder(
-                rec,
-                cfg.queues.recorder,
-                Duration::from_secs_f64(flush_s.max(0.01)),
-            )?)
+    let Some(p) = &record_path else {
+        return Ok(None);
+    };
+    let header = RecordingHeader {
+        layout_version: 1,
+        config_toml: opts.config_text.clone(),
+        dbc_files: dbc_files.clone(),
+        sources: names.to_vec(),
+        wall_start_unix_ns: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64),
+    };
+    let rec = McapRecorder::create(p, &header, formats)?;
+    tracing::info!(path = %p.display(), "recording");
+    Ok(Some(spawn_recorder(
+        rec,
+        cfg.queues.recorder,
+        Duration::from_secs_f64(flush_s.max(0.01)),
+    )?))
+}
+
+/// Waits for the recorder thread's final report.
+fn close_recorder(r: RecorderThread, rec_order_dropped: u64) -> Result<RecorderReport, IoError> {
+    drop(r.tx);
+    match r.join.join() {
+        Ok(Ok(rep)) => {
+            if rep.dropped > 0 || rec_order_dropped > 0 {
+                tracing::error!(
+                    dropped = rep.dropped + rec_order_dropped,
+                    "recording incomplete"
+                );
+            }
+            tracing::info!(messages = rep.written, "recording closed");
+            Ok(rep)
         }
-        None => None,
-    };
-    let rec_tx = recorder.as_ref().map(|r| r.tx.clone());
+        Ok(Err(e)) => Err(e),
+        Err(_) => Err(IoError::Recording("recorder thread panicked".into())),
+    }
+}
 
-    // Outputs (send-only sockets).
-    let mut pose = PoseSender::new(
-        sending_socket(cfg.udp.bind, &cfg.udp.destinations)?,
-        cfg.udp.destinations.clone(),
-    );
-    let mut nmea = match &cfg.nmea {
-        Some(o) => Some(TextSender::new(
-            sending_socket(None, &o.destinations)?,
-            o.destinations.clone(),
-            o.decimate,
-        )),
-        None => None,
-    };
-    let mut jsonl = match &cfg.jsonl {
-        Some(o) => Some(TextSender::new(
-            sending_socket(None, &o.destinations)?,
-            o.destinations.clone(),
-            o.decimate,
-        )),
-        None => None,
-    };
+/// The send-only sockets of the outputs.
+struct OutputSenders {
+    pose: PoseSender,
+    nmea: Option<TextSender>,
+    jsonl: Option<TextSender>,
+}
 
-    // Readers.
-    let (est_tx, est_rx) = crossbeam_channel::bounded::<Chunk>(cfg.queues.estimator);
-    let reader_stop = Arc::new(AtomicBool::new(false));
-    let seq = Arc::new(AtomicU32::new(0));
-    let counters: Vec<Arc<SourceCounters>> = names
-        .iter()
-        .map(|_| Arc::new(SourceCounters::default()))
-        .collect();
-    let ctx = |i: usize| ReaderContext {
-        source: i as u16,
-        name: names[i].clone(),
-        clock,
-        seq: seq.clone(),
-        estimator_tx: est_tx.clone(),
-        recorder_tx: rec_tx.clone(),
-        counters: counters[i].clone(),
-        stop: reader_stop.clone(),
-    };
+impl OutputSenders {
+    fn open(cfg: &DaemonConfig) -> Result<Self, IoError> {
+        let pose = PoseSender::new(
+            sending_socket(cfg.udp.bind, &cfg.udp.destinations)?,
+            cfg.udp.destinations.clone(),
+        );
+        let text = |o: &crate::config::TextOutput| -> Result<TextSender, IoError> {
+            Ok(TextSender::new(
+                sending_socket(None, &o.destinations)?,
+                o.destinations.clone(),
+                o.decimate,
+            ))
+        };
+        let nmea = cfg.nmea.as_ref().map(text).transpose()?;
+        let jsonl = cfg.jsonl.as_ref().map(text).transpose()?;
+        Ok(Self { pose, nmea, jsonl })
+    }
+}
+
+/// What every reader thread shares.
+struct ReaderShared<'a> {
+    names: &'a [String],
+    clock: MonoClock,
+    seq: Arc<AtomicU32>,
+    estimator_tx: crossbeam_channel::Sender<Chunk>,
+    recorder_tx: Option<crossbeam_channel::Sender<RecItem>>,
+    counters: &'a [Arc<SourceCounters>],
+    stop: Arc<AtomicBool>,
+}
+
+impl ReaderShared<'_> {
+    fn ctx(&self, i: usize, offline: bool) -> ReaderContext {
+        ReaderContext {
+            source: i as u16,
+            name: self.names[i].clone(),
+            clock: self.clock,
+            seq: self.seq.clone(),
+            estimator_tx: self.estimator_tx.clone(),
+            recorder_tx: self.recorder_tx.clone(),
+            counters: self.counters[i].clone(),
+            stop: self.stop.clone(),
+            offline,
+        }
+    }
+}
+
+/// One thread per source. Offline sources (candump logs, serial sources that are regular files)
+/// get back-pressure; live devices keep drop-and-count. The estimator sender is dropped here, so
+/// the queue disconnects once every reader has ended.
+fn spawn_readers(
+    cfg: &DaemonConfig,
+    shared: ReaderShared<'_>,
+) -> Result<Vec<std::thread::JoinHandle<()>>, IoError> {
     let mut threads = Vec::new();
     for (i, d) in cfg.serial.iter().enumerate() {
-        let c = ctx(i);
         let spec = SerialSpec {
             path: d.path.clone(),
             baud: d.baud,
             init: d.init.clone(),
             batch: Duration::from_secs_f64(d.batch_s),
         };
-        threads.push(spawn_named(format!("rd-{}", d.name), move || {
-            serial_reader(c, spec)
-        })?);
+        let h = if is_file_source(&spec) {
+            let c = shared.ctx(i, true);
+            spawn_named(format!("rd-{}", d.name), move || file_reader(c, spec.path))?
+        } else {
+            let c = shared.ctx(i, false);
+            spawn_named(format!("rd-{}", d.name), move || serial_reader(c, spec))?
+        };
+        threads.push(h);
     }
     for (j, d) in cfg.can.iter().enumerate() {
-        let c = ctx(cfg.serial.len() + j);
+        let i = cfg.serial.len() + j;
         let h = match d.source {
             CanSource::Socketcan => {
+                let c = shared.ctx(i, false);
                 let iface = d.interface.clone().unwrap_or_default();
                 spawn_named(format!("rd-{}", d.name), move || socketcan_reader(c, iface))?
             }
             CanSource::Slcan => {
+                let c = shared.ctx(i, false);
                 let spec = SerialSpec {
                     path: d.path.clone().unwrap_or_default(),
                     baud: d.baud,
@@ -228,6 +352,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
                 spawn_named(format!("rd-{}", d.name), move || serial_reader(c, spec))?
             }
             CanSource::CandumpLog => {
+                let c = shared.ctx(i, true);
                 let f = d.file.clone().unwrap_or_default();
                 let text = std::fs::read_to_string(&f)
                     .map_err(|e| IoError::Open(f.display().to_string(), e))?;
@@ -239,34 +364,28 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         };
         threads.push(h);
     }
-    drop(est_tx);
-    if let Some(o) = &opts.observer {
-        let _ = o.send(counters.clone());
-    }
+    Ok(threads)
+}
 
-    // Estimator loop.
+/// The estimator thread's loop: drain the queue in batches, run the pipeline, emit; heartbeats
+/// and status lines. Returns on stop, time limit, or when every reader has ended.
+fn estimator_loop(
+    cfg: &DaemonConfig,
+    opts: &RunOptions,
+    est_rx: &crossbeam_channel::Receiver<Chunk>,
+    pipe: &mut Pipeline,
+    out: &mut Outputs<'_>,
+    report: &mut RunReport,
+) {
+    let clock = opts.clock;
     let started = Instant::now();
     let heartbeat =
         (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
     let poll = Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20)));
     let mut last_solution_at = Instant::now();
     let mut last_status = Instant::now();
-    let mut report = RunReport::default();
     let mut sols: Vec<Solution> = Vec::with_capacity(64);
     let mut order: Vec<u32> = Vec::with_capacity(256);
-    let mut out = Outputs {
-        pose: &mut pose,
-        nmea: nmea.as_mut(),
-        jsonl: jsonl.as_mut(),
-        text_buf: Vec::with_capacity(512),
-        rec_tx: rec_tx.clone(),
-        rec_status: recorder.as_ref().map(|r| r.status.clone()),
-        counters: &counters,
-        last_overflow: 0,
-        rec_dropped: 0,
-        clock,
-    };
-
     loop {
         if opts.stop.load(Ordering::Relaxed)
             || opts.max_duration.is_some_and(|m| started.elapsed() >= m)
@@ -302,7 +421,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
                 if !sols.is_empty() {
                     last_solution_at = Instant::now();
                 }
-                out.emit(&pipe, &mut sols, &mut report);
+                out.emit(pipe, &mut sols, report);
             }
             Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
             Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
@@ -320,60 +439,31 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         }
         if last_status.elapsed() >= opts.status_every {
             last_status = Instant::now();
-            log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
+            log_status(pipe, out.counters, ns_to_s(clock.now_ns()), report);
         }
     }
+}
 
-    // Clean stop: readers first (bounded by their read time-out), then flush the estimator.
-    reader_stop.store(true, Ordering::Relaxed);
-    for t in threads {
-        let _ = t.join();
-    }
-    // Reads already queued were seen by nobody: consume them so the recording and the live
-    // output stay one story.
+/// After the readers have stopped: reads already queued were seen by nobody; consume them so
+/// the recording and the live output stay one story, then flush the estimator.
+fn drain_and_finish(
+    est_rx: &crossbeam_channel::Receiver<Chunk>,
+    pipe: &mut Pipeline,
+    out: &mut Outputs<'_>,
+    report: &mut RunReport,
+) {
+    let mut sols: Vec<Solution> = Vec::with_capacity(64);
+    let mut order: Vec<u32> = Vec::with_capacity(1);
     while let Ok(c) = est_rx.try_recv() {
         order.clear();
         order.push(c.seq);
         pipe.push_read(usize::from(c.source), c.t_arrival_ns, &c.bytes, &mut sols);
         report.reads_consumed += 1;
         out.record_order(&order);
-        out.emit(&pipe, &mut sols, &mut report);
+        out.emit(pipe, &mut sols, report);
     }
     pipe.finish(&mut sols);
-    out.emit(&pipe, &mut sols, &mut report);
-    let rec_order_dropped = out.rec_dropped;
-    drop(out);
-    drop(rec_tx);
-    report.packets_sent = pose.stats.sent;
-    report.heartbeats = pose.stats.heartbeats;
-    report.sources = pipe
-        .health()
-        .iter()
-        .zip(&counters)
-        .map(|(h, c)| SourceReport {
-            health: h.clone(),
-            counters: c.snapshot(),
-        })
-        .collect();
-    if let Some(r) = recorder {
-        drop(r.tx);
-        match r.join.join() {
-            Ok(Ok(rep)) => {
-                if rep.dropped > 0 || rec_order_dropped > 0 {
-                    tracing::error!(
-                        dropped = rep.dropped + rec_order_dropped,
-                        "recording incomplete"
-                    );
-                }
-                tracing::info!(messages = rep.written, "recording closed");
-                report.recorder = Some(rep);
-            }
-            Ok(Err(e)) => return Err(e),
-            Err(_) => return Err(IoError::Recording("recorder thread panicked".into())),
-        }
-    }
-    log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
-    Ok(report)
+    out.emit(pipe, &mut sols, report);
 }
 
 /// The estimator thread's outputs: UDP senders and the recorder queue.
