@@ -40,6 +40,18 @@ pub enum DbcError {
     /// The layout does not fit an 8-byte classical CAN frame.
     #[error("signal {0:?} does not fit in 8 bytes (start/size/order)")]
     Layout(String),
+    /// A scaling number that is not finite, or makes physical values overflow.
+    #[error("signal {signal:?}: {what} {value} {why}")]
+    Scaling {
+        /// Signal name.
+        signal: String,
+        /// Which number (`factor`, `offset`, `minimum`, `maximum`).
+        what: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong with it.
+        why: &'static str,
+    },
     /// Unknown `LandfixChecksum` kind.
     #[error("unknown checksum kind {0:?} (known: toyota, xor8)")]
     ChecksumKind(String),
@@ -57,6 +69,9 @@ pub enum SignalError {
     /// The declared checksum does not match.
     #[error("checksum mismatch")]
     Checksum,
+    /// The physical value is not a finite number (the scaling overflowed).
+    #[error("physical value is not finite")]
+    NonFinite,
     /// The counter did not advance by one.
     #[error("counter jumped from {last} to {got}")]
     CounterJump {
@@ -114,6 +129,7 @@ impl SignalSpec {
         unit: &str,
     ) -> Result<Self, DbcError> {
         let bad = || DbcError::Layout(name.to_string());
+        check_scaling(name, size, factor, offset)?;
         if size == 0 || size > 64 || start_bit > 63 {
             return Err(bad());
         }
@@ -249,7 +265,56 @@ struct MessageInfo {
     counter: Option<SignalSpec>,
 }
 
+/// Factor and offset finite, factor non-zero (the encoder divides by it), and the largest raw
+/// value of `size` bits scaled stays finite.
+fn check_scaling(name: &str, size: u32, factor: f64, offset: f64) -> Result<(), DbcError> {
+    let err = |what, value, why| {
+        Err(DbcError::Scaling {
+            signal: name.to_string(),
+            what,
+            value,
+            why,
+        })
+    };
+    if !factor.is_finite() {
+        return err("factor", factor, "is not finite");
+    }
+    if factor == 0.0 {
+        return err("factor", factor, "is zero");
+    }
+    if !offset.is_finite() {
+        return err("offset", offset, "is not finite");
+    }
+    let max_raw = 2f64.powi(size.min(64) as i32);
+    if !(max_raw * factor.abs() + offset.abs()).is_finite() {
+        return err(
+            "factor",
+            factor,
+            "makes the physical value of the largest raw value overflow",
+        );
+    }
+    Ok(())
+}
+
+fn numeric(v: &can_dbc::NumericValue) -> f64 {
+    match v {
+        can_dbc::NumericValue::Uint(u) => *u as f64,
+        can_dbc::NumericValue::Int(i) => *i as f64,
+        can_dbc::NumericValue::Double(d) => *d,
+    }
+}
+
 fn convert(s: &can_dbc::Signal) -> Result<SignalSpec, DbcError> {
+    for (what, v) in [("minimum", numeric(&s.min)), ("maximum", numeric(&s.max))] {
+        if !v.is_finite() {
+            return Err(DbcError::Scaling {
+                signal: s.name.clone(),
+                what,
+                value: v,
+                why: "is not finite",
+            });
+        }
+    }
     SignalSpec::new(
         &s.name,
         u32::try_from(s.start_bit).map_err(|_| DbcError::Layout(s.name.clone()))?,
@@ -404,7 +469,7 @@ impl SignalDecoder {
     /// checksum.
     pub fn decode(&self, f: &CanFrame) -> Option<f64> {
         self.check(f).ok()?;
-        Some(self.spec.physical(&f.data))
+        Some(self.spec.physical(&f.data)).filter(|v| v.is_finite())
     }
 
     /// Like [`decode`](Self::decode) with the reason for a failure, plus counter continuity when
@@ -413,6 +478,9 @@ impl SignalDecoder {
     pub fn decode_checked(&mut self, f: &CanFrame) -> Result<f64, SignalError> {
         self.check(f)?;
         let v = self.spec.physical(&f.data);
+        if !v.is_finite() {
+            return Err(SignalError::NonFinite);
+        }
         if let Some(c) = &self.msg.counter {
             let got = c.raw(&f.data) as u64;
             let last = self.last_counter.replace(got);
