@@ -80,6 +80,15 @@ pub struct EngineConfig {
     /// Extended mode: rate at which the covariances are propagated between measurements, Hz (the
     /// means move at the output rate; a measurement brings the covariances to its epoch first).
     pub covariance_rate_hz: f64,
+    /// When the next output grid point would lie more than this after the last solution (a gap
+    /// in the input, a jump of the time axis), the grid restarts at the new time instead of
+    /// filling the gap: the first solution after it is `invalid` (the gap marker, `outage_s`
+    /// tells its age), the means are not dead-reckoned over the gap, s.
+    pub max_output_gap_s: f64,
+    /// A sample arriving more than this after the newest arrival (or measured this long before
+    /// its own arrival) is a time jump: rejected and counted (`time_jump`) unless the next sample
+    /// confirms the new time, s.
+    pub max_time_jump_s: f64,
 }
 
 impl Default for EngineConfig {
@@ -89,6 +98,8 @@ impl Default for EngineConfig {
             reorder_window_s: 0.05,
             history_s: 1.0,
             covariance_rate_hz: 20.0,
+            max_output_gap_s: 5.0,
+            max_time_jump_s: 3600.0,
         }
     }
 }
@@ -413,60 +424,6 @@ pub enum ConfigError {
     },
 }
 
-fn invalid(key: &'static str, why: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid {
-        key,
-        why: why.into(),
-    }
-}
-
-/// Check that `m` is a symmetric positive definite covariance.
-pub fn check_spd(key: &'static str, m: &Matrix2) -> Result<(), ConfigError> {
-    let [[a, b], [c, d]] = *m;
-    if ![a, b, c, d].iter().all(|v| v.is_finite()) {
-        return Err(invalid(key, "has a non-finite entry"));
-    }
-    if (b - c).abs() > 1e-12 * (1.0 + b.abs().max(c.abs())) {
-        return Err(invalid(key, format!("is not symmetric ({b} ≠ {c})")));
-    }
-    let det = a * d - b * c;
-    if a <= 0.0 || det <= 0.0 {
-        return Err(invalid(
-            key,
-            format!(
-                "is not positive definite (diagonal {a}, {d}; determinant {det:.3e}): \
-                 |off-diagonal| must be below √(a·d) = {:.6}",
-                (a.max(0.0) * d.max(0.0)).sqrt()
-            ),
-        ));
-    }
-    Ok(())
-}
-
-fn positive(key: &'static str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(key, format!("must be a positive number, got {v}")))
-    }
-}
-
-fn non_negative(key: &'static str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(key, format!("must be ≥ 0, got {v}")))
-    }
-}
-
-fn in_range(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(invalid(key, format!("must lie in [{lo}, {hi}], got {v}")))
-    }
-}
-
 impl Config {
     /// Parse and validate a TOML configuration.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
@@ -474,197 +431,10 @@ impl Config {
         cfg.validate()?;
         Ok(cfg)
     }
-
-    /// Check every value; the error names the first offending key.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        self.validate_engine()?;
-        self.validate_speed()?;
-        self.validate_odometer()?;
-        self.validate_gyros()?;
-        self.validate_heading()?;
-        self.validate_gnss()?;
-        self.validate_position()?;
-        Ok(())
-    }
-
-    /// The `[engine]` table.
-    fn validate_engine(&self) -> Result<(), ConfigError> {
-        let e = &self.engine;
-        in_range("engine.output_rate_hz", e.output_rate_hz, 0.1, 1000.0)?;
-        in_range("engine.reorder_window_s", e.reorder_window_s, 0.0, 5.0)?;
-        in_range("engine.history_s", e.history_s, 0.0, 30.0)?;
-        in_range(
-            "engine.covariance_rate_hz",
-            e.covariance_rate_hz,
-            0.1,
-            1000.0,
-        )?;
-        Ok(())
-    }
-
-    /// The `[speed]` table.
-    fn validate_speed(&self) -> Result<(), ConfigError> {
-        let s = &self.speed;
-        positive("speed.max_accel_change_mps2", s.max_accel_change_mps2)?;
-        positive("speed.q_reference_period_s", s.q_reference_period_s)?;
-        positive("speed.low_speed_max_mps", s.low_speed_max_mps)?;
-        if !(s.normal_speed_max_mps.is_finite() && s.normal_speed_max_mps > s.low_speed_max_mps) {
-            return Err(invalid(
-                "speed.normal_speed_max_mps",
-                format!(
-                    "must exceed speed.low_speed_max_mps ({}), got {}",
-                    s.low_speed_max_mps, s.normal_speed_max_mps
-                ),
-            ));
-        }
-        check_spd("speed.r_low", &s.r_low)?;
-        check_spd("speed.r_normal", &s.r_normal)?;
-        check_spd("speed.r_high", &s.r_high)?;
-        positive("speed.initial_sigma_speed_mps", s.initial_sigma_speed_mps)?;
-        positive("speed.initial_sigma_accel_mps2", s.initial_sigma_accel_mps2)?;
-        non_negative("speed.imu_only_max_s", s.imu_only_max_s)?;
-        positive(
-            "speed.accel_bias_initial_sigma_mps2",
-            s.accel_bias_initial_sigma_mps2,
-        )?;
-        non_negative(
-            "speed.accel_bias_random_walk_mps2_per_sqrt_s",
-            s.accel_bias_random_walk_mps2_per_sqrt_s,
-        )?;
-        Ok(())
-    }
-
-    /// The `[odometer]` table.
-    fn validate_odometer(&self) -> Result<(), ConfigError> {
-        let o = &self.odometer;
-        in_range(
-            "odometer.scale_accelerating",
-            o.scale_accelerating,
-            0.5,
-            1.5,
-        )?;
-        in_range(
-            "odometer.scale_decelerating",
-            o.scale_decelerating,
-            0.5,
-            1.5,
-        )?;
-        non_negative("odometer.accel_threshold_mps2", o.accel_threshold_mps2)?;
-        positive("odometer.scale_initial_sigma", o.scale_initial_sigma)?;
-        non_negative(
-            "odometer.scale_random_walk_per_sqrt_s",
-            o.scale_random_walk_per_sqrt_s,
-        )?;
-        non_negative("odometer.scale_min_speed_mps", o.scale_min_speed_mps)?;
-        non_negative("odometer.stopped_speed_mps", o.stopped_speed_mps)?;
-        non_negative("odometer.stopped_min_duration_s", o.stopped_min_duration_s)?;
-        positive("odometer.timeout_s", o.timeout_s)?;
-        Ok(())
-    }
-
-    /// The `[imu]` and `[fog]` tables.
-    fn validate_gyros(&self) -> Result<(), ConfigError> {
-        positive(
-            "imu.gyro_arw_rad_per_sqrt_s",
-            self.imu.gyro_arw_rad_per_sqrt_s,
-        )?;
-        positive("imu.timeout_s", self.imu.timeout_s)?;
-
-        in_range(
-            "fog.static_drift_degps",
-            self.fog.static_drift_degps,
-            -1.0,
-            1.0,
-        )?;
-        positive("fog.arw_rad_per_sqrt_s", self.fog.arw_rad_per_sqrt_s)?;
-        non_negative(
-            "fog.bias_random_walk_radps_per_sqrt_s",
-            self.fog.bias_random_walk_radps_per_sqrt_s,
-        )?;
-        positive(
-            "fog.bias_initial_sigma_radps",
-            self.fog.bias_initial_sigma_radps,
-        )?;
-        positive("fog.timeout_s", self.fog.timeout_s)?;
-        Ok(())
-    }
-
-    /// The `[heading]` table.
-    fn validate_heading(&self) -> Result<(), ConfigError> {
-        let h = &self.heading;
-        non_negative(
-            "heading.min_speed_for_course_mps",
-            h.min_speed_for_course_mps,
-        )?;
-        non_negative("heading.init_min_speed_mps", h.init_min_speed_mps)?;
-        positive("heading.course_sigma_speed_mps", h.course_sigma_speed_mps)?;
-        positive("heading.course_sigma_floor_deg", h.course_sigma_floor_deg)?;
-        non_negative(
-            "heading.bias_random_walk_radps_per_sqrt_s",
-            h.bias_random_walk_radps_per_sqrt_s,
-        )?;
-        positive(
-            "heading.bias_initial_sigma_radps",
-            h.bias_initial_sigma_radps,
-        )?;
-        positive(
-            "heading.paper_error_random_walk_rad_per_sqrt_s",
-            h.paper_error_random_walk_rad_per_sqrt_s,
-        )?;
-        in_range("heading.gate_chi2", h.gate_chi2, 1.0, 1000.0)?;
-        positive(
-            "heading.absolute_heading_sigma_deg",
-            h.absolute_heading_sigma_deg,
-        )?;
-        positive(
-            "heading.absolute_heading_timeout_s",
-            h.absolute_heading_timeout_s,
-        )?;
-        Ok(())
-    }
-
-    /// The `[gnss]` table.
-    fn validate_gnss(&self) -> Result<(), ConfigError> {
-        let g = &self.gnss;
-        positive("gnss.sigma_uere_m", g.sigma_uere_m)?;
-        in_range("gnss.default_pdop", g.default_pdop, 0.5, 100.0)?;
-        in_range("gnss.correlated_fraction", g.correlated_fraction, 0.0, 0.99)?;
-        positive("gnss.correlation_time_s", g.correlation_time_s)?;
-        positive("gnss.outage_after_s", g.outage_after_s)?;
-        positive("gnss.timeout_s", g.timeout_s)?;
-        Ok(())
-    }
-
-    /// The `[position]` table.
-    fn validate_position(&self) -> Result<(), ConfigError> {
-        let p = &self.position;
-        if let Some(d) = p.datum {
-            in_range("position.datum.lat_deg", d.lat_deg, -90.0, 90.0)?;
-            in_range("position.datum.lon_deg", d.lon_deg, -180.0, 360.0)?;
-            in_range("position.datum.height_m", d.height_m, -1000.0, 100_000.0)?;
-        } else if p.start_at_datum {
-            return Err(invalid(
-                "position.start_at_datum",
-                "needs position.datum to be set",
-            ));
-        }
-        positive("position.start_sigma_m", p.start_sigma_m)?;
-        in_range("position.gate_chi2", p.gate_chi2, 1.0, 1000.0)?;
-        in_range("position.robust_chi2", p.robust_chi2, 0.1, 1000.0)?;
-        non_negative("position.reacquire_after_s", p.reacquire_after_s)?;
-        if p.reacquire_fixes == 0 {
-            return Err(invalid("position.reacquire_fixes", "must be at least 1"));
-        }
-        positive(
-            "position.reacquire_tolerance_sigma",
-            p.reacquire_tolerance_sigma,
-        )?;
-        positive("position.blend_rate_mps", p.blend_rate_mps)?;
-        positive("position.max_dead_reckoning_s", p.max_dead_reckoning_s)?;
-        non_negative("position.fixed_scale_sigma", p.fixed_scale_sigma)?;
-        Ok(())
-    }
 }
+
+mod validate;
+pub use validate::check_spd;
 
 #[cfg(test)]
 mod tests;
