@@ -38,6 +38,11 @@ pub struct Sample {
 /// Largest plausible angle reading (an integrated gyro angle that has not wrapped), rad.
 pub const MAX_ANGLE_RAD: f64 = 1e6;
 
+/// Largest plausible |time| on any axis, s (about 317 years: GPS seconds since 1980, Unix
+/// seconds, seconds since boot all fit; 1e308 does not). Beyond it a time is rejected as a
+/// time jump, never fused: the engine's grid arithmetic stays exact and finite.
+pub const MAX_ABS_TIME_S: f64 = 1e10;
+
 impl Sample {
     /// A sample whose arrival time equals its measurement time.
     pub fn at(t_s: f64, data: SensorData) -> Self {
@@ -55,8 +60,9 @@ impl Sample {
 
     /// True when every value lies within what a ground vehicle's sensors can report: |speed| ≤
     /// 150 m/s, |acceleration| ≤ 200 m/s², |rate| ≤ 50 rad/s, |angle| ≤ 1e6 rad, latitude
-    /// within ±90°, longitude within ±360°, height within −1 km…100 km, DOP and σ positive and
-    /// ≤ 1e4. Anything else is a decoding fault and is rejected, never fused.
+    /// within ±90°, longitude within ±360°, course within ±360°, height within −1 km…100 km,
+    /// DOP and σ positive and ≤ 1e4. Anything else is a decoding fault and is rejected, never
+    /// fused (counted per sensor in `RejectCounts::implausible_*`).
     pub fn is_plausible(&self) -> bool {
         fn within(v: f64, lim: f64) -> bool {
             v.abs() <= lim
@@ -75,7 +81,7 @@ impl Sample {
                     && pos_opt(g.sigma_u_m)
                     && pos_opt(g.sigma_speed_mps)
                     && g.speed_mps.is_none_or(|v| (0.0..=150.0).contains(&v))
-                    && g.course_deg.is_none_or(|c| within(c, 720.0))
+                    && g.course_deg.is_none_or(|c| within(c, 360.0))
                     && g.vel_up_mps.is_none_or(|v| within(v, 150.0))
             }
             SensorData::Dop(d) => d.pdop > 0.0 && d.pdop <= 1e4 && pos_opt(d.hdop),

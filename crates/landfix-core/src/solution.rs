@@ -49,8 +49,88 @@ pub struct RejectCounts {
     pub too_late: u32,
     /// Samples stamped in the future of their own arrival (broken clock), never fused.
     pub bad_time: u32,
-    /// Finite but physically impossible samples (see [`crate::Sample::is_plausible`]).
+    /// Finite but physically impossible samples (see [`crate::Sample::is_plausible`]); the
+    /// sum of the per-sensor counters below.
     pub implausible: u32,
+    /// Of `implausible`: GNSS fixes and DOP samples.
+    pub implausible_gnss: u32,
+    /// Of `implausible`: FOG samples.
+    pub implausible_fog: u32,
+    /// Of `implausible`: IMU samples.
+    pub implausible_imu: u32,
+    /// Of `implausible`: odometer samples.
+    pub implausible_odometer: u32,
+    /// Of `implausible`: absolute-heading samples.
+    pub implausible_heading: u32,
+    /// Samples whose time jumps implausibly: |t| above [`crate::sample::MAX_ABS_TIME_S`], arrival
+    /// more than `engine.max_time_jump_s` after the clock (unconfirmed), or measured more than
+    /// that before their own arrival.
+    pub time_jump: u32,
+    /// Gaps longer than `engine.max_output_gap_s` over which the output grid was restarted
+    /// instead of filled.
+    pub output_gaps: u32,
+    /// Solutions with a non-finite field that were demoted to `invalid` (engine invariant).
+    pub non_finite_solution: u32,
+}
+
+impl RejectCounts {
+    /// Count an implausible sample under its sensor.
+    pub fn count_implausible(&mut self, kind: crate::SensorKind) {
+        use crate::SensorKind as K;
+        self.implausible += 1;
+        let c = match kind {
+            K::Gnss => &mut self.implausible_gnss,
+            K::Fog => &mut self.implausible_fog,
+            K::Imu => &mut self.implausible_imu,
+            K::Odometer => &mut self.implausible_odometer,
+            K::Heading => &mut self.implausible_heading,
+        };
+        *c += 1;
+    }
+
+    /// Sum of every counter of unused input (gaps and demoted solutions excluded).
+    pub fn total_samples(&self) -> u64 {
+        [
+            self.gnss_position,
+            self.gnss_course,
+            self.gnss_speed,
+            self.non_finite,
+            self.too_late,
+            self.bad_time,
+            self.implausible,
+            self.time_jump,
+        ]
+        .iter()
+        .map(|&c| u64::from(c))
+        .sum()
+    }
+}
+
+/// Every counter, e.g. for a summary line: `GNSS positions 3, courses 0, …`.
+impl std::fmt::Display for RejectCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} GNSS positions, {} courses, {} speeds, {} non-finite, {} too late, {} bad time, \
+             {} time jumps, {} implausible (gnss {}, fog {}, imu {}, odometer {}, heading {}); \
+             {} output gaps restarted, {} non-finite solutions made invalid",
+            self.gnss_position,
+            self.gnss_course,
+            self.gnss_speed,
+            self.non_finite,
+            self.too_late,
+            self.bad_time,
+            self.time_jump,
+            self.implausible,
+            self.implausible_gnss,
+            self.implausible_fog,
+            self.implausible_imu,
+            self.implausible_odometer,
+            self.implausible_heading,
+            self.output_gaps,
+            self.non_finite_solution,
+        )
+    }
 }
 
 /// One fused output epoch.
@@ -117,6 +197,40 @@ pub struct Solution {
 }
 
 impl Solution {
+    /// True when every floating-point field is finite.
+    pub fn is_finite(&self) -> bool {
+        [
+            self.t_s,
+            self.east_m,
+            self.north_m,
+            self.up_m,
+            self.lat_deg,
+            self.lon_deg,
+            self.height_m,
+            self.speed_mps,
+            self.accel_mps2,
+            self.yaw_rad,
+            self.heading_deg,
+            self.yaw_rate_radps,
+            self.pitch_rad,
+            self.roll_rad,
+            self.sigma_east_m,
+            self.sigma_north_m,
+            self.cov_en_m2,
+            self.sigma_up_m,
+            self.sigma_speed_mps,
+            self.sigma_accel_mps2,
+            self.sigma_yaw_rad,
+            self.sigma_yaw_rate_radps,
+            self.outage_s,
+            self.last_reset_m,
+            self.gyro_bias_radps,
+            self.odometer_scale,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+
     /// CSV header matching [`Solution::write_csv_row`].
     pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale";
 

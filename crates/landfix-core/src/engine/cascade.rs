@@ -36,6 +36,8 @@ const UNKNOWN_SPEED_VAR: f64 = 1e4;
 /// τ is the filter's averaging time r/σv² (r = odometer R·period, the scalar steady state), at
 /// least this floor (see docs/notes/engine-refactor.md for how it was measured).
 const SPEED_ERROR_CORRELATION_S: f64 = 0.2;
+/// Speed bound over a gap in the output (see `step_to`), m/s: a ground vehicle's top speed.
+const GAP_MAX_SPEED_MPS: f64 = 150.0;
 /// Longest odometer period taken as its white-noise correlation, s (a gap is not a period).
 const MAX_ODOMETER_PERIOD_S: f64 = 1.0;
 /// Initial capacity of the odometer history (10 Hz over `engine.history_s`).
@@ -579,12 +581,18 @@ impl Engine {
         }
         let t_mid = self.sched.t_s() + 0.5 * dt;
         let speed = self.speed.at(t_mid);
-        let v = if hold { 0.0 } else { speed.v_mps };
+        // Over a gap (grid restarted) the motion is unknown: the mean stays, the variance grows
+        // by the distance the last speed could have covered, in any direction.
+        let gap = dt > self.cfg.engine.max_output_gap_s;
+        let v = if hold || gap { 0.0 } else { speed.v_mps };
         self.accumulate_speed_error(speed.var_v, v, dt);
         let yaw_end = self.heading.yaw_at(raw_end, t);
         let pos = &mut self.position;
         if pos.kf.is_initialised() {
-            if self.heading.is_initialised() {
+            if gap {
+                let d = speed.v_mps.abs().min(GAP_MAX_SPEED_MPS) * dt;
+                pos.kf.add_position_variance(d * d, t);
+            } else if self.heading.is_initialised() {
                 let (sn, cs) = pos.sin_cos.of(0.5 * (pos.yaw_prev_rad + yaw_end));
                 let d = v * dt;
                 pos.kf.move_mean(t, d * cs, d * sn);
@@ -595,7 +603,7 @@ impl Engine {
             }
         }
         pos.yaw_prev_rad = yaw_end;
-        self.sup.blend.shrink(self.cfg.position.blend_rate_mps * dt);
+        self.blend_step(t, dt);
         self.sched.set_time(t);
         if self.sched.covariance_due(t, exact) {
             self.covariance_step();

@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use crate::config::Config;
 use crate::gyro::HeadingSource;
-use crate::sample::{MAX_ANGLE_RAD, Sample, SensorData, SensorKind};
+use crate::sample::{MAX_ABS_TIME_S, MAX_ANGLE_RAD, Sample, SensorData, SensorKind};
 use crate::solution::Solution;
 
 use super::Engine;
@@ -18,6 +18,10 @@ const MAX_FUTURE_S: f64 = 1.0;
 const FOG_MAX_UNPROCESSED_S: f64 = 0.02;
 /// Initial reorder-buffer capacity (a reorder window of the gyro-less sensors at their rates).
 const REORDER_BUFFER_CAPACITY: usize = 256;
+/// Hard bound of the reorder buffer, samples: beyond it the oldest is processed at once, so
+/// memory stays bounded even when the arrival clock stands still (a reorder window of every
+/// sensor at 1 kHz needs 5 000 at the largest allowed window, 5 s).
+const REORDER_BUFFER_MAX: usize = 1 << 16;
 /// Slack on the covariance period, s: the output grid times are sums of periods, so a step that
 /// is due exactly may fall short by rounding.
 const COVARIANCE_CADENCE_SLACK_S: f64 = 1e-9;
@@ -52,6 +56,23 @@ pub(super) struct Scheduler {
     cov_t_s: f64,
     /// Covariance step period, s (0: at every output step).
     cov_period_s: f64,
+    /// `engine.max_output_gap_s`: a longer stretch of the grid is restarted, not filled.
+    max_gap_s: f64,
+    /// `engine.max_time_jump_s`: a larger forward jump of the arrival clock needs confirmation.
+    max_jump_s: f64,
+    /// Arrival time of an unconfirmed forward jump of the clock.
+    jump_pending_s: Option<f64>,
+    /// The next solution is the first after a restarted grid (it is marked `invalid`).
+    pub gap_marker: bool,
+}
+
+/// Why a sample's times were refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum TimeFault {
+    /// Measured in the future of its own arrival (counted as `bad_time`).
+    Future,
+    /// Implausible jump or magnitude (counted as `time_jump`).
+    Jump,
 }
 
 impl Scheduler {
@@ -72,7 +93,59 @@ impl Scheduler {
             } else {
                 0.0
             },
+            max_gap_s: cfg.engine.max_output_gap_s,
+            max_jump_s: cfg.engine.max_time_jump_s,
+            jump_pending_s: None,
+            gap_marker: false,
         }
+    }
+
+    /// Check a sample's (finite) times. Refused: |t| above MAX_ABS_TIME_S; measured in the
+    /// future of its arrival by more than MAX_FUTURE_S; measured more than `max_time_jump_s`
+    /// before its arrival; an arrival more than `max_time_jump_s` after the clock, unless the
+    /// previous sample jumped there too (a second sample within `max_output_gap_s` confirms the
+    /// new time, so one stray stamp costs one sample and a real restart of the time axis two).
+    pub fn check_times(&mut self, t_meas_s: f64, t_arrival_s: f64) -> Result<(), TimeFault> {
+        if t_meas_s.abs() > MAX_ABS_TIME_S || t_arrival_s.abs() > MAX_ABS_TIME_S {
+            return Err(TimeFault::Jump);
+        }
+        if t_meas_s > t_arrival_s + MAX_FUTURE_S {
+            return Err(TimeFault::Future);
+        }
+        if t_arrival_s - t_meas_s > self.max_jump_s {
+            return Err(TimeFault::Jump);
+        }
+        if self.clock_s.is_finite() && t_arrival_s - self.clock_s > self.max_jump_s {
+            let confirmed = self
+                .jump_pending_s
+                .is_some_and(|p| t_arrival_s >= p && t_arrival_s - p <= self.max_gap_s);
+            if !confirmed {
+                self.jump_pending_s = Some(t_arrival_s);
+                return Err(TimeFault::Jump);
+            }
+        }
+        self.jump_pending_s = None;
+        Ok(())
+    }
+
+    /// True when reaching `t` would fill more than `max_output_gap_s` of grid.
+    #[inline]
+    fn gap_before(&self, t: f64) -> bool {
+        self.started && t - self.next_grid_s() > self.max_gap_s
+    }
+
+    /// Restart the grid at the first grid point at or after `t`.
+    fn restart_grid(&mut self, t: f64) {
+        self.out_k = (t / self.out_period_s).ceil() as i64;
+        self.gap_marker = true;
+    }
+
+    /// The fast FOG path may skip [`Scheduler::check_times`]: its times are near the clock.
+    #[inline]
+    fn fog_times_near(&self, t_meas_s: f64, t_arrival_s: f64) -> bool {
+        t_meas_s <= t_arrival_s + MAX_FUTURE_S
+            && t_arrival_s - t_meas_s <= self.max_jump_s
+            && t_arrival_s - self.clock_s <= self.max_jump_s
     }
 
     /// Engine time, s.
@@ -224,16 +297,21 @@ impl Engine {
             return;
         }
         if !sample.is_plausible() {
-            self.sup.rejected.implausible += 1;
+            self.sup.rejected.count_implausible(sample.data.kind());
             return;
         }
-        if sample.t_meas_s > sample.t_arrival_s + MAX_FUTURE_S {
-            self.sup.rejected.bad_time += 1;
+        if !self.times_ok(sample.t_meas_s, sample.t_arrival_s) {
             return;
         }
         self.sched.advance_clock(sample.t_arrival_s);
         self.sched.insert(sample);
         self.release(out);
+        while self.sched.buffer.len() > REORDER_BUFFER_MAX {
+            if let Some(s) = self.sched.buffer.pop_front() {
+                self.flush_fog();
+                self.process(&s, out);
+            }
+        }
         self.sched.update_fog_next_work();
     }
 
@@ -251,7 +329,7 @@ impl Engine {
         let ok = t_meas_s.is_finite()
             && t_arrival_s.is_finite()
             && angle_rad.abs() <= MAX_ANGLE_RAD
-            && t_meas_s <= t_arrival_s + MAX_FUTURE_S;
+            && self.sched.fog_times_near(t_meas_s, t_arrival_s);
         if ok && self.heading.fog_seen() && self.heading.raw().source() == HeadingSource::Fog {
             self.sched.advance_clock(t_arrival_s);
             self.sched.hold_fog(t_meas_s, angle_rad);
@@ -280,17 +358,31 @@ impl Engine {
             return;
         }
         if angle_rad.abs() > MAX_ANGLE_RAD {
-            self.sup.rejected.implausible += 1;
+            self.sup.rejected.count_implausible(SensorKind::Fog);
             return;
         }
-        if t_meas_s > t_arrival_s + MAX_FUTURE_S {
-            self.sup.rejected.bad_time += 1;
+        if !self.times_ok(t_meas_s, t_arrival_s) {
             return;
         }
         self.sched.advance_clock(t_arrival_s);
         self.flush_fog();
         self.on_fog(t_meas_s, angle_rad);
         self.fog_work(out);
+    }
+
+    /// [`Scheduler::check_times`], counted.
+    fn times_ok(&mut self, t_meas_s: f64, t_arrival_s: f64) -> bool {
+        match self.sched.check_times(t_meas_s, t_arrival_s) {
+            Ok(()) => true,
+            Err(TimeFault::Future) => {
+                self.sup.rejected.bad_time += 1;
+                false
+            }
+            Err(TimeFault::Jump) => {
+                self.sup.rejected.time_jump += 1;
+                false
+            }
+        }
     }
 
     /// What the clock passing `fog_next_work_s` makes due: buffered samples to release, output
@@ -354,8 +446,14 @@ impl Engine {
 
     /// Step the filters to `t`, emitting every grid solution on the way; `full_step` also steps
     /// them to `t` itself (a measurement is about to be fused there).
+    /// A stretch longer than `engine.max_output_gap_s` is not filled: the grid restarts at the
+    /// first grid point at or after `t`, and that first solution is the (invalid) gap marker.
     fn advance(&mut self, t: f64, full_step: bool, out: &mut Vec<Solution>) {
         self.flush_fog();
+        if self.sched.gap_before(t) {
+            self.sched.restart_grid(t);
+            self.sup.rejected.output_gaps += 1;
+        }
         while let Some(t_grid) = self.sched.grid_point_until(t) {
             self.step_to(t_grid, false);
             let sol = self.solution(t_grid);

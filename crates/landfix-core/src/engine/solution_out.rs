@@ -2,7 +2,7 @@
 
 use crate::geodesy::{wrap_pi, yaw_to_heading_deg};
 use crate::gyro::{HeadingSource, RATE_WINDOW_S};
-use crate::solution::Solution;
+use crate::solution::{Solution, Status};
 
 use super::Engine;
 
@@ -54,7 +54,7 @@ impl Engine {
             None => (0.0, 0.0, 0.0),
         };
         let outage_s = self.outage_s(t);
-        Solution {
+        let mut sol = Solution {
             t_s: t,
             east_m: e[0],
             north_m: e[1],
@@ -88,6 +88,21 @@ impl Engine {
             } else {
                 self.cfg.odometer.scale_cruising
             },
+        };
+        self.enforce_invariants(&mut sol);
+        sol
+    }
+
+    /// The first solution after a restarted grid marks the gap (`invalid`), and no solution
+    /// with a non-finite field is labelled anything but `invalid` (counted).
+    fn enforce_invariants(&mut self, sol: &mut Solution) {
+        if std::mem::take(&mut self.sched.gap_marker) {
+            sol.status = Status::Invalid;
+        }
+        if sol.status != Status::Invalid && !sol.is_finite() {
+            sol.status = Status::Invalid;
+            self.sup.rejected.non_finite_solution += 1;
+            sol.rejected = self.sup.rejected;
         }
     }
 }

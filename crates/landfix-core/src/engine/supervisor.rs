@@ -48,20 +48,47 @@ impl LastSeen {
     }
 }
 
+/// A filter correction is "explained" up to this many of the filter's own position σ before it.
+const BLEND_EXPLAINED_SIGMA: f64 = 5.0;
+/// Time constant at which the unexplained part of the blend offset decays, s.
+const BLEND_EXCESS_TAU_S: f64 = 2.0;
+
 /// Offset between the output and the filter's position after a correction: the output stays
-/// continuous and moves to the estimate at a bounded rate.
+/// continuous and moves to the estimate at a bounded rate (`position.blend_rate_mps`).
+///
+/// The bound holds only for what the filter's own σ explains: each absorbed correction adds
+/// at most BLEND_EXPLAINED_SIGMA·σ (σ of the filter's position before it) to `explained_m`,
+/// which shrinks at the blend rate like the offset. The part of the offset beyond
+/// `explained_m` (a consistent GNSS track far from a wrong prior, corrections piling up) decays
+/// in proportion to its size, with BLEND_EXCESS_TAU_S. Without a speed source the position was
+/// not dead-reckoned and the offset is dropped at once (see `Engine::blend_step`). While every
+/// correction is explained (all gated fixes are: the gate bounds them near 3.7σ) this is the
+/// plain rate-bounded blend, bit for bit.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Blend {
     pub offset: Vector2<f64>,
+    explained_m: f64,
 }
 
 impl Blend {
-    /// Shrink the offset by `step_m` (never past zero).
-    pub fn shrink(&mut self, step_m: f64) {
+    /// The filter moved by `correction`; the output stays where it was. `sigma_prior_m`: the
+    /// filter's horizontal position σ before the correction.
+    pub fn absorb(&mut self, correction: Vector2<f64>, sigma_prior_m: f64) {
+        self.offset -= correction;
+        self.explained_m += correction
+            .norm()
+            .min(BLEND_EXPLAINED_SIGMA * sigma_prior_m.max(0.0));
+    }
+
+    /// Shrink the offset by `step_m` over `dt` s (never past zero), faster for its unexplained part.
+    pub fn shrink(&mut self, step_m: f64, dt: f64) {
         let n = self.offset.norm();
         if n > 0.0 {
-            self.offset *= ((n - step_m) / n).max(0.0);
+            let excess = (n - self.explained_m).max(0.0);
+            let step = step_m.max(excess * (dt / BLEND_EXCESS_TAU_S).min(1.0));
+            self.offset *= ((n - step) / n).max(0.0);
         }
+        self.explained_m = (self.explained_m - step_m).max(0.0);
     }
 }
 
@@ -137,10 +164,12 @@ impl Engine {
         let staging = outage > p.reacquire_after_s;
         if !staging {
             let before = self.position.kf.position();
+            let sigma_prior = self.position_sigma_m();
             match self.position.kf.update(t_meas, &z, &r, Some(p.gate_chi2)) {
                 FixOutcome::Accepted { .. } => {
                     // The output absorbs every correction and follows it at a bounded rate.
-                    self.sup.blend.offset -= self.position.kf.position() - before;
+                    let correction = self.position.kf.position() - before;
+                    self.sup.blend.absorb(correction, sigma_prior);
                     self.accept_fix(t_meas, up_m, fix, &r);
                 }
                 FixOutcome::Rejected { .. } => {
@@ -180,6 +209,7 @@ impl Engine {
             return;
         }
         let before = self.position.kf.position() + self.sup.blend.offset;
+        let sigma_prior = self.position_sigma_m();
         for c in std::mem::take(&mut self.sup.candidates) {
             match self.position.kf.update(c.t_meas_s, &c.z, &c.r, None) {
                 FixOutcome::TooLate => self.sup.rejected.too_late += 1,
@@ -189,8 +219,35 @@ impl Engine {
         let jump = self.position.kf.position() + self.sup.blend.offset - before;
         self.sup.last_reset_m = jump.norm();
         // Keep the output continuous; it then moves to the new estimate at a bounded rate.
-        self.sup.blend.offset -= jump;
+        self.sup.blend.absorb(jump, sigma_prior);
         self.sup.last_fix_s = Some(t_meas);
+    }
+
+    /// Horizontal 1σ of the filter's position (without the blend), m.
+    fn position_sigma_m(&self) -> f64 {
+        self.position.kf.position_cov().trace().max(0.0).sqrt()
+    }
+
+    /// The output blend over one step of `dt` s ending at `t`: dropped when the position was not
+    /// dead-reckoned (no speed source), else shrunk (see [`Blend`]).
+    pub(super) fn blend_step(&mut self, t: f64, dt: f64) {
+        if self.speed_source_ok(t) {
+            let step_m = self.cfg.position.blend_rate_mps * dt;
+            self.sup.blend.shrink(step_m, dt);
+        } else {
+            self.sup.blend = Blend::default();
+        }
+    }
+
+    /// A speed source for dead reckoning at `t`: the odometer, or the IMU integrating the speed
+    /// for at most `speed.imu_only_max_s`.
+    pub(super) fn speed_source_ok(&self, t: f64) -> bool {
+        let imu_only_too_long = self
+            .sup
+            .imu_only_since_s
+            .is_some_and(|t0| t - t0 > self.cfg.speed.imu_only_max_s);
+        self.healthy(SensorKind::Odometer, t)
+            || (self.healthy(SensorKind::Imu, t) && !imu_only_too_long)
     }
 
     /// Zero-velocity detection from the raw odometer speed (extended): after
@@ -267,11 +324,7 @@ impl Engine {
     /// reckoning; degraded without heading, odometer or FOG; else GNSS-aided or dead reckoning.
     pub(super) fn status(&self, t: f64, outage_s: f64) -> Status {
         let odo_ok = self.healthy(SensorKind::Odometer, t);
-        let imu_only_too_long = self
-            .sup
-            .imu_only_since_s
-            .is_some_and(|t0| t - t0 > self.cfg.speed.imu_only_max_s);
-        let speed_ok = odo_ok || (self.healthy(SensorKind::Imu, t) && !imu_only_too_long);
+        let speed_ok = self.speed_source_ok(t);
         if !self.position.kf.is_initialised()
             || !speed_ok
             || outage_s > self.cfg.position.max_dead_reckoning_s

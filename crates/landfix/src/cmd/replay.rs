@@ -123,10 +123,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     out.flush()?;
     bar.finish_and_clear();
     let r = engine.rejected();
-    eprintln!(
-        "replay: {line_no} lines, {bad_count} unparsable, rejected: {} GNSS positions, {} courses, {} speeds, {} non-finite, {} too late, {} bad time",
-        r.gnss_position, r.gnss_course, r.gnss_speed, r.non_finite, r.too_late, r.bad_time
-    );
+    eprintln!("replay: {line_no} lines, {bad_count} unparsable, rejected: {r}");
     Ok(())
 }
 
