@@ -231,7 +231,10 @@ impl Engine {
     /// The output blend over one step of `dt` s ending at `t`: dropped when the position was not
     /// dead-reckoned (no speed source), else shrunk (see [`Blend`]).
     pub(super) fn blend_step(&mut self, t: f64, dt: f64) {
-        if self.speed_source_ok(t) {
+        // An odometer never seen: the IMU-only limit counts from the start.
+        let never_odometer = self.sup.seen.get(SensorKind::Odometer) == f64::NEG_INFINITY
+            && t - self.sup.first_t_s > self.cfg.speed.imu_only_max_s;
+        if self.speed_source_ok(t) && !never_odometer {
             let step_m = self.cfg.position.blend_rate_mps * dt;
             self.sup.blend.shrink(step_m, dt);
         } else {
