@@ -16,7 +16,7 @@ impl<'a> Csv<'a> {
         let mut lines = text
             .lines()
             .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
         let (_, header) = lines.next()?;
         let split = |l: &'a str| l.split(',').map(str::trim).collect::<Vec<_>>();
         Some(Self {

@@ -356,6 +356,49 @@ impl DaemonConfig {
         Ok(())
     }
 
+    /// True when a TOML text is a daemon file (it has one of the daemon's own tables) rather than
+    /// an estimator configuration.
+    pub fn looks_like_daemon(text: &str) -> bool {
+        const DAEMON_TABLES: [&str; 8] = [
+            "serial",
+            "can",
+            "udp",
+            "nmea",
+            "jsonl",
+            "record",
+            "queues",
+            "estimator",
+        ];
+        text.parse::<toml::Table>()
+            .is_ok_and(|t| t.keys().any(|k| DAEMON_TABLES.contains(&k.as_str())))
+    }
+
+    /// What would stop `run` from producing anything: no sources, device paths, log files or DBC
+    /// files that do not exist. Empty when the sources look usable.
+    pub fn source_problems(&self) -> Vec<String> {
+        let mut p = Vec::new();
+        if self.n_sources() == 0 {
+            p.push("no [[serial]] or [[can]] source: nothing to read".to_string());
+        }
+        let mut missing = |what: String, path: &std::path::Path| {
+            if !path.exists() {
+                p.push(format!("{what}: {} does not exist", path.display()));
+            }
+        };
+        for d in &self.serial {
+            missing(format!("serial {:?} path", d.name), &d.path);
+        }
+        for d in &self.can {
+            match d.source {
+                CanSource::Slcan => d.path.iter().for_each(|x| missing(format!("can {:?} path", d.name), x)),
+                CanSource::CandumpLog => d.file.iter().for_each(|x| missing(format!("can {:?} file", d.name), x)),
+                CanSource::Socketcan => {}
+            }
+            missing(format!("can {:?} dbc", d.name), &d.dbc);
+        }
+        p
+    }
+
     /// Number of input sources (serial + CAN); source ids are serial first, then CAN.
     pub fn n_sources(&self) -> usize {
         self.serial.len() + self.can.len()

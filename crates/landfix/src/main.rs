@@ -44,9 +44,47 @@ enum Command {
     // SUBCOMMANDS: add one variant per subcommand above this line (one line each, keep sorted by issue).
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    match dispatch(cli.command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {}", cut_long_words(&format!("{e:?}")));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Words longer than this in an error message are cut (a 10 MB config value must not be echoed
+/// whole into the terminal).
+const MAX_ECHOED_WORD: usize = 120;
+
+/// Cut every whitespace-separated word longer than [`MAX_ECHOED_WORD`] characters to its first 80,
+/// saying how much was left out.
+fn cut_long_words(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len().min(4096));
+    for (i, line) in msg.split('\n').enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        for (j, word) in line.split(' ').enumerate() {
+            if j > 0 {
+                out.push(' ');
+            }
+            let n = word.chars().count();
+            if n > MAX_ECHOED_WORD {
+                out.extend(word.chars().take(80));
+                out.push_str(&format!("… ({} more characters)", n - 80));
+            } else {
+                out.push_str(word);
+            }
+        }
+    }
+    out
+}
+
+fn dispatch(command: Command) -> Result<()> {
+    match command {
         Command::Config(c) => cmd::config::run(c),
         Command::Replay(a) => cmd::replay::run(a),
         Command::Sim(a) => cmd::sim::run(a),

@@ -29,10 +29,10 @@ pub struct FogArgs {
     /// Sample log (JSON Lines) with `fog` samples of a static recording.
     pub samples: PathBuf,
     /// A time gap longer than this starts a new segment, s.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = super::flags::seconds_positive)]
     pub gap_s: f64,
     /// Split into segments of this length, s.
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::seconds_positive)]
     pub segment_s: Option<f64>,
 }
 
@@ -50,7 +50,7 @@ pub struct SpeedInputs {
     pub comma2k19: Option<PathBuf>,
     /// Reference time lag behind the odometer, s (comma2k19: default = the estimated global_pose
     /// offset against the u-blox epochs).
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::seconds_offset)]
     pub reference_lag_s: Option<f64>,
 }
 
@@ -60,10 +60,10 @@ pub struct OdoArgs {
     #[command(flatten)]
     pub inputs: SpeedInputs,
     /// Straight-segment threshold on |yaw rate|, rad/s.
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, value_parser = super::flags::yaw_rate_radps)]
     pub straight_max_yaw_rate_radps: f64,
     /// |a| above this counts as accelerating/decelerating, m/s².
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = super::flags::accel_mps2)]
     pub accel_threshold_mps2: f64,
 }
 
@@ -73,27 +73,31 @@ pub struct NoiseArgs {
     #[command(flatten)]
     pub inputs: SpeedInputs,
     /// Odometer coefficient applied before comparing (from `calibrate odometer`).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = super::flags::odometer_scale)]
     pub odometer_scale: f64,
 }
 
 fn read_samples(p: &std::path::Path) -> Result<Vec<Sample>> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    let mut out = Vec::new();
-    for (i, l) in text.lines().enumerate() {
-        if l.trim().is_empty() {
-            continue;
-        }
-        out.push(serde_json::from_str(l).with_context(|| format!("{}:{}", p.display(), i + 1))?);
-    }
+    let mut out = super::samples::read_file(p, true)?;
     out.sort_by(|a: &Sample, b: &Sample| a.t_meas_s.total_cmp(&b.t_meas_s));
     Ok(out)
 }
 
+/// The reference's speed column, read by the same reader as `eval --reference` (so `sim`'s
+/// `truth.csv`, with its `zone` column and `#` comments, is accepted).
 fn reference_speed(p: &std::path::Path) -> Result<Series> {
-    let t = landfix_datasets::table::CsvTable::read(p)?;
-    let (it, iv) = (t.col("t_s")?, t.col("speed_mps")?);
-    Ok(t.rows.iter().map(|r| (r[it], r[iv])).collect())
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    let r = landfix_eval::Reference::from_csv_str(&text)
+        .with_context(|| format!("in {}", p.display()))?;
+    let s: Series = r
+        .points()
+        .iter()
+        .filter_map(|q| q.speed_mps.map(|v| (q.t_s, v)))
+        .collect();
+    if s.is_empty() {
+        bail!("{}: no speed_mps values", p.display());
+    }
+    Ok(s)
 }
 
 /// (odometer, imu forward accel, yaw rate, reference speed, default lag).

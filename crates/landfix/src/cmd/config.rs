@@ -22,6 +22,11 @@ pub fn run(c: ConfigCmd) -> Result<()> {
             Ok(())
         }
         ConfigCmd::Check { file } => {
+            let text = std::fs::read_to_string(&file)
+                .with_context(|| format!("reading {}", file.display()))?;
+            if landfix_io::config::DaemonConfig::looks_like_daemon(&text) {
+                return check_daemon(&file, &text);
+            }
             let cfg = load(&file)?;
             println!(
                 "{}: ok (mode {:?}, output {} Hz)",
@@ -44,4 +49,23 @@ pub fn load(path: &std::path::Path) -> Result<Config> {
 /// The configuration from an optional file, else the default.
 pub fn load_or_default(path: Option<&std::path::Path>) -> Result<Config> {
     path.map_or_else(|| Ok(Config::default()), load)
+}
+
+/// `config check` of a daemon file: parse and validate it, its `[estimator]` table, and that its
+/// sources exist.
+fn check_daemon(file: &std::path::Path, text: &str) -> Result<()> {
+    let in_file = || format!("in {}", file.display());
+    let d = landfix_io::config::DaemonConfig::from_toml_str(text).with_context(in_file)?;
+    landfix_io::pipeline::estimator_config(&d).with_context(in_file)?;
+    let problems = d.source_problems();
+    if !problems.is_empty() {
+        anyhow::bail!("{}: {}", file.display(), problems.join("; "));
+    }
+    println!(
+        "{}: ok (daemon, {} serial, {} CAN sources)",
+        file.display(),
+        d.serial.len(),
+        d.can.len()
+    );
+    Ok(())
 }

@@ -18,19 +18,19 @@ pub struct EvalArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Remove GNSS in these windows: START:DUR,... (seconds from the first sample).
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::outage_spec)]
     pub outages: Option<String>,
     /// Generated outages: length, s (with --outage-every).
-    #[arg(long, requires = "outage_every")]
+    #[arg(long, requires = "outage_every", value_parser = super::flags::seconds_positive)]
     pub outage_len: Option<f64>,
     /// Generated outages: period, s (with --outage-len).
-    #[arg(long, requires = "outage_len")]
+    #[arg(long, requires = "outage_len", value_parser = super::flags::seconds_positive)]
     pub outage_every: Option<f64>,
     /// Report natural GNSS gaps at least this long as outages too, s (0 = off).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = super::flags::seconds_non_negative)]
     pub min_gap_s: f64,
     /// Count heading error only where the reference speed is at least this, m/s.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::flags::speed_mps)]
     pub heading_min_speed: f64,
     /// Output directory for report.json, report.md and plots.
     #[arg(long, default_value = "landfix-eval-out")]
@@ -39,14 +39,14 @@ pub struct EvalArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// Time each fusion this many times and keep the smallest CPU figure.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = super::flags::repetitions)]
     pub timing_repetitions: usize,
     /// Also evaluate these solutions (CSV written by `landfix replay`), reported as run `given`.
     #[arg(long)]
     pub solutions: Option<PathBuf>,
     /// Calibrate the odometer coefficients against the reference over the first N seconds (the
     /// paper's DGPS calibration) before fusing.
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::seconds_positive)]
     pub calibrate_odometer_s: Option<f64>,
     /// Also write every run's solutions as CSV.
     #[arg(long)]
@@ -95,11 +95,10 @@ pub fn write_outputs(
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut files = Vec::new();
     let p = dir.join("report.json");
-    std::fs::write(&p, ev.report.to_json()).with_context(|| format!("writing {}", p.display()))?;
+    super::atomic::write(&p, ev.report.to_json())?;
     files.push(p);
     let p = dir.join("report.md");
-    std::fs::write(&p, ev.report.to_markdown())
-        .with_context(|| format!("writing {}", p.display()))?;
+    super::atomic::write(&p, ev.report.to_markdown())?;
     files.push(p);
     if plots {
         let fused = if ev.run("extended").is_some() {
@@ -120,7 +119,7 @@ pub fn write_outputs(
                 sol.write_csv_row(&mut s);
                 s.push('\n');
             }
-            std::fs::write(&p, s).with_context(|| format!("writing {}", p.display()))?;
+            super::atomic::write(&p, s)?;
             files.push(p);
         }
     }
@@ -128,10 +127,7 @@ pub fn write_outputs(
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&a.samples)
-        .with_context(|| format!("reading {}", a.samples.display()))?;
-    let samples = landfix_sim::output::read_samples_jsonl(&text)
-        .with_context(|| format!("in {}", a.samples.display()))?;
+    let samples = super::samples::read_file(&a.samples, true)?;
     if samples.is_empty() {
         bail!("{}: no samples", a.samples.display());
     }
@@ -140,6 +136,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let reference =
         Reference::from_csv_str(&rtext).with_context(|| format!("in {}", a.reference.display()))?;
     let mut cfg = load_config(a.config.as_deref())?;
+    warn_short_reference(&samples, &reference);
     let t0 = samples
         .iter()
         .map(|s| s.t_meas_s)
@@ -217,4 +214,26 @@ pub fn run(a: EvalArgs) -> Result<()> {
         println!("  {}", f.display());
     }
     Ok(())
+}
+
+/// Warn when the reference covers much less of the drive than the samples do (a truncated file
+/// would otherwise be scored over its few seconds only).
+fn warn_short_reference(samples: &[landfix_core::Sample], reference: &Reference) {
+    let (mut s0, mut s1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in samples.iter().filter(|s| s.t_meas_s.is_finite()) {
+        s0 = s0.min(s.t_meas_s);
+        s1 = s1.max(s.t_meas_s);
+    }
+    let p = reference.points();
+    let (Some(r0), Some(r1)) = (p.first(), p.last()) else {
+        return;
+    };
+    let overlap = (s1.min(r1.t_s) - s0.max(r0.t_s)).max(0.0);
+    let span = s1 - s0;
+    if span > 0.0 && overlap < 0.9 * span {
+        eprintln!(
+            "warning: the reference covers {overlap:.1} s of the {span:.1} s of samples ({:.0} %): only that part is scored",
+            100.0 * overlap / span
+        );
+    }
 }

@@ -31,10 +31,10 @@ pub struct EvalDatasetArgs {
     pub dir: PathBuf,
     /// GPS outages `START:DUR,...` in seconds from the dataset's start. comma2k19 default:
     /// 20:30,25:30,30:30.
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::outage_spec)]
     pub outages: Option<String>,
     /// Generated outages `LEN:EVERY` (s), e.g. 30:60 (smartloc default for its outage runs).
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::outage_every_spec)]
     pub outage_every: Option<String>,
     /// Output folder.
     #[arg(long, default_value = "eval-dataset-out")]
@@ -65,6 +65,12 @@ fn base_config(path: &Option<PathBuf>) -> Result<Config> {
 
 /// Entry point.
 pub fn run(a: EvalDatasetArgs) -> Result<()> {
+    if a.outage_every.is_some() && a.dataset != DatasetKind::Smartloc {
+        anyhow::bail!(
+            "--outage-every is only used by smartloc; for {:?} give the windows with --outages",
+            a.dataset
+        );
+    }
     let o = EvalDatasetOptions {
         config: base_config(&a.config)?,
         outages: a.outages.clone(),
@@ -81,11 +87,11 @@ pub fn run(a: EvalDatasetArgs) -> Result<()> {
 /// Write report.json, report.md, the plots (unless `--no-plots`) and the exports (with
 /// `--export`), print the markdown, list the files written.
 fn write<R: serde::Serialize>(a: &EvalDatasetArgs, ev: DatasetEvaluation<R>) -> Result<()> {
-    std::fs::create_dir_all(&a.out)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let p = a.out.join("report.json");
-    std::fs::write(&p, ev.report_json()?)?;
+    super::atomic::write(&p, ev.report_json()?)?;
     let q = a.out.join("report.md");
-    std::fs::write(&q, &ev.markdown)?;
+    super::atomic::write(&q, &ev.markdown)?;
     let mut files = vec![p, q];
     if let Some(plots) = &ev.plots
         && !a.no_plots
@@ -106,7 +112,7 @@ fn write_plots(p: &Plots, out: &Path) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for (run, sub) in &p.sets {
         let dir = out.join(sub);
-        std::fs::create_dir_all(&dir)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         files.extend(landfix_eval::plots::write_plots(
             &p.evaluation,
             &p.reference,

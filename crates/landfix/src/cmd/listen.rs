@@ -15,7 +15,7 @@ pub struct ListenArgs {
     #[arg(long)]
     pub count: Option<u64>,
     /// Stop after this long without a datagram, s.
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::seconds_positive)]
     pub idle_s: Option<f64>,
     /// Print each packet as a JSON object instead of a table row.
     #[arg(long)]

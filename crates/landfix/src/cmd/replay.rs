@@ -5,12 +5,15 @@
 //! unless `--strict`.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use landfix_core::engine::Engine;
-use landfix_core::{Sample, Solution};
+use landfix_core::Solution;
+
+use super::atomic::{Output, refuse_same_file};
+use super::samples::{Line, SampleLines};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum OutFormat {
@@ -55,16 +58,12 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     {
         return replay_mcap(&a);
     }
+    check_outputs(&a)?;
     let cfg = super::config::load_or_default(a.config.as_deref())?;
-    let file = File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
+    let file = open_input(&a.input)?;
     let total = file.metadata().map(|m| m.len()).unwrap_or(0);
     let mut reader = BufReader::with_capacity(1 << 16, file);
-    let mut out: Box<dyn Write> = match &a.output {
-        Some(p) => Box::new(BufWriter::new(
-            File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        )),
-        None => Box::new(BufWriter::new(std::io::stdout().lock())),
-    };
+    let mut out = Output::open(a.output.as_deref())?;
     let bar = progress_bar(total, a.quiet || a.output.is_none());
     let mut engine = Engine::new(&cfg)?;
     let mut sols: Vec<Solution> = Vec::with_capacity(64);
@@ -74,14 +73,18 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     }
     let (mut line_no, mut bad, mut bytes) = (0u64, Vec::<u64>::new(), 0u64);
     let mut bad_count = 0u64;
-    let mut line = String::new();
+    let mut line = Vec::<u8>::new();
+    let mut lines = SampleLines::default();
+    let mut counts = Counts::default();
     let mut track = landfix_datasets::export::Track {
         name: "landfix replay".into(),
         points: Vec::new(),
     };
     loop {
         line.clear();
-        let n = reader.read_line(&mut line)?;
+        let n = reader
+            .read_until(b'\n', &mut line)
+            .with_context(|| format!("reading {}", a.input.display()))?;
         if n == 0 {
             break;
         }
@@ -90,12 +93,16 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         if line_no % 4096 == 0 {
             bar.set_position(bytes);
         }
-        let text = line.trim();
-        if text.is_empty() || text.starts_with('#') {
-            continue;
-        }
-        match serde_json::from_str::<Sample>(text) {
-            Ok(s) => engine.push(s, &mut sols),
+        let parsed = match lines.parse(&line, || format!("{}:{line_no}", a.input.display())) {
+            Line::Skip => continue,
+            Line::Sample(s) => Ok(*s),
+            Line::Bad(e) => Err(e),
+        };
+        match parsed {
+            Ok(s) => {
+                counts.samples += 1;
+                engine.push(s, &mut sols);
+            }
             Err(e) => {
                 if a.strict {
                     bail!("{}:{line_no}: {e}", a.input.display());
@@ -108,11 +115,19 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             }
         }
         collect_export(&mut track, &sols, a.export.is_some());
+        counts.solutions += sols.len() as u64;
         write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     }
     engine.finish(&mut sols);
     collect_export(&mut track, &sols, a.export.is_some());
+    counts.solutions += sols.len() as u64;
     write_solutions(&mut out, &mut sols, a.format, &mut row)?;
+    if counts.samples == 0 {
+        bail!(
+            "{}: no samples ({line_no} lines, {bad_count} unparsable); nothing written",
+            a.input.display()
+        );
+    }
     if let Some(dir) = &a.export {
         let files = landfix_datasets::export::write_all(dir, "replay", &[track], None)
             .with_context(|| format!("exporting to {}", dir.display()))?;
@@ -120,14 +135,51 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             eprintln!("wrote {}", f.display());
         }
     }
-    out.flush()?;
+    out.finish()?;
     bar.finish_and_clear();
     let r = engine.rejected();
     eprintln!(
         "replay: {line_no} lines, {bad_count} unparsable, rejected: {} GNSS positions, {} courses, {} speeds, {} non-finite, {} too late, {} bad time",
         r.gnss_position, r.gnss_course, r.gnss_speed, r.non_finite, r.too_late, r.bad_time
     );
+    if counts.solutions == 0 {
+        eprintln!(
+            "warning: {} samples produced no solution (no GNSS fix or odometer to start from?); the output holds only a header",
+            counts.samples
+        );
+    }
     Ok(())
+}
+
+#[derive(Default)]
+struct Counts {
+    samples: u64,
+    solutions: u64,
+}
+
+/// Refuse outputs that are inputs (`-o` = the input or the config, or an export file).
+fn check_outputs(a: &ReplayArgs) -> Result<()> {
+    let mut inputs: Vec<&std::path::Path> = vec![&a.input];
+    if let Some(c) = &a.config {
+        inputs.push(c);
+    }
+    if let Some(o) = &a.output {
+        refuse_same_file(o, &inputs)?;
+    }
+    if let Some(d) = &a.export {
+        for ext in ["geojson", "kml", "gpx"] {
+            refuse_same_file(&d.join(format!("replay.{ext}")), &inputs)?;
+        }
+    }
+    Ok(())
+}
+
+/// Open an input file, naming it in the error (also for a directory).
+fn open_input(p: &std::path::Path) -> Result<File> {
+    if p.is_dir() {
+        bail!("reading {}: is a directory, not a file", p.display());
+    }
+    File::open(p).with_context(|| format!("opening {}", p.display()))
 }
 
 /// Append valid solutions to the export track at ≤ EXPORT_RATE_HZ (memory grows at 10 points/s,
@@ -192,13 +244,11 @@ fn replay_mcap(a: &ReplayArgs) -> Result<()> {
     if a.config.is_some() {
         bail!("an MCAP recording carries its own configuration; drop --config");
     }
-    let o = landfix_io::mcap_replay::replay(&a.input)?;
-    let mut out: Box<dyn Write> = match &a.output {
-        Some(p) => Box::new(BufWriter::new(
-            File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        )),
-        None => Box::new(BufWriter::new(std::io::stdout().lock())),
-    };
+    check_outputs(a)?;
+    open_input(&a.input)?;
+    let o = landfix_io::mcap_replay::replay(&a.input)
+        .with_context(|| format!("replaying {}", a.input.display()))?;
+    let mut out = Output::open(a.output.as_deref())?;
     let mut row = String::with_capacity(512);
     if a.format == OutFormat::Csv {
         writeln!(out, "{}", Solution::CSV_HEADER)?;
@@ -211,9 +261,21 @@ fn replay_mcap(a: &ReplayArgs) -> Result<()> {
         }
         writeln!(out, "{row}")?;
     }
-    out.flush()?;
+    out.finish()?;
+    report_mcap(&o)
+}
+
+/// Say what the replay reproduced; "bit for bit" only for a complete, intact recording whose
+/// every solution was reproduced exactly.
+fn report_mcap(o: &landfix_io::mcap_replay::ReplayOutcome) -> Result<()> {
     if let Some(t) = &o.truncated {
         eprintln!("recording cut off ({t}); replayed up to its last complete chunk");
+    }
+    if let Some(c) = &o.first_corruption {
+        eprintln!(
+            "recording corrupt: {} damaged records skipped (first {c})",
+            o.corrupt_records
+        );
     }
     eprintln!(
         "{} reads, {} solutions replayed, {} recorded live, {} reads missing",
@@ -222,12 +284,28 @@ fn replay_mcap(a: &ReplayArgs) -> Result<()> {
         o.live.len(),
         o.missing_reads
     );
-    match o.first_mismatch() {
-        None if o.solutions.len() >= o.live.len() => {
-            eprintln!("replay matches the live solutions bit for bit");
-            Ok(())
-        }
-        None => bail!("replay produced fewer solutions than were recorded live"),
-        Some(i) => bail!("replay differs from the live solutions at solution {i}"),
+    if let Some(i) = o.first_mismatch() {
+        bail!("replay differs from the live solutions at solution {i}");
     }
+    let (n, live) = (o.solutions.len(), o.live.len());
+    if n < live {
+        bail!(
+            "replay produced {n} solutions, {live} were recorded live: {} lost after solution {n}",
+            live - n
+        );
+    }
+    let damaged = o.truncated.is_some() || o.corrupt_records > 0 || o.missing_reads > 0;
+    if n == live && !damaged {
+        eprintln!("replay matches the live solutions bit for bit");
+        return Ok(());
+    }
+    let t_end = o.live.last().map_or(0.0, |s| s.t_s);
+    bail!(
+        "recording incomplete: the {live} live solutions recorded (up to t = {t_end:.3} s) match, \
+         but {} replayed solutions have no live counterpart, {} reads are missing and {} records \
+         are damaged; not a bit-for-bit replay",
+        n - live,
+        o.missing_reads,
+        o.corrupt_records
+    )
 }

@@ -19,10 +19,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Log a status line (per-source rate, age, errors) this often, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = super::flags::seconds_positive)]
     pub status_every_s: f64,
     /// Stop by itself after this many seconds.
-    #[arg(long)]
+    #[arg(long, value_parser = super::flags::seconds_positive)]
     pub duration_s: Option<f64>,
 }
 
@@ -30,8 +30,12 @@ pub struct RunArgs {
 pub fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    use std::io::IsTerminal;
+    let colour = std::io::stderr().is_terminal()
+        && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(colour)
         .with_writer(std::io::stderr)
         .try_init();
 }
@@ -40,7 +44,11 @@ pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
     let text = std::fs::read_to_string(&a.config)
         .with_context(|| format!("reading {}", a.config.display()))?;
-    let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)?;
+    let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
+        .with_context(|| format!("in {}", a.config.display()))?;
+    if cfg.n_sources() == 0 {
+        anyhow::bail!("{}: no [[serial]] or [[can]] source: nothing to read", a.config.display());
+    }
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handler")?;
@@ -57,5 +65,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         reads = report.reads_consumed,
         "stopped"
     );
+    if report.reads_consumed == 0 {
+        anyhow::bail!(
+            "no data was read from any source (devices missing or never opened); see the log above"
+        );
+    }
     Ok(())
 }
