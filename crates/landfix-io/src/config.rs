@@ -390,8 +390,14 @@ impl DaemonConfig {
         }
         for d in &self.can {
             match d.source {
-                CanSource::Slcan => d.path.iter().for_each(|x| missing(format!("can {:?} path", d.name), x)),
-                CanSource::CandumpLog => d.file.iter().for_each(|x| missing(format!("can {:?} file", d.name), x)),
+                CanSource::Slcan => d
+                    .path
+                    .iter()
+                    .for_each(|x| missing(format!("can {:?} path", d.name), x)),
+                CanSource::CandumpLog => d
+                    .file
+                    .iter()
+                    .for_each(|x| missing(format!("can {:?} file", d.name), x)),
                 CanSource::Socketcan => {}
             }
             missing(format!("can {:?} dbc", d.name), &d.dbc);

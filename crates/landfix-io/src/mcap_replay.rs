@@ -102,6 +102,9 @@ pub fn read_recording_bytes(buf: &[u8]) -> Result<Recording, IoError> {
     let mut pos = MAGIC.len();
     let mut footer_seen = false;
     while pos < buf.len() {
+        if &buf[pos..] == MAGIC && footer_seen {
+            break; // the closing magic after the footer
+        }
         match frame_at(buf, pos) {
             Frame::Ok { op, body, end } => {
                 if op == mcap::records::op::FOOTER {
@@ -151,7 +154,11 @@ const MAX_LZ4_RATIO: u64 = 256;
 const MAX_OPCODE: u8 = 0x0F;
 
 enum Frame {
-    Ok { op: u8, body: usize, end: usize },
+    Ok {
+        op: u8,
+        body: usize,
+        end: usize,
+    },
     /// The record runs past the end of the bytes (truncation, unless something valid follows).
     Short(String),
     Corrupt(String),
@@ -177,7 +184,9 @@ fn frame_at(buf: &[u8], pos: usize) -> Frame {
         return Frame::Short("record length cut off".into());
     };
     if len > MAX_CHUNK_BYTES {
-        return Frame::Corrupt(format!("record length {len} beyond the {MAX_CHUNK_BYTES} bound"));
+        return Frame::Corrupt(format!(
+            "record length {len} beyond the {MAX_CHUNK_BYTES} bound"
+        ));
     }
     let body = pos + 9;
     let end = body + len as usize;
@@ -202,7 +211,9 @@ fn check_chunk_header(body: &[u8], len: u64) -> Result<(), Frame> {
     let unc = le_u64(body, 16).ok_or_else(short)?;
     let name_len = u64::from(le_u32(body, 28).ok_or_else(short)?);
     if name_len > 16 {
-        return Err(Frame::Corrupt(format!("chunk compression name of {name_len} bytes")));
+        return Err(Frame::Corrupt(format!(
+            "chunk compression name of {name_len} bytes"
+        )));
     }
     let name_end = 32 + name_len as usize;
     let name = body.get(32..name_end).ok_or_else(short)?;
@@ -214,7 +225,9 @@ fn check_chunk_header(body: &[u8], len: u64) -> Result<(), Frame> {
     }
     let ok = match name {
         b"" => unc == clen,
-        b"lz4" | b"zstd" => unc <= MAX_CHUNK_BYTES && unc <= clen.saturating_mul(MAX_LZ4_RATIO) + 64,
+        b"lz4" | b"zstd" => {
+            unc <= MAX_CHUNK_BYTES && unc <= clen.saturating_mul(MAX_LZ4_RATIO) + 64
+        }
         _ => false,
     };
     if !ok {
@@ -230,8 +243,10 @@ fn check_chunk_header(body: &[u8], len: u64) -> Result<(), Frame> {
 /// starts (resynchronisation after a corrupt record).
 fn resync(buf: &[u8], from: usize) -> Option<usize> {
     (from..buf.len().saturating_sub(8)).find(|&p| {
-        matches!(buf[p], mcap::records::op::CHUNK | mcap::records::op::DATA_END)
-            && matches!(frame_at(buf, p), Frame::Ok { op, body, end }
+        matches!(
+            buf[p],
+            mcap::records::op::CHUNK | mcap::records::op::DATA_END
+        ) && matches!(frame_at(buf, p), Frame::Ok { op, body, end }
                 if op == mcap::records::op::CHUNK || end - body == 4)
     })
 }
@@ -358,7 +373,10 @@ fn decompress(h: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, St
         other => return Err(format!("unsupported chunk compression {other:?}")),
     };
     if out.len() as u64 != size {
-        return Err(format!("chunk holds {} bytes, header says {size}", out.len()));
+        return Err(format!(
+            "chunk holds {} bytes, header says {size}",
+            out.len()
+        ));
     }
     if h.uncompressed_crc != 0 {
         let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&out);

@@ -36,7 +36,9 @@ fn samples(n_s: u32) -> String {
     let mut s = String::new();
     for k in 0..n_s * 100 {
         let t = f64::from(k) * 0.01;
-        s += &format!("{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"fog\",\"angle_rad\":0.0}}\n");
+        s += &format!(
+            "{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"fog\",\"angle_rad\":0.0}}\n"
+        );
         if k % 10 == 0 {
             let lat = 52.5 + t * 1e-5;
             s += &format!(
@@ -145,7 +147,10 @@ fn truncated_recording_is_not_bit_for_bit() {
     assert!(!o.status.success(), "{e}");
     assert!(!e.contains("matches the live solutions bit for bit"), "{e}");
     assert!(e.contains("cut off"), "{e}");
-    assert!(!e.contains("corrupt"), "truncation told apart from corruption: {e}");
+    assert!(
+        !e.contains("corrupt"),
+        "truncation told apart from corruption: {e}"
+    );
 }
 
 #[test]
@@ -154,7 +159,12 @@ fn output_that_is_the_input_is_refused() {
     let p = d.join("same.jsonl");
     let text = samples(2);
     std::fs::write(&p, &text).unwrap();
-    let o = run(&["replay".as_ref(), p.as_os_str(), "-o".as_ref(), p.as_os_str()]);
+    let o = run(&[
+        "replay".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        p.as_os_str(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("refusing"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&p).unwrap(), text);
@@ -168,7 +178,12 @@ fn bad_input_does_not_truncate_existing_output() {
     std::fs::write(&keep, "precious\n").unwrap();
     let empty = d.join("empty.jsonl");
     std::fs::write(&empty, "").unwrap();
-    let o = run(&["replay".as_ref(), empty.as_os_str(), "-o".as_ref(), keep.as_os_str()]);
+    let o = run(&[
+        "replay".as_ref(),
+        empty.as_os_str(),
+        "-o".as_ref(),
+        keep.as_os_str(),
+    ]);
     assert!(!o.status.success(), "empty input must fail");
     assert!(stderr(&o).contains("no samples"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&keep).unwrap(), "precious\n");
@@ -186,7 +201,12 @@ fn fog_only_input_warns() {
     )
     .unwrap();
     let out = d.join("o.csv");
-    let o = run(&["replay".as_ref(), p.as_os_str(), "-o".as_ref(), out.as_os_str()]);
+    let o = run(&[
+        "replay".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]);
     assert!(stderr(&o).contains("warning"), "{}", stderr(&o));
 }
 
@@ -195,12 +215,18 @@ fn fog_only_input_warns() {
 fn binary_garbage_line_is_skipped_with_its_number() {
     let d = dir("utf8");
     let p = d.join("g.jsonl");
-    let mut b = b"{\"t_meas_s\":0.0,\"t_arrival_s\":0.0,\"sensor\":\"fog\",\"angle_rad\":0.0}\n".to_vec();
+    let mut b =
+        b"{\"t_meas_s\":0.0,\"t_arrival_s\":0.0,\"sensor\":\"fog\",\"angle_rad\":0.0}\n".to_vec();
     b.extend_from_slice(b"\xff\xfe\x00garbage\x80\n");
     b.extend_from_slice(samples(3).as_bytes());
     std::fs::write(&p, &b).unwrap();
     let out = d.join("o.csv");
-    let o = run(&["replay".as_ref(), p.as_os_str(), "-o".as_ref(), out.as_os_str()]);
+    let o = run(&[
+        "replay".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]);
     let e = stderr(&o);
     assert!(o.status.success(), "{e}");
     assert!(e.contains("g.jsonl:2:"), "{e}");
@@ -215,7 +241,12 @@ fn io_errors_name_the_path() {
     assert!(stderr(&o).contains(&*d.to_string_lossy()), "{}", stderr(&o));
     let p = d.join("s.jsonl");
     std::fs::write(&p, samples(1)).unwrap();
-    let o = run(&["replay".as_ref(), p.as_os_str(), "-o".as_ref(), "/proc/x/out.csv".as_ref()]);
+    let o = run(&[
+        "replay".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        "/proc/x/out.csv".as_ref(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("/proc/x/out.csv"), "{}", stderr(&o));
 }
@@ -239,4 +270,96 @@ mod random_bytes {
             prop_assert!(no_crash(&o), "mcap: {:?} {}", o.status, stderr(&o));
         }
     }
+}
+
+/// Every numeric flag is checked finite and in range, and the error names the flag.
+#[test]
+fn numeric_flags_are_validated() {
+    let cases: [&[&str]; 7] = [
+        &[
+            "eval",
+            "--samples",
+            "s.jsonl",
+            "--reference",
+            "r.csv",
+            "--outages",
+            "0:1e308",
+        ],
+        &["run", "cfg.toml", "--duration-s", "NaN"],
+        &[
+            "eval",
+            "--samples",
+            "s.jsonl",
+            "--reference",
+            "r.csv",
+            "--timing-repetitions",
+            "0",
+        ],
+        &["eval-dataset", "comma2k19", "d", "--outage-every", "30"],
+        &["calibrate", "fog-drift", "s.jsonl", "--segment-s", "0"],
+        &[
+            "calibrate",
+            "odometer",
+            "--samples",
+            "s",
+            "--reference",
+            "r",
+            "--reference-lag-s",
+            "NaN",
+        ],
+        &[
+            "calibrate",
+            "speed-noise",
+            "--samples",
+            "s",
+            "--reference",
+            "r",
+            "--odometer-scale",
+            "NaN",
+        ],
+    ];
+    for args in cases {
+        let o = bin().args(args).output().unwrap();
+        let flag = args
+            .iter()
+            .find(|a| a.starts_with("--") && **a != "--reference" && **a != "--samples")
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{args:?}: {}", stderr(&o));
+    }
+    // --outage-every with a well-formed value is refused for a dataset that ignores it.
+    let o = bin()
+        .args([
+            "eval-dataset",
+            "comma2k19",
+            "/nonexistent",
+            "--outage-every",
+            "30:60",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--outage-every"), "{}", stderr(&o));
+}
+
+/// `config check` validates a daemon file too, including that its devices exist.
+#[test]
+fn config_check_understands_daemon_files() {
+    let d = dir("daemon");
+    let p = d.join("d.toml");
+    std::fs::write(
+        &p,
+        "[[serial]]\nname = \"gps\"\npath = \"/dev/does-not-exist-landfix\"\nformat = \"nmea\"\n",
+    )
+    .unwrap();
+    let o = bin().args(["config", "check"]).arg(&p).output().unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(!e.contains("unknown field"), "{e}");
+    assert!(e.contains("/dev/does-not-exist-landfix"), "{e}");
+    let p2 = d.join("long.toml");
+    std::fs::write(&p2, format!("mode = \"{}\"\n", "x".repeat(1_000_000))).unwrap();
+    let o = bin().args(["config", "check"]).arg(&p2).output().unwrap();
+    assert!(!o.status.success());
+    assert!(o.stderr.len() < 4000, "{} bytes of stderr", o.stderr.len());
 }

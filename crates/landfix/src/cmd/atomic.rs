@@ -41,7 +41,10 @@ impl AtomicFile {
     pub fn commit(mut self) -> Result<()> {
         let ctx = || format!("writing {}", self.target.display());
         if let Some(f) = self.file.take() {
-            let f = f.into_inner().map_err(|e| e.into_error()).with_context(ctx)?;
+            let f = f
+                .into_inner()
+                .map_err(|e| e.into_error())
+                .with_context(ctx)?;
             f.sync_all().with_context(ctx)?;
         }
         std::fs::rename(&self.tmp, &self.target).with_context(ctx)

@@ -9,8 +9,8 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use landfix_core::engine::Engine;
 use landfix_core::Solution;
+use landfix_core::engine::Engine;
 
 use super::atomic::{Output, refuse_same_file};
 use super::samples::{Line, SampleLines};

@@ -47,7 +47,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", a.config.display()))?;
     if cfg.n_sources() == 0 {
-        anyhow::bail!("{}: no [[serial]] or [[can]] source: nothing to read", a.config.display());
+        anyhow::bail!(
+            "{}: no [[serial]] or [[can]] source: nothing to read",
+            a.config.display()
+        );
     }
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
