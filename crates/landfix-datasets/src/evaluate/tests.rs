@@ -2,6 +2,7 @@ use super::*;
 use crate::RefPoint;
 use crate::evaluate::smartloc::{LibrsfMetrics, SmartlocMetrics, SmartlocRun};
 use landfix_core::{ImuSample, OdometerSpeed};
+use landfix_eval::evaluate;
 
 fn imu(t: f64, gyro_up: f64) -> Sample {
     Sample {
