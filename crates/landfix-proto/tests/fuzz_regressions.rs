@@ -5,13 +5,26 @@ mod common;
 use common::*;
 use landfix_proto::{DecoderOptions, Format};
 
-fn format_of(target: &str) -> Format {
+/// Fuzz targets whose inputs are not one device byte stream (files, configs, detection): their
+/// harnesses live in `fuzz/` and their checks are not the chunking invariant.
+const NOT_BYTE_STREAMS: [&str; 6] = [
+    "jsonl_sample",
+    "config_core",
+    "config_daemon",
+    "dbc",
+    "detect",
+    "mcap_replay",
+];
+
+fn format_of(target: &str) -> Option<Format> {
     match target {
-        "kvh_ascii" => Format::KvhAscii,
-        "kvh_binary" => Format::KvhBinary,
-        t => t
-            .parse()
-            .unwrap_or_else(|_| panic!("unknown fuzz target dir {t}")),
+        "kvh_ascii" => Some(Format::KvhAscii),
+        "kvh_binary" => Some(Format::KvhBinary),
+        t if NOT_BYTE_STREAMS.contains(&t) => None,
+        t => Some(
+            t.parse()
+                .unwrap_or_else(|_| panic!("unknown fuzz target dir {t}")),
+        ),
     }
 }
 
@@ -25,7 +38,9 @@ fn seeds_and_regressions_pass_the_harness_checks() {
         };
         for d in dirs.flatten() {
             let target = d.file_name().to_string_lossy().to_string();
-            let format = format_of(&target);
+            let Some(format) = format_of(&target) else {
+                continue;
+            };
             for f in std::fs::read_dir(d.path()).expect("dir").flatten() {
                 let data = std::fs::read(f.path()).expect("read");
                 assert_chunking_invariant(format, DecoderOptions::default(), &data);
