@@ -197,8 +197,8 @@ pub struct Solution {
 }
 
 impl Solution {
-    /// True when every floating-point field is finite.
-    pub fn is_finite(&self) -> bool {
+    /// The floats that lead each CSV row, in column order (t_s … sigma_yaw_rate_radps).
+    fn leading_floats(&self) -> [f64; 22] {
         [
             self.t_s,
             self.east_m,
@@ -222,13 +222,20 @@ impl Solution {
             self.sigma_accel_mps2,
             self.sigma_yaw_rad,
             self.sigma_yaw_rate_radps,
-            self.outage_s,
-            self.last_reset_m,
-            self.gyro_bias_radps,
-            self.odometer_scale,
         ]
-        .iter()
-        .all(|v| v.is_finite())
+    }
+
+    /// True when every floating-point field is finite.
+    pub fn is_finite(&self) -> bool {
+        self.leading_floats()
+            .iter()
+            .chain(&[
+                self.outage_s,
+                self.last_reset_m,
+                self.gyro_bias_radps,
+                self.odometer_scale,
+            ])
+            .all(|v| v.is_finite())
     }
 
     /// CSV header matching [`Solution::write_csv_row`].
@@ -239,31 +246,12 @@ impl Solution {
     pub fn write_csv_row(&self, out: &mut String) {
         use std::fmt::Write;
         let r = &self.rejected;
+        for v in self.leading_floats() {
+            let _ = write!(out, "{v},");
+        }
         let _ = write!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.t_s,
-            self.east_m,
-            self.north_m,
-            self.up_m,
-            self.lat_deg,
-            self.lon_deg,
-            self.height_m,
-            self.speed_mps,
-            self.accel_mps2,
-            self.yaw_rad,
-            self.heading_deg,
-            self.yaw_rate_radps,
-            self.pitch_rad,
-            self.roll_rad,
-            self.sigma_east_m,
-            self.sigma_north_m,
-            self.cov_en_m2,
-            self.sigma_up_m,
-            self.sigma_speed_mps,
-            self.sigma_accel_mps2,
-            self.sigma_yaw_rad,
-            self.sigma_yaw_rate_radps,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             status_name(self.status),
             self.outage_s,
             self.health_mask,
