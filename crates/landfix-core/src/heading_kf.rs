@@ -101,11 +101,6 @@ impl HeadingKf {
         self.p[(1, 1)]
     }
 
-    /// Noise densities (q_angle rad²/s, q_bias (rad/s)²/s).
-    pub fn noise_densities(&self) -> (f64, f64) {
-        (self.q_angle, self.q_bias)
-    }
-
     /// True once initialised from a reference heading.
     pub fn is_initialised(&self) -> bool {
         self.initialised

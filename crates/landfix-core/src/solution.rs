@@ -87,23 +87,6 @@ impl RejectCounts {
         };
         *c += 1;
     }
-
-    /// Sum of every counter of unused input (gaps and demoted solutions excluded).
-    pub fn total_samples(&self) -> u64 {
-        [
-            self.gnss_position,
-            self.gnss_course,
-            self.gnss_speed,
-            self.non_finite,
-            self.too_late,
-            self.bad_time,
-            self.implausible,
-            self.time_jump,
-        ]
-        .iter()
-        .map(|&c| u64::from(c))
-        .sum()
-    }
 }
 
 /// Every counter, e.g. for a summary line: `GNSS positions 3, courses 0, …`.
