@@ -115,6 +115,18 @@ impl HeadingKf {
         self.initialised = true;
     }
 
+    /// Start from a stored state ([`crate::stored_state`]): δψ, b and their covariance. In paper
+    /// mode the bias stays 0.
+    pub fn restore(&mut self, delta_rad: f64, bias_radps: f64, cov: Matrix2<f64>) {
+        self.x = Vector2::new(wrap_pi(delta_rad), 0.0);
+        self.p = Matrix2::new(cov[(0, 0)], 0.0, 0.0, self.bias_initial_var);
+        if self.estimate_bias {
+            self.x[1] = bias_radps;
+            self.p = cov;
+        }
+        self.initialised = true;
+    }
+
     /// Use another gyro's noise model and forget the bias (the heading source changed, e.g.
     /// FOG → IMU gyro). `q_angle` rad²/s, `q_bias` (rad/s)²/s, `bias_initial_sigma` rad/s.
     pub fn set_gyro(&mut self, q_angle: f64, q_bias: f64, bias_initial_sigma: f64) {

@@ -19,6 +19,7 @@
 //! - [`engine`]: multi-rate time ordering, latency, gating, re-acquisition, status.
 //! - [`config`]: the TOML configuration with the paper's defaults and validation.
 //! - [`geodesy`]: WGS-84 ↔ ECEF ↔ ENU (§3.1).
+//! - [`stored_state`]: the state kept across a power cycle (garage start).
 //!
 //! ## Conventions
 //! Body frame forward-left-up. Navigation frame East-North-Up about a datum (configured, or the
@@ -57,6 +58,7 @@ pub mod position_kf;
 pub mod sample;
 pub mod solution;
 pub mod speed_kf;
+pub mod stored_state;
 
 pub use sample::*;
 pub use solution::*;

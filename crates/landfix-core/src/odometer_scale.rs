@@ -70,6 +70,17 @@ impl OdometerScale {
         }
     }
 
+    /// [k_acc, k_cruise, k_dec] and their covariance (for a stored state).
+    pub fn state(&self) -> (Vector3<f64>, Matrix3<f64>) {
+        (self.k, self.p)
+    }
+
+    /// Start from a stored state's coefficients and covariance.
+    pub fn restore(&mut self, k: Vector3<f64>, p: Matrix3<f64>) {
+        self.k = k;
+        self.p = p;
+    }
+
     /// Coefficient for a motion state.
     pub fn coefficient(&self, m: Motion) -> f64 {
         (m.weights() * self.k)[0]

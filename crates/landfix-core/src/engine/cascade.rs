@@ -363,6 +363,12 @@ impl HeadingStage {
         self.raw.on_fog(t, angle_rad, self.fog_tilt_factor);
     }
 
+    /// Start the heading KF at `t` from a stored state (`engine::restore`).
+    pub fn restore_at(&mut self, t: f64, delta_rad: f64, bias_radps: f64, cov: Matrix2<f64>) {
+        self.kf.restore(delta_rad, bias_radps, cov);
+        self.t_s = t;
+    }
+
     /// Yaw ψ = ψ_raw − δψ at time `t`, δψ carried forward by the bias since the filter's epoch.
     #[inline]
     pub fn yaw_at(&self, raw_rad: f64, t: f64) -> f64 {

@@ -104,6 +104,7 @@ impl Engine {
 
     /// Odometer: calibrated (§3.4) and fused with the mean IMU acceleration (eq. (5)).
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
+        self.try_restore(v_raw_mps);
         self.sup.imu_only_since_s = None;
         if t - self.odo.slip.t_s > SLIP_MEMORY_S {
             self.speed.kf_mut().set_odometer_slip_var(0.0);

@@ -24,6 +24,7 @@
 
 mod cascade;
 mod measurements;
+mod restore;
 mod scheduler;
 mod solution_out;
 mod supervisor;
@@ -54,6 +55,8 @@ pub struct Engine {
     position: PositionStage,
     /// Gates, re-acquisition, zero velocity, health, reject counters.
     sup: Supervisor,
+    /// A stored state to start from (garage start) and what became of it.
+    restore: restore::Restore,
     last_solution: Option<Solution>,
 }
 
@@ -70,6 +73,7 @@ impl Engine {
             heading: HeadingStage::new(cfg, extended),
             position: PositionStage::new(cfg, extended),
             sup: Supervisor::new(),
+            restore: restore::Restore::default(),
             last_solution: None,
             extended,
             cfg: cfg.clone(),
