@@ -30,7 +30,7 @@ F32_NAMES = [
 BODY = struct.Struct("<" + "d" * len(F64_NAMES) + "f" * len(F32_NAMES))
 STATUS = {0: "gps_aided", 1: "dead_reckoning", 2: "degraded", 3: "invalid"}
 SENSORS = ["gnss", "fog", "imu", "odometer", "heading"]
-FLAGS = {1: "gps_time_valid", 2: "input_overflow", 4: "recording_fault", 8: "stale"}
+FLAGS = {1: "gps_time_valid", 2: "input_overflow", 4: "recording_fault", 8: "stale", 16: "stored_state"}
 
 
 class PacketError(ValueError):

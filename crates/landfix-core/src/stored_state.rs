@@ -314,7 +314,8 @@ mod tests {
 
     #[test]
     fn each_bad_field_is_named() {
-        let cases: [(&str, fn(&mut StoredState)); 7] = [
+        type Spoil = fn(&mut StoredState);
+        let cases: [(&str, Spoil); 7] = [
             ("lat_deg", |s| s.lat_deg = f64::NAN),
             ("lon_deg", |s| s.lon_deg = 400.0),
             ("odometer_scale", |s| s.odometer_scale[1] = 0.0),

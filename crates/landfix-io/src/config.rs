@@ -66,6 +66,9 @@ pub struct DaemonConfig {
     /// Queue sizes.
     #[serde(default)]
     pub queues: QueueConfig,
+    /// Optional state file for the garage start (`crate::state_file`).
+    #[serde(default)]
+    pub state: Option<crate::state_file::StateConfig>,
     /// The estimator configuration (landfix-core `Config` as a TOML table).
     #[serde(default)]
     pub estimator: Option<toml::Table>,
@@ -352,6 +355,9 @@ impl DaemonConfig {
         }
         if self.queues.estimator == 0 || self.queues.recorder == 0 {
             return bad("queue sizes must be > 0".into());
+        }
+        if let Some(s) = &self.state {
+            s.validate().map_err(ConfigError::Invalid)?;
         }
         Ok(())
     }

@@ -56,6 +56,7 @@ pub mod pose_packet;
 pub mod reader;
 pub mod record;
 pub mod runtime;
+pub mod state_file;
 pub mod time_map;
 
 pub use error::IoError;

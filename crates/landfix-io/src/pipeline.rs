@@ -153,6 +153,16 @@ impl Pipeline {
         }
     }
 
+    /// The estimator (stored state, restore status).
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// The estimator, mutably (to hand it a stored state before the first read).
+    pub fn engine_mut(&mut self) -> &mut Engine {
+        &mut self.engine
+    }
+
     /// Flush the estimator's reorder buffer (clean end of input).
     pub fn finish(&mut self, out: &mut Vec<Solution>) {
         self.engine.finish(out);

@@ -39,6 +39,9 @@ pub const FLAG_INPUT_OVERFLOW: u8 = 1 << 1;
 pub const FLAG_RECORDING_FAULT: u8 = 1 << 2;
 /// `flags` bit: no new solution; this packet repeats the last one as a heartbeat (status invalid).
 pub const FLAG_STALE: u8 = 1 << 3;
+/// `flags` bit: the position was initialised from the stored state (garage start) and no GNSS fix
+/// has been accepted since.
+pub const FLAG_STORED_STATE: u8 = 1 << 4;
 
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 

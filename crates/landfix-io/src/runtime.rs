@@ -21,7 +21,9 @@ use crate::config::{CanSource, DaemonConfig};
 use crate::health::{CountersSnapshot, SourceCounters, SourceHealth, mask_names};
 use crate::output::{PoseSender, TextSender, jsonl_line, nmea_sentences, sending_socket};
 use crate::pipeline::{Pipeline, load_dbc_files};
-use crate::pose_packet::{FLAG_INPUT_OVERFLOW, FLAG_RECORDING_FAULT, PacketTime};
+use crate::pose_packet::{
+    FLAG_INPUT_OVERFLOW, FLAG_RECORDING_FAULT, FLAG_STORED_STATE, PacketTime,
+};
 use crate::reader::{
     ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source, serial_reader,
     socketcan_reader,
@@ -29,6 +31,7 @@ use crate::reader::{
 use crate::record::{
     Chunk, McapRecorder, RecItem, RecorderReport, RecorderThread, RecordingHeader, spawn_recorder,
 };
+use crate::state_file::{StateSaver, unix_now_s};
 use crate::time_map::{MonoClock, ns_to_s};
 use landfix_core::Solution;
 use std::path::PathBuf;
@@ -100,6 +103,10 @@ pub struct RunReport {
     pub recorder: Option<RecorderReport>,
     /// Last solution.
     pub last: Option<Solution>,
+    /// What became of the stored state (None without a `[state]` table).
+    pub restore: Option<landfix_core::stored_state::RestoreStatus>,
+    /// State file messages: why a stored state was ignored, write errors.
+    pub state_notes: Vec<String>,
 }
 
 fn spawn_named(
@@ -114,6 +121,8 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     let clock = opts.clock;
     let dbc_files = load_dbc_files(cfg)?;
     let mut pipe = Pipeline::new(cfg, &dbc_files)?;
+    let mut report = RunReport::default();
+    let state = start_state(cfg, &mut pipe, &mut report)?;
     let (names, formats) = source_names_and_formats(cfg);
     // Recorder first, so no read is missed.
     let recorder = start_recorder(cfg, &opts, &dbc_files, &names, &formats)?;
@@ -140,7 +149,6 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         let _ = o.send(counters.clone());
     }
 
-    let mut report = RunReport::default();
     let mut out = Outputs {
         pose: &mut senders.pose,
         nmea: senders.nmea.as_mut(),
@@ -152,6 +160,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         last_overflow: 0,
         rec_dropped: 0,
         clock,
+        state,
     };
     estimator_loop(cfg, &opts, &est_rx, &mut pipe, &mut out, &mut report);
 
@@ -162,6 +171,15 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     }
     drain_and_finish(&est_rx, &mut pipe, &mut out, &mut report);
     let rec_order_dropped = out.rec_dropped;
+    if let Some(k) = out.state.take() {
+        // The shutdown state: the vehicle usually stands at key-off, so this is the one the
+        // next start uses.
+        let last = pipe.engine().stored_state(unix_now_s());
+        report.state_notes.extend(k.saver.finish(last));
+    }
+    if cfg.state.is_some() {
+        report.restore = Some(pipe.engine().restore_status());
+    }
     drop(out);
     drop(rec_tx);
     report.packets_sent = senders.pose.stats.sent;
@@ -180,6 +198,51 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     }
     log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
     Ok(report)
+}
+
+/// The `[state]` table: hand a usable stored state to the estimator, start the saver.
+fn start_state(
+    cfg: &DaemonConfig,
+    pipe: &mut Pipeline,
+    report: &mut RunReport,
+) -> Result<Option<StateKeeper>, IoError> {
+    let Some(sc) = &cfg.state else {
+        return Ok(None);
+    };
+    match crate::state_file::load(&sc.file, unix_now_s(), sc.max_age_s) {
+        Ok(Some(s)) => {
+            let age_s = unix_now_s() - s.saved_unix_s;
+            match pipe.engine_mut().restore_from(s) {
+                Ok(()) => tracing::info!(
+                    "stored state {} ({age_s:.0} s old): {}",
+                    sc.file.display(),
+                    pipe.engine().restore_status().describe()
+                ),
+                Err(e) => {
+                    tracing::warn!("stored state ignored: {e}");
+                    report.state_notes.push(e.to_string());
+                }
+            }
+        }
+        Ok(None) => tracing::info!("no state file {} yet (first start)", sc.file.display()),
+        Err(e) => {
+            tracing::warn!("stored state ignored: {e}");
+            report.state_notes.push(e.to_string());
+        }
+    }
+    let saver = StateSaver::spawn(sc.file.clone())?;
+    Ok(Some(StateKeeper {
+        saver,
+        every: Duration::from_secs_f64(sc.save_every_s),
+        last: Instant::now(),
+    }))
+}
+
+/// The state saver and its cadence.
+struct StateKeeper {
+    saver: StateSaver,
+    every: Duration,
+    last: Instant,
 }
 
 /// Source names (serial devices, then CAN sources) and their decoder format names.
@@ -478,6 +541,7 @@ struct Outputs<'a> {
     last_overflow: u64,
     rec_dropped: u64,
     clock: MonoClock,
+    state: Option<StateKeeper>,
 }
 
 impl Outputs<'_> {
@@ -525,6 +589,17 @@ impl Outputs<'_> {
         if self.recording_fault() {
             flags |= FLAG_RECORDING_FAULT;
         }
+        if pipe.engine().from_stored_state() {
+            flags |= FLAG_STORED_STATE;
+        }
+        if let Some(k) = self.state.as_mut()
+            && k.last.elapsed() >= k.every
+        {
+            k.last = Instant::now();
+            if let Some(s) = pipe.engine().stored_state(unix_now_s()) {
+                k.saver.offer(s);
+            }
+        }
         let now_s = pipe.latest_arrival_s();
         let t_ns = self.clock.now_ns();
         for s in sols.drain(..) {
@@ -569,6 +644,7 @@ fn log_status(pipe: &Pipeline, counters: &[Arc<SourceCounters>], now_s: f64, rep
         solutions = report.solutions,
         healthy = ?mask_names(mask),
         status = report.last.map(|s| landfix_core::solution::status_name(s.status)).unwrap_or("none"),
+        start = pipe.engine().restore_status().describe(),
         "status"
     );
     for (h, c) in pipe.health().iter().zip(counters) {

@@ -66,8 +66,12 @@ pub fn run(a: RunArgs) -> Result<()> {
         packets = report.packets_sent,
         heartbeats = report.heartbeats,
         reads = report.reads_consumed,
+        start = report.restore.map_or("no [state] table", |r| r.describe()),
         "stopped"
     );
+    for note in &report.state_notes {
+        tracing::warn!("state file: {note}");
+    }
     if report.reads_consumed == 0 {
         anyhow::bail!(
             "no data was read from any source (devices missing or never opened); see the log above"
