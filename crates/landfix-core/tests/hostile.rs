@@ -368,3 +368,29 @@ mod props {
         }
     }
 }
+
+#[test]
+fn a_stray_first_time_stamp_does_not_set_the_clock() {
+    // The first sample of a log is stamped +5000 s (or −5000 s), the rest is a normal drive: it
+    // is dropped as a time jump and the drive comes out as without it.
+    let (_, s) = drive(30.0);
+    let clean = run_all(&s);
+    for dt in [5_000.0, -5_000.0] {
+        let mut hostile = vec![Sample::at(
+            s[0].t_arrival_s + dt,
+            SensorData::Odometer(OdometerSpeed { speed_mps: 10.0 }),
+        )];
+        hostile.extend_from_slice(&s);
+        let sols = run_all(&hostile);
+        let last = sols.last().unwrap();
+        assert_eq!(last.rejected.time_jump, 1, "{dt}: {}", last.rejected);
+        assert_eq!(sols.len(), clean.len(), "{dt}");
+        for (a, b) in sols.iter().zip(&clean) {
+            assert_eq!(
+                (a.t_s, a.east_m, a.north_m, a.status),
+                (b.t_s, b.east_m, b.north_m, b.status),
+                "{dt}"
+            );
+        }
+    }
+}

@@ -365,7 +365,7 @@ impl DaemonConfig {
     /// True when a TOML text is a daemon file (it has one of the daemon's own tables) rather than
     /// an estimator configuration.
     pub fn looks_like_daemon(text: &str) -> bool {
-        const DAEMON_TABLES: [&str; 8] = [
+        const DAEMON_TABLES: [&str; 9] = [
             "serial",
             "can",
             "udp",
@@ -373,6 +373,7 @@ impl DaemonConfig {
             "jsonl",
             "record",
             "queues",
+            "state",
             "estimator",
         ];
         text.parse::<toml::Table>()
@@ -409,6 +410,22 @@ impl DaemonConfig {
             missing(format!("can {:?} dbc", d.name), &d.dbc);
         }
         p
+    }
+
+    /// True when no source can be opened now: every serial path, slcan path and candump log is
+    /// missing and no SocketCAN interface exists (`/sys/class/net/IF`). `run` fails at once on
+    /// such a file unless told to wait for devices.
+    pub fn no_source_present(&self) -> bool {
+        let serial = self.serial.iter().any(|d| d.path.exists());
+        let can = self.can.iter().any(|d| match d.source {
+            CanSource::Slcan => d.path.as_ref().is_some_and(|p| p.exists()),
+            CanSource::CandumpLog => d.file.as_ref().is_some_and(|p| p.exists()),
+            CanSource::Socketcan => d
+                .interface
+                .as_ref()
+                .is_some_and(|i| std::path::Path::new("/sys/class/net").join(i).exists()),
+        });
+        !(serial || can)
     }
 
     /// Number of input sources (serial + CAN); source ids are serial first, then CAN.

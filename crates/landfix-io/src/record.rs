@@ -152,6 +152,26 @@ fn mcap_err(e: mcap::McapError) -> IoError {
     IoError::Recording(e.to_string())
 }
 
+/// `path` if nothing is there, else the first free `STEM-N.EXT` beside it: a recording never
+/// overwrites an earlier one (a daemon restarted with the same `[record] path` keeps both).
+pub fn unused_path(path: &Path) -> std::path::PathBuf {
+    if !path.exists() {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "recording".into());
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    (1u32..)
+        .map(|n| path.with_file_name(format!("{stem}-{n}{ext}")))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
 impl McapRecorder {
     /// Create the file and write the header message (and make it durable at once).
     pub fn create(
@@ -369,4 +389,18 @@ pub struct RecorderThread {
     pub status: Arc<RecorderStatus>,
     /// Joins to the final report once every sender is dropped.
     pub join: std::thread::JoinHandle<Result<RecorderReport, IoError>>,
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_recording_never_takes_an_existing_name() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("drive.mcap");
+        assert_eq!(super::unused_path(&p), p);
+        std::fs::write(&p, b"earlier").unwrap();
+        assert_eq!(super::unused_path(&p), d.path().join("drive-1.mcap"));
+        std::fs::write(d.path().join("drive-1.mcap"), b"earlier").unwrap();
+        assert_eq!(super::unused_path(&p), d.path().join("drive-2.mcap"));
+    }
 }

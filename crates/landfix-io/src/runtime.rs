@@ -290,8 +290,16 @@ fn start_recorder(
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64),
     };
-    let rec = McapRecorder::create(p, &header, formats)?;
-    tracing::info!(path = %p.display(), "recording");
+    let chosen = crate::record::unused_path(p);
+    if &chosen != p {
+        tracing::warn!(
+            "{} exists: recording to {} instead",
+            p.display(),
+            chosen.display()
+        );
+    }
+    let rec = McapRecorder::create(&chosen, &header, formats)?;
+    tracing::info!(path = %chosen.display(), "recording");
     Ok(Some(spawn_recorder(
         rec,
         cfg.queues.recorder,

@@ -363,3 +363,49 @@ fn config_check_understands_daemon_files() {
     assert!(!o.status.success());
     assert!(o.stderr.len() < 4000, "{} bytes of stderr", o.stderr.len());
 }
+
+#[test]
+fn run_fails_at_once_when_no_device_exists() {
+    let d = dir("nodev");
+    let missing = d.join("no-such-tty");
+    let cfg = format!(
+        "[[serial]]\nname = \"gps\"\npath = \"{}\"\nformat = \"nmea\"\n\n[udp]\ndestinations = [\"127.0.0.1:9\"]\n",
+        missing.display()
+    );
+    std::fs::write(d.join("cfg.toml"), cfg).unwrap();
+    // No --duration-s: before, this ran until killed, sending heartbeats about nothing.
+    let mut child = bin()
+        .arg("run")
+        .arg(d.join("cfg.toml"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > std::time::Duration::from_secs(20) {
+            child.kill().unwrap();
+            panic!("run kept running with no device");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let o = child.wait_with_output().unwrap();
+    assert!(!status.success() && no_crash(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("no-such-tty") && e.contains("--wait-for-devices"),
+        "{e}"
+    );
+    // Told to wait, it runs, and still fails at the end for having read nothing.
+    let o = run(&[
+        "run".as_ref(),
+        d.join("cfg.toml").as_os_str(),
+        "--wait-for-devices".as_ref(),
+        "--duration-s".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert!(!o.status.success() && no_crash(&o), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no data was read"), "{}", stderr(&o));
+}

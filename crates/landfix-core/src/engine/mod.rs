@@ -64,8 +64,12 @@ impl Engine {
     /// Build an engine; the configuration is validated first.
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
         cfg.validate()?;
+        Ok(Self::with_valid_config(cfg))
+    }
+
+    fn with_valid_config(cfg: &Config) -> Self {
         let extended = cfg.mode == Mode::Extended;
-        Ok(Self {
+        Self {
             sched: Scheduler::new(cfg, extended),
             speed: SpeedStage::new(cfg),
             odo: OdometerStage::new(cfg),
@@ -77,7 +81,7 @@ impl Engine {
             last_solution: None,
             extended,
             cfg: cfg.clone(),
-        })
+        }
     }
 
     /// The configuration in use.
@@ -109,10 +113,30 @@ impl Engine {
     /// [`Engine::push`] by reference (a 1 kHz stream of ~200-byte samples is then not copied).
     #[inline]
     pub fn push_ref(&mut self, sample: &Sample, out: &mut Vec<Solution>) {
+        if self.sched.only_one_accepted() {
+            self.check_stray_start(sample);
+        }
         if let SensorData::Fog(f) = &sample.data {
             return self.push_fog(sample.t_meas_s, sample.t_arrival_s, f.angle_rad, out);
         }
         self.push_buffered(*sample, out);
+    }
+
+    /// The first sample of a log with a stray stamp would set the clock: every later sample
+    /// would then look hours late (or early). So the first accepted sample is checked against
+    /// the next one: when they are more than `engine.max_time_jump_s` apart, the first is dropped
+    /// (counted as `time_jump`) and the engine starts again, which is exact because only that
+    /// one sample went in (a stored state handed over before is kept).
+    #[cold]
+    fn check_stray_start(&mut self, next: &Sample) {
+        let dt = next.t_arrival_s - self.sched.clock_s();
+        if dt.is_finite() && dt.abs() > self.cfg.engine.max_time_jump_s {
+            let mut fresh = Self::with_valid_config(&self.cfg);
+            fresh.sup.rejected = self.sup.rejected;
+            fresh.sup.rejected.time_jump += 1;
+            fresh.restore = self.restore.clone();
+            *self = fresh;
+        }
     }
 
     /// Process everything still buffered (end of log).

@@ -62,6 +62,8 @@ pub(super) struct Scheduler {
     max_jump_s: f64,
     /// Arrival time of an unconfirmed forward jump of the clock.
     jump_pending_s: Option<f64>,
+    /// Samples accepted so far, saturating at 2 (the first one is checked against the second).
+    accepted: u8,
     /// The next solution is the first after a restarted grid (it is marked `invalid`).
     pub gap_marker: bool,
 }
@@ -96,6 +98,7 @@ impl Scheduler {
             max_gap_s: cfg.engine.max_output_gap_s,
             max_jump_s: cfg.engine.max_time_jump_s,
             jump_pending_s: None,
+            accepted: 0,
             gap_marker: false,
         }
     }
@@ -179,6 +182,18 @@ impl Scheduler {
     #[inline]
     fn advance_clock(&mut self, t_arrival_s: f64) {
         self.clock_s = self.clock_s.max(t_arrival_s);
+        self.accepted = self.accepted.saturating_add(1).min(2);
+    }
+
+    /// Exactly one sample accepted: the next one checks it ([`Engine::push_ref`]).
+    #[inline]
+    pub fn only_one_accepted(&self) -> bool {
+        self.accepted == 1
+    }
+
+    /// Newest arrival time seen, s.
+    pub fn clock_s(&self) -> f64 {
+        self.clock_s
     }
 
     /// Samples measured at or before this are due.

@@ -160,3 +160,132 @@ impl Write for Output {
         }
     }
 }
+
+/// A folder of outputs written by a library (simulation files, plots, exports): the library
+/// writes into [`StagingDir::path`], a temporary folder beside the target, and
+/// [`StagingDir::commit`] moves each finished file over its namesake in the target. A failed run
+/// (the staging folder dropped without commit) leaves the target folder as it was, and no file in
+/// it is ever half-written. Files of the target that the run did not write are left alone.
+pub struct StagingDir {
+    target: PathBuf,
+    tmp: PathBuf,
+    committed: bool,
+}
+
+impl StagingDir {
+    /// Stage outputs for the folder `target` (created at commit if missing).
+    pub fn create(target: &Path) -> Result<Self> {
+        if target.exists() && !target.is_dir() {
+            bail!(
+                "writing {}: exists and is not a directory",
+                target.display()
+            );
+        }
+        let name = target
+            .file_name()
+            .map(|n| n.to_os_string())
+            .unwrap_or_else(|| "out".into());
+        let mut tmp_name = std::ffi::OsString::from(".");
+        tmp_name.push(name);
+        tmp_name.push(format!(".tmp-{}", std::process::id()));
+        let parent = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+        let tmp = parent.join(tmp_name);
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        Ok(Self {
+            target: target.to_path_buf(),
+            tmp,
+            committed: false,
+        })
+    }
+
+    /// Where the library writes.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Move every staged file (recursively) over its namesake in the target folder.
+    pub fn commit(mut self) -> Result<()> {
+        std::fs::create_dir_all(&self.target)
+            .with_context(|| format!("creating {}", self.target.display()))?;
+        move_tree(&self.tmp, &self.target)?;
+        self.committed = true;
+        let _ = std::fs::remove_dir_all(&self.tmp);
+        Ok(())
+    }
+}
+
+fn move_tree(from: &Path, to: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))?;
+    for e in entries {
+        let e = e.with_context(|| format!("reading {}", from.display()))?;
+        let dest = to.join(e.file_name());
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            std::fs::create_dir_all(&dest)
+                .with_context(|| format!("creating {}", dest.display()))?;
+            move_tree(&e.path(), &dest)?;
+        } else {
+            if let Ok(f) = File::open(e.path()) {
+                let _ = f.sync_all();
+            }
+            std::fs::rename(e.path(), &dest)
+                .with_context(|| format!("writing {}", dest.display()))?;
+        }
+    }
+    Ok(())
+}
+
+impl Drop for StagingDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_staged_folder_replaces_only_what_it_wrote_and_only_on_commit() {
+        let base = std::env::temp_dir().join(format!("landfix-staging-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let target = base.join("out");
+        std::fs::create_dir_all(target.join("plots")).unwrap();
+        std::fs::write(target.join("keep.txt"), "mine").unwrap();
+        std::fs::write(target.join("a.csv"), "old").unwrap();
+        // A failed run: nothing changes.
+        {
+            let s = StagingDir::create(&target).unwrap();
+            std::fs::write(s.path().join("a.csv"), "half").unwrap();
+        }
+        assert_eq!(
+            std::fs::read_to_string(target.join("a.csv")).unwrap(),
+            "old"
+        );
+        // A good run: its files replace their namesakes, others stay.
+        let s = StagingDir::create(&target).unwrap();
+        std::fs::create_dir_all(s.path().join("plots")).unwrap();
+        std::fs::write(s.path().join("a.csv"), "new").unwrap();
+        std::fs::write(s.path().join("plots").join("p.png"), "png").unwrap();
+        let tmp = s.path().to_path_buf();
+        s.commit().unwrap();
+        assert_eq!(
+            std::fs::read_to_string(target.join("a.csv")).unwrap(),
+            "new"
+        );
+        assert_eq!(
+            std::fs::read_to_string(target.join("keep.txt")).unwrap(),
+            "mine"
+        );
+        assert!(target.join("plots").join("p.png").exists());
+        assert!(!tmp.exists(), "staging folder removed");
+        let _ = std::fs::remove_dir_all(&base);
+    }
+}

@@ -96,7 +96,15 @@ fn write<R: serde::Serialize>(a: &EvalDatasetArgs, ev: DatasetEvaluation<R>) -> 
     if let Some(plots) = &ev.plots
         && !a.no_plots
     {
-        files.extend(write_plots(plots, &a.out)?);
+        // Plots are staged and moved into place together: a failed run leaves the old ones.
+        let stage = super::atomic::StagingDir::create(&a.out)?;
+        for f in write_plots(plots, stage.path())? {
+            files.push(match f.strip_prefix(stage.path()) {
+                Ok(rel) => a.out.join(rel),
+                Err(_) => f,
+            });
+        }
+        stage.commit()?;
     }
     if let Some(d) = &a.export {
         export(d, &ev.exports)?;
@@ -129,8 +137,14 @@ fn export(dir: &Path, e: &Exports) -> Result<()> {
     for (name, s) in &e.runs {
         tracks.push(Track::from_solutions(name.clone(), s, 10.0));
     }
-    for f in write_all(dir, &e.stem, &tracks, e.t0_unix_s)? {
-        eprintln!("wrote {}", f.display());
+    let stage = super::atomic::StagingDir::create(dir)?;
+    let written = write_all(stage.path(), &e.stem, &tracks, e.t0_unix_s)?;
+    stage.commit()?;
+    for f in written {
+        eprintln!(
+            "wrote {}",
+            dir.join(f.file_name().unwrap_or_default()).display()
+        );
     }
     Ok(())
 }

@@ -24,6 +24,10 @@ pub struct RunArgs {
     /// Stop by itself after this many seconds.
     #[arg(long, value_parser = super::flags::seconds_positive)]
     pub duration_s: Option<f64>,
+    /// Start even when no device exists yet (e.g. a service started before its USB adapters
+    /// enumerate); without it, `run` fails at once when no source can be opened.
+    #[arg(long)]
+    pub wait_for_devices: bool,
 }
 
 /// Install the `tracing` subscriber (stderr, `RUST_LOG` or `info`).
@@ -50,6 +54,17 @@ pub fn run(a: RunArgs) -> Result<()> {
         anyhow::bail!(
             "{}: no [[serial]] or [[can]] source: nothing to read",
             a.config.display()
+        );
+    }
+    for p in cfg.source_problems() {
+        tracing::warn!("{p}");
+    }
+    if cfg.no_source_present() && !a.wait_for_devices {
+        anyhow::bail!(
+            "{}: none of its {} sources exists now (see the warnings above); fix the paths, or \
+             pass --wait-for-devices to start anyway and keep retrying",
+            a.config.display(),
+            cfg.n_sources()
         );
     }
     let stop = Arc::new(AtomicBool::new(false));
