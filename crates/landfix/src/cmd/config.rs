@@ -39,11 +39,10 @@ pub fn run(c: ConfigCmd) -> Result<()> {
     }
 }
 
-/// Read and validate a configuration file.
+/// Read and validate a configuration file (its `[ros]` table, for ROS bag replays, is validated
+/// too and otherwise ignored).
 pub fn load(path: &std::path::Path) -> Result<Config> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Config::from_toml_str(&text).with_context(|| format!("in {}", path.display()))
+    Ok(super::replay_ros::load_config(Some(path))?.0)
 }
 
 /// The configuration from an optional file, else the default.

@@ -25,7 +25,8 @@ pub enum OutFormat {
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
-    /// Input: JSON Lines samples (see README "Sample input format").
+    /// Input: JSON Lines samples (see README "Sample input format"), an MCAP recording, or a ROS
+    /// bag (ROS 1 .bag, ROS 2 .mcap / .db3 or bag directory; README "Bring your own data").
     pub input: PathBuf,
     /// Configuration file (default: built-in defaults, extended mode).
     #[arg(long)]
@@ -52,6 +53,9 @@ pub struct ReplayArgs {
 const EXPORT_RATE_HZ: f64 = 10.0;
 
 pub fn run(a: ReplayArgs) -> Result<()> {
+    if super::replay_ros::is_ros_bag(&a.input)? {
+        return super::replay_ros::run(&a);
+    }
     if a.input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
@@ -155,7 +159,7 @@ struct Counts {
 }
 
 /// Refuse outputs that are inputs (`-o` = the input or the config, or an export file).
-fn check_outputs(a: &ReplayArgs) -> Result<()> {
+pub(super) fn check_outputs(a: &ReplayArgs) -> Result<()> {
     let mut inputs: Vec<&std::path::Path> = vec![&a.input];
     if let Some(c) = &a.config {
         inputs.push(c);
@@ -181,7 +185,11 @@ fn open_input(p: &std::path::Path) -> Result<File> {
 
 /// Append valid solutions to the export track at ≤ EXPORT_RATE_HZ (memory grows at 10 points/s,
 /// not at the output rate).
-fn collect_export(track: &mut landfix_datasets::export::Track, sols: &[Solution], on: bool) {
+pub(super) fn collect_export(
+    track: &mut landfix_datasets::export::Track,
+    sols: &[Solution],
+    on: bool,
+) {
     if !on {
         return;
     }
@@ -197,7 +205,7 @@ fn collect_export(track: &mut landfix_datasets::export::Track, sols: &[Solution]
     }
 }
 
-fn write_solutions(
+pub(super) fn write_solutions(
     out: &mut dyn Write,
     sols: &mut Vec<Solution>,
     format: OutFormat,

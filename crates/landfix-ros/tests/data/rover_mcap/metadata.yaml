@@ -1,0 +1,62 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data: null
+  duration:
+    nanoseconds: 11994205606
+  files:
+  - duration:
+      nanoseconds: 11994205606
+    message_count: 992
+    path: rover_mcap.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1432235498025043042
+  message_count: 992
+  relative_file_paths:
+  - rover_mcap.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1432235498025043042
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 361
+    topic_metadata:
+      name: /rover/imu/data
+      offered_qos_profiles: ''
+      serialization_format: cdr
+      type: sensor_msgs/msg/Imu
+      type_description_hash: 
+        RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
+  - message_count: 361
+    topic_metadata:
+      name: /rover/imu/data_raw
+      offered_qos_profiles: ''
+      serialization_format: cdr
+      type: sensor_msgs/msg/Imu
+      type_description_hash: 
+        RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
+  - message_count: 120
+    topic_metadata:
+      name: /rover/wheel_velocity
+      offered_qos_profiles: ''
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistWithCovarianceStamped
+      type_description_hash: 
+        RIHS01_77b67434531e6529b7a0091357b186b6ebdb17fd9ffd3e0c7ce9d3fb11a44563
+  - message_count: 120
+    topic_metadata:
+      name: /rover/cmd_vel_stamped
+      offered_qos_profiles: ''
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 30
+    topic_metadata:
+      name: /rover/gnss/fix
+      offered_qos_profiles: ''
+      serialization_format: cdr
+      type: sensor_msgs/msg/NavSatFix
+      type_description_hash: 
+        RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
+  version: 8
