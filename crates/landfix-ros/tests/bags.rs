@@ -74,6 +74,9 @@ fn test1_bag_decodes_exactly_like_the_derived_csvs() {
     let bag = test1();
     assert_eq!(bag.format, BagFormat::Ros1);
     assert_eq!(bag.undecodable, 0);
+    // Header stamps must match to the nanosecond. The CSVs' record times went through a float
+    // (an f64 of 1.43e9 s has a 2^-22 s = 238 ns ulp, and more than one rounding): 2 ulp.
+    let mut worst_rec_ns = 0i64;
     let (h, rows) = csv("imu.csv");
     let msgs = on_topic(&bag, "/imu/data");
     assert_eq!((msgs.len(), rows.len()), (11865, 11865));
@@ -81,7 +84,7 @@ fn test1_bag_decodes_exactly_like_the_derived_csvs() {
     for ((t_rec, m), r) in msgs.iter().zip(&rows) {
         let Msg::Imu(m) = m else { panic!() };
         assert_eq!(m.header.stamp_ns, ns(&r[c("t_header_s")]));
-        assert_eq!(*t_rec, ns(&r[c("t_bag_s")]));
+        worst_rec_ns = worst_rec_ns.max((*t_rec - ns(&r[c("t_bag_s")])).abs());
         let q: Vec<f64> = ["qx", "qy", "qz", "qw"]
             .iter()
             .map(|n| f(&r[c(n)]))
@@ -107,7 +110,7 @@ fn test1_bag_decodes_exactly_like_the_derived_csvs() {
     for ((t_rec, m), r) in msgs.iter().zip(&rows) {
         let Msg::Twist(m) = m else { panic!() };
         assert_eq!(m.header.stamp_ns, ns(&r[c("t_header_s")]));
-        assert_eq!(*t_rec, ns(&r[c("t_bag_s")]));
+        worst_rec_ns = worst_rec_ns.max((*t_rec - ns(&r[c("t_bag_s")])).abs());
         assert_eq!(m.linear_mps[0], f(&r[c("vx_m_s")]));
         assert_eq!(m.linear_mps[1], f(&r[c("vy_m_s")]));
         assert_eq!(m.angular_radps[2], f(&r[c("wz_rad_s")]));
@@ -120,7 +123,7 @@ fn test1_bag_decodes_exactly_like_the_derived_csvs() {
     for ((t_rec, m), r) in msgs.iter().zip(&rows) {
         let Msg::NavSatFix(m) = m else { panic!() };
         assert_eq!(m.header.stamp_ns, ns(&r[c("t_header_s")]));
-        assert_eq!(*t_rec, ns(&r[c("t_bag_s")]));
+        worst_rec_ns = worst_rec_ns.max((*t_rec - ns(&r[c("t_bag_s")])).abs());
         assert_eq!(i64::from(m.status), r[c("status")].parse::<i64>().unwrap());
         assert_eq!(m.latitude_deg, f(&r[c("lat_deg")]));
         assert_eq!(m.longitude_deg, f(&r[c("lon_deg")]));
@@ -139,6 +142,8 @@ fn test1_bag_decodes_exactly_like_the_derived_csvs() {
             r[c("cov_type")].parse::<i64>().unwrap()
         );
     }
+    eprintln!("record times vs the CSVs: worst {worst_rec_ns} ns");
+    assert!(worst_rec_ns <= 477, "{worst_rec_ns} ns");
 }
 
 fn run(cfg: &Config, samples: &[Sample]) -> Vec<Solution> {
@@ -162,22 +167,25 @@ fn last_valid(s: &[Solution]) -> &Solution {
 const RL_END_M: [f64; 2] = [-40.0454, -76.9988];
 const RL_TOL_M: f64 = 1.0452;
 
+/// A `--config` file: the estimator's part and the `[ros]` table.
+fn config_file(name: &str) -> (Config, RosConfig) {
+    let text = std::fs::read_to_string(data(name)).unwrap();
+    let (core, ros) = landfix_ros::split_ros_table(&text).unwrap();
+    (Config::from_toml_str(&core).unwrap(), ros.unwrap())
+}
+
 #[test]
 fn test1_bag_without_gnss_ends_where_robot_localization_does() {
     let bag = test1();
-    let cfg = RosConfig {
-        use_gnss: false,
-        imu_mount: Some(HUSKY_MOUNT),
-        ..RosConfig::default()
-    };
-    let rs = to_samples(&bag, &cfg).unwrap();
+    let (base, ros) = config_file("husky-test1.toml");
+    let rs = to_samples(&bag, &ros).unwrap();
     assert!(rs.heading && !rs.gnss);
     assert_eq!(rs.t0_unix_s, 1_432_235_497);
-    let sols = run(&engine_config(&Config::default(), &rs), &rs.samples);
+    let sols = run(&engine_config(&base, &rs), &rs.samples);
     let end = last_valid(&sols);
     let d = (end.east_m - RL_END_M[0]).hypot(end.north_m - RL_END_M[1]);
     eprintln!(
-        "test1.bag, default config, no GNSS: end ({:.3}, {:.3}) m, {d:.3} m from robot_localization's",
+        "test1.bag, husky-test1.toml: end ({:.3}, {:.3}) m, {d:.3} m from robot_localization's",
         end.east_m, end.north_m
     );
     assert!(d < RL_TOL_M, "{d}");
