@@ -163,3 +163,61 @@ impl<'a> Cursor<'a> {
         Ok(sec * 1_000_000_000 + i64::from(nsec))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A CDR `TwistStamped`-like prefix: `Time` (i32, u32), a 3-byte string (+NUL) then an f64
+    /// that must be aligned to 8 from the end of the encapsulation header.
+    fn cdr(big: bool) -> Vec<u8> {
+        let put32 = |v: u32| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let mut b = vec![0, u8::from(!big), 0, 0];
+        b.extend(put32(7)); // sec
+        b.extend(put32(5)); // nanosec
+        b.extend(put32(4)); // string length with its NUL
+        b.extend(b"imu\0"); // offset 16 relative: already 8-aligned
+        b.extend(put32(9)); // u32 at relative 16, then f64 needs 4 bytes of padding
+        b.extend([0xEE; 4]);
+        let f = 1.25f64;
+        b.extend(if big {
+            f.to_be_bytes()
+        } else {
+            f.to_le_bytes()
+        });
+        b
+    }
+
+    #[test]
+    fn cdr_alignment_and_both_byte_orders() {
+        for big in [false, true] {
+            let b = cdr(big);
+            let mut c = Cursor::new(&b, Encoding::Cdr).unwrap();
+            assert_eq!(c.time_ns().unwrap(), 7_000_000_005);
+            assert_eq!(c.string().unwrap(), "imu");
+            assert_eq!(c.u32().unwrap(), 9);
+            assert_eq!(c.f64().unwrap(), 1.25, "big endian: {big}");
+            assert!(c.u8().is_err());
+        }
+    }
+
+    #[test]
+    fn lengths_are_checked_before_allocating() {
+        let mut b = vec![0, 1, 0, 0];
+        b.extend(u32::MAX.to_le_bytes());
+        let mut c = Cursor::new(&b, Encoding::Cdr).unwrap();
+        assert!(
+            c.string()
+                .unwrap_err()
+                .to_string()
+                .contains("4294967295 elements")
+        );
+        assert!(Cursor::new(&[0, 2, 0, 0], Encoding::Cdr).is_err()); // XCDR2: not plain CDR
+    }
+}

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 pub enum DatasetKind {
     /// comma2k19 RAV4 segment (CAN speed, phone IMU, u-blox, global_pose).
     Comma2k19,
-    /// robot_localization test1.bag (Husky), from its derived CSVs.
+    /// robot_localization test1.bag (Husky), read from DIR/test1.bag.
     Husky,
     /// smartLoc Berlin Potsdamer Platz (odometry + pseudoranges).
     Smartloc,
