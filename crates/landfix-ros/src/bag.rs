@@ -250,6 +250,12 @@ fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
             )));
         }
         let p = dir.join(&n);
+        if n.ends_with(".zstd") {
+            return Err(RosError::Format(format!(
+                "{}: {n} is a compressed bag file; decompress it first (`ros2 bag decompress`)",
+                dir.display()
+            )));
+        }
         let f = match p.extension().and_then(|e| e.to_str()) {
             Some("mcap") => BagFormat::Ros2Mcap,
             Some("db3") => BagFormat::Ros2Sqlite,
@@ -258,7 +264,7 @@ fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
         };
         if !p.is_file() {
             return Err(RosError::Format(format!(
-                "{}: metadata.yaml lists {n}, which is missing (compressed bags: decompress first)",
+                "{}: metadata.yaml lists {n}, which is missing",
                 dir.display()
             )));
         }

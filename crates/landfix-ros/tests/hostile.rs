@@ -129,6 +129,10 @@ proptest! {
         // Ok (a flip in a value) or an error; either way no panic and no abort.
         let _ = damaged(bytes, &flips, cut, ext);
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1024, ..ProptestConfig::default() })]
 
     #[test]
     fn random_messages_never_panic(
