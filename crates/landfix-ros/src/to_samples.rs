@@ -4,7 +4,8 @@
 //! `header.stamp` is the measurement time (`t_meas_s`), the record / log / storage time the
 //! arrival (`t_arrival_s`). Both are on one axis: seconds since `t0_unix_s`, the whole Unix second
 //! at or before the earliest header stamp of the used topics (so the axis starts near 0 and
-//! keeps nanosecond resolution: the difference is taken in integer nanoseconds).
+//! keeps nanosecond resolution: the difference is taken in integer nanoseconds). Unset (zero)
+//! stamps are not taken as the start.
 //!
 //! ## What each message becomes
 //! - `Imu` → an IMU sample in the base frame ([`Mount`]), with pitch/roll from its orientation;
@@ -98,10 +99,18 @@ pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
         Msg::NavSatFix(x) => Some(x),
         _ => None,
     });
-    let stamps = (imu.iter().map(|x| x.0))
-        .chain(twist.iter().map(|x| x.0))
-        .chain(fix.iter().map(|x| x.0));
-    let Some(min_ns) = stamps.min() else {
+    let stamps = || {
+        (imu.iter().map(|x| x.0))
+            .chain(twist.iter().map(|x| x.0))
+            .chain(fix.iter().map(|x| x.0))
+    };
+    // An unset stamp (0) does not define the start: such a message lands far before it, where
+    // the engine rejects it as an implausible time.
+    let Some(min_ns) = stamps()
+        .filter(|&ns| ns > 0)
+        .min()
+        .or_else(|| stamps().min())
+    else {
         return Err(RosError::Topics(format!(
             "{}: the selected topics hold no decodable message",
             bag.path.display()
