@@ -10,6 +10,7 @@
 //! baud = 115200
 //! format = "novatel_binary"        # a landfix-proto format name
 //! init = ["log bestposb ontime 0.05", "log bestvelb ontime 0.05"]
+//! # file = "gps.bin"               # a raw capture in place of `path` (replay --devices)
 //! latency_s = 0.0                  # transport latency subtracted from arrival time
 //! timeout_s = 0.5                  # silent longer than this => unhealthy
 //!
@@ -78,7 +79,17 @@ pub struct SerialDevice {
     /// Name used in logs, health and the recording's channel topic (`/raw/NAME`).
     pub name: String,
     /// Device path (a stable `/dev/serial/by-id/...` symlink is best: it survives replugging).
+    /// A regular file here is read offline, like `file`.
+    #[serde(default)]
     pub path: PathBuf,
+    /// A raw capture of the device's bytes, in place of `path` (read offline, to the end;
+    /// `landfix replay --devices` resolves it against the TOML file's folder).
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// Arrival-time sidecar of the capture (default: `<stem>.arrivals.csv` beside it, when
+    /// present). Format: `docs/wire-formats.md`, "Arrival sidecar".
+    #[serde(default)]
+    pub arrivals: Option<PathBuf>,
     /// Baud rate.
     #[serde(default = "default_baud")]
     pub baud: u32,
@@ -113,6 +124,18 @@ pub struct SerialDevice {
     /// back from the arrival time by their nominal period, so timing is kept.
     #[serde(default)]
     pub batch_s: f64,
+    /// Date FOG and IMU samples by the device's own counter (KVH binary sync counter at
+    /// `sample_period_s`, Xsens SampleTimeFine) through the minimum-delay mapper, so OS
+    /// scheduling delays do not reach the filter. `false`: arrival − latency.
+    #[serde(default = "yes")]
+    pub device_time: bool,
+}
+
+impl SerialDevice {
+    /// The device or capture to read: `file` when given, else `path`.
+    pub fn source_path(&self) -> &std::path::Path {
+        self.file.as_deref().unwrap_or(&self.path)
+    }
 }
 
 /// Where CAN frames come from.
@@ -148,6 +171,10 @@ pub struct CanDevice {
     /// candump log file.
     #[serde(default)]
     pub file: Option<PathBuf>,
+    /// Arrival-time sidecar of a captured `file` (`landfix replay --devices`; default
+    /// `<stem>.arrivals.csv` beside it, when present).
+    #[serde(default)]
+    pub arrivals: Option<PathBuf>,
     /// candump replay speed factor (1 = real time, 0 = as fast as possible).
     #[serde(default = "one")]
     pub log_rate: f64,
@@ -323,6 +350,12 @@ impl DaemonConfig {
             }
         }
         for d in &self.serial {
+            if d.path.as_os_str().is_empty() == d.file.is_none() {
+                return bad(format!(
+                    "serial {:?}: give exactly one of `path` and `file`",
+                    d.name
+                ));
+            }
             let ok = d.baud != 0
                 && positive(d.timeout_s)
                 && d.latency_s.is_finite()
@@ -386,7 +419,7 @@ impl DaemonConfig {
             }
         };
         for d in &self.serial {
-            missing(format!("serial {:?} path", d.name), &d.path);
+            missing(format!("serial {:?} path", d.name), d.source_path());
         }
         for d in &self.can {
             match d.source {
@@ -455,5 +488,13 @@ mode = "paper"
         assert!(DaemonConfig::from_toml_str(dup).is_err());
         let can = "[[can]]\nname='o'\nsource='socketcan'\ndbc='d'\nmessage='m'\nsignal='s'\n";
         assert!(DaemonConfig::from_toml_str(can).is_err());
+        // A serial device names a path or a capture file, not both, not neither.
+        let both = "[[serial]]\nname='a'\npath='/x'\nfile='c.bin'\nformat='nmea'\n";
+        let neither = "[[serial]]\nname='a'\nformat='nmea'\n";
+        let file = "[[serial]]\nname='a'\nfile='c.bin'\nformat='nmea'\n";
+        assert!(DaemonConfig::from_toml_str(both).is_err());
+        assert!(DaemonConfig::from_toml_str(neither).is_err());
+        let c = DaemonConfig::from_toml_str(file).unwrap();
+        assert_eq!(c.serial[0].source_path(), std::path::Path::new("c.bin"));
     }
 }

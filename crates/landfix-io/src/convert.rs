@@ -9,16 +9,18 @@
 //! | NMEA GGA (+ speed and course of an RMC of the same time of day, if it came first) | `Gnss` | UTC of day + the last RMC date → GPS time, through the mapper; arrival − latency until a date is known |
 //! | NMEA HDT | `Heading` | arrival − latency |
 //! | UBX NAV-PVT | `Gnss` with velocity | UTC date/time (when valid) → GPS time, through the mapper |
-//! | UBX NAV-DOP | `Dop` | arrival − latency |
-//! | KVH DSP-3000 | `Fog` (integrated angle; rate and increments are integrated here) | arrival − latency |
-//! | Xsens MTData2 | `Imu` (body FLU; pitch/roll from the Euler angles) | arrival − latency |
+//! | UBX NAV-DOP | `Dop` | iTOW in the week of the last NAV-PVT, through the mapper; arrival − latency before one |
+//! | KVH DSP-3000 | `Fog` (integrated angle; rate and increments are integrated here) | binary: 2-bit sample counter at the configured rate through a [`DeviceClock`]; ASCII: arrival − latency |
+//! | Xsens MTData2 | `Imu` (body FLU; pitch/roll from the Euler angles) | SampleTimeFine through a [`DeviceClock`]; arrival − latency without it |
 //! | CAN frame with the configured DBC signal | `Odometer` (km/h, mph → m/s) | candump log time through the mapper, else arrival − latency |
 //!
 //! Everything else (receiver INS solutions, ESF, unknown or malformed frames) is counted as
-//! unusable, never fused. The conversion is deterministic: the same messages with the same
+//! unusable, never fused. Device counters (KVH, Xsens) date samples only with
+//! `device_time = true` (the default): see [`crate::counter_time`] for why and how. The conversion is deterministic: the same messages with the same
 //! arrival times give the same samples, which is what makes replay exact.
 
 use crate::IoError;
+use crate::counter_time::DeviceClock;
 use crate::time_map::{SECONDS_PER_WEEK, TimeMapper};
 use landfix_core::geodesy::heading_deg_to_yaw;
 use landfix_core::gps_time::{days_from_civil, gps_of_utc};
@@ -47,6 +49,8 @@ pub struct ConverterSpec {
     pub can_signal: Option<landfix_proto::can::dbc::SignalDecoder>,
     /// Use candump time stamps as device time.
     pub use_log_time: bool,
+    /// Date FOG and IMU samples by the device's own counter when its frames carry one.
+    pub device_time: bool,
 }
 
 /// Per-source conversion state.
@@ -60,6 +64,12 @@ pub struct SourceConverter {
     nmea_date_days: Option<i64>,
     nmea_speed: Option<(f64, f64, f64)>, // (utc sod, speed, course)
     fog_angle_rad: f64,
+    fog_clock: Option<DeviceClock>,
+    imu_clock: Option<DeviceClock>,
+    /// True when the last FOG sample was dated by its counter (no batch back-dating then).
+    fog_by_counter: bool,
+    /// GPS week of the last dated NAV-PVT and its iTOW, ms (dates NAV-DOP).
+    ubx_week: Option<(i64, u32)>,
     /// Messages that did not become a sample.
     pub unusable: u64,
 }
@@ -184,6 +194,10 @@ impl SourceConverter {
             nmea_date_days: None,
             nmea_speed: None,
             fog_angle_rad: 0.0,
+            fog_clock: None,
+            imu_clock: None,
+            fog_by_counter: false,
+            ubx_week: None,
             unusable: 0,
         }
     }
@@ -191,6 +205,19 @@ impl SourceConverter {
     /// Nominal gyro sample period, s (dating several gyro records of one read).
     pub fn gyro_period_s(&self) -> f64 {
         self.spec.gyro_period_s
+    }
+
+    /// True when the last FOG sample was dated by the device's counter.
+    pub fn fog_dated_by_counter(&self) -> bool {
+        self.fog_by_counter
+    }
+
+    /// Samples the device counters say were lost, and counter clock resets (silences, slips).
+    pub fn counter_stats(&self) -> (u64, u64) {
+        [&self.fog_clock, &self.imu_clock]
+            .into_iter()
+            .flatten()
+            .fold((0, 0), |(g, r), c| (g + c.gaps(), r + c.resets))
     }
 
     /// The source's time mapper (GPS time when [`Self::gives_gps_time`]).
@@ -205,6 +232,46 @@ impl SourceConverter {
     fn by_gps(&mut self, t_arrival_s: f64, gps_s: f64) -> f64 {
         self.gives_gps_time = true;
         self.mapper.observe(t_arrival_s, gps_s)
+    }
+
+    /// A KVH record's epoch: by its sync counter when it has one (binary) and device time is on.
+    fn fog_epoch(&mut self, sync: Option<u8>, t_arrival_s: f64) -> f64 {
+        self.fog_by_counter = self.spec.device_time && sync.is_some();
+        match sync {
+            Some(c) if self.spec.device_time => {
+                let (p, l) = (self.spec.gyro_period_s, self.spec.latency_s);
+                self.fog_clock
+                    .get_or_insert_with(|| DeviceClock::kvh(p, l))
+                    .observe(t_arrival_s, u64::from(c))
+            }
+            _ => self.by_arrival(t_arrival_s),
+        }
+    }
+
+    /// An Xsens record's epoch: by SampleTimeFine when present and device time is on.
+    fn imu_epoch(&mut self, stf: Option<u32>, t_arrival_s: f64) -> f64 {
+        match stf {
+            Some(ticks) if self.spec.device_time => {
+                let l = self.spec.latency_s;
+                self.imu_clock
+                    .get_or_insert_with(|| DeviceClock::xsens_sample_time_fine(l))
+                    .observe(t_arrival_s, u64::from(ticks))
+            }
+            _ => self.by_arrival(t_arrival_s),
+        }
+    }
+
+    /// NAV-DOP's epoch: its iTOW in the week of the last dated NAV-PVT (the nearer week when
+    /// the iTOW wrapped since), through the GPS mapper.
+    fn nav_dop_epoch(&mut self, itow_ms: u32, t_arrival_s: f64) -> f64 {
+        let Some((week, pvt_ms)) = self.ubx_week else {
+            return self.by_arrival(t_arrival_s);
+        };
+        let half_week_ms = 302_400_000i64;
+        let d = i64::from(itow_ms) - i64::from(pvt_ms);
+        let week = week - i64::from(d > half_week_ms) + i64::from(d < -half_week_ms);
+        let gps = week as f64 * SECONDS_PER_WEEK + f64::from(itow_ms) * 1e-3;
+        self.by_gps(t_arrival_s, gps)
     }
 
     /// A CAN frame carrying the configured speed signal → odometer sample.
@@ -268,7 +335,9 @@ impl SourceConverter {
                 + f64::from(p.minute) * 60.0
                 + f64::from(p.second)
                 + f64::from(p.nano_ns) * 1e-9;
-            self.by_gps(t_arrival_s, gps_of_utc(days, sod))
+            let gps = gps_of_utc(days, sod);
+            self.ubx_week = Some(((gps / SECONDS_PER_WEEK).floor() as i64, p.gps_tow_ms));
+            self.by_gps(t_arrival_s, gps)
         } else {
             self.by_arrival(t_arrival_s)
         };
@@ -387,7 +456,7 @@ impl SourceConverter {
                 out.push(sample(t, SensorData::Gnss(fix)));
             }
             Message::NavDop(d) => out.push(sample(
-                self.by_arrival(t_arrival_s),
+                self.nav_dop_epoch(d.gps_tow_ms, t_arrival_s),
                 SensorData::Dop(GnssDop {
                     pdop: d.pdop,
                     hdop: Some(d.hdop),
@@ -395,13 +464,16 @@ impl SourceConverter {
             )),
             Message::Kvh(k) => match self.integrate_fog(k) {
                 Some(angle_rad) => out.push(sample(
-                    self.by_arrival(t_arrival_s),
+                    self.fog_epoch(k.sync_counter, t_arrival_s),
                     SensorData::Fog(FogAngle { angle_rad }),
                 )),
                 None => self.unusable += 1,
             },
             Message::XsensData(x) => match imu_of(x) {
-                Some(imu) => out.push(sample(self.by_arrival(t_arrival_s), SensorData::Imu(imu))),
+                Some(imu) => out.push(sample(
+                    self.imu_epoch(x.sample_time_fine, t_arrival_s),
+                    SensorData::Imu(imu),
+                )),
                 None => self.unusable += 1,
             },
             Message::Can(f) => self.convert_can(f, t_arrival_s, out),
@@ -447,6 +519,7 @@ pub fn spec_for_serial(
             gyro_period_s: period,
             can_signal: None,
             use_log_time: false,
+            device_time: d.device_time,
         },
         opts,
     ))
@@ -493,188 +566,9 @@ pub fn spec_for_can(
         gyro_period_s: 0.0,
         can_signal: Some(dec),
         use_log_time: d.use_log_time && d.source == crate::config::CanSource::CandumpLog,
+        device_time: false,
     })
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn native_quality_codes_map_to_fix_quality() {
-        use FixQuality::*;
-        let ok = SolutionStatus::SOL_COMPUTED;
-        for (t, q) in [
-            (PositionType::NONE, NoFix),
-            (PositionType::SINGLE, Single),
-            (PositionType::FIXEDPOS, Single),
-            (PositionType::PSRDIFF, Differential),
-            (PositionType::WAAS, Differential),
-            (PositionType::PPP, Differential),
-            (PositionType::NARROW_FLOAT, RtkFloat),
-            (PositionType::L1_FLOAT, RtkFloat),
-            (PositionType::NARROW_INT, RtkFixed),
-            (PositionType::WIDE_INT, RtkFixed),
-            (PositionType::PROPAGATED, DeadReckoning),
-            (PositionType::INS_RTKFIXED, DeadReckoning),
-            (PositionType::DOPPLER_VELOCITY, NoFix),
-            (PositionType(99), NoFix),
-        ] {
-            assert_eq!(novatel_fix_quality(ok, t), q, "{t:?}");
-        }
-        let bad = SolutionStatus::INSUFFICIENT_OBS;
-        assert_eq!(novatel_fix_quality(bad, PositionType::NARROW_INT), NoFix);
-
-        let gga = [
-            NoFix,
-            Single,
-            Differential,
-            Single,
-            RtkFixed,
-            RtkFloat,
-            DeadReckoning,
-        ];
-        for (digit, q) in gga.into_iter().enumerate() {
-            assert_eq!(gga_fix_quality(digit as u8), q, "GGA {digit}");
-        }
-        assert_eq!(
-            (gga_fix_quality(7), gga_fix_quality(9)),
-            (NoFix, Differential)
-        );
-
-        // (fixType, flags): gnssFixOK = bit 0, diffSoln = bit 1, carrSoln = bits 6-7.
-        for (fix_type, flags, q) in [
-            (3, 0b0000_0000, NoFix),
-            (0, 0b0000_0001, NoFix),
-            (1, 0b0000_0001, DeadReckoning),
-            (2, 0b0000_0001, Single),
-            (3, 0b0000_0011, Differential),
-            (4, 0b0100_0001, RtkFloat),
-            (3, 0b1000_0011, RtkFixed),
-            (5, 0b0000_0001, NoFix),
-        ] {
-            assert_eq!(ubx_fix_quality(fix_type, flags), q, "{fix_type} {flags:#b}");
-        }
-    }
-
-    fn spec(format: Format) -> ConverterSpec {
-        ConverterSpec {
-            format,
-            latency_s: 0.01,
-            gyro_sign: -1.0,
-            gyro_period_s: 0.001,
-            can_signal: None,
-            use_log_time: false,
-        }
-    }
-
-    #[test]
-    fn nmea_date_gives_gps_time_and_rmc_speed_joins_gga() {
-        use landfix_proto::nmea::{Gga, Rmc, UtcDate};
-        let mut c = SourceConverter::new(spec(Format::Nmea));
-        let mut out = Vec::new();
-        let gga = Gga {
-            utc_time_s: Some(3600.5),
-            lat_deg: Some(52.5),
-            lon_deg: Some(13.4),
-            quality: 1,
-            height_msl_m: Some(40.0),
-            undulation_m: Some(2.0),
-            ..Gga::default()
-        };
-        // Before any date: arrival − latency, no GPS time.
-        c.convert(&Message::Gga(gga), 100.0, &mut out);
-        assert!(!c.gives_gps_time);
-        assert!((out[0].t_meas_s - 99.99).abs() < 1e-12);
-        let rmc = Rmc {
-            utc_time_s: Some(3601.0),
-            valid: true,
-            speed_mps: Some(4.0),
-            course_deg: Some(90.0),
-            utc_date: Some(UtcDate {
-                year: 2026,
-                month: 12,
-                day: 13,
-            }),
-            ..Rmc::default()
-        };
-        c.convert(&Message::Rmc(rmc), 100.4, &mut out);
-        c.convert(
-            &Message::Gga(Gga {
-                utc_time_s: Some(3601.0),
-                ..gga
-            }),
-            100.5,
-            &mut out,
-        );
-        assert!(c.gives_gps_time);
-        let SensorData::Gnss(g) = out[1].data else {
-            panic!()
-        };
-        assert_eq!(g.speed_mps, Some(4.0));
-        assert_eq!(g.course_deg, Some(90.0));
-        assert!((g.height_m - 42.0).abs() < 1e-12);
-        // First GPS observation: epoch = arrival − latency, and GPS time maps back. GPS seconds
-        // since 1980 are ≈ 1.5e9, where an f64 step is 0.24 µs: that is the mapping's
-        // resolution, so compare to 1 µs.
-        assert!((out[1].t_meas_s - 100.49).abs() < 1e-6);
-        let gps = c.mapper().device_time_of(out[1].t_meas_s).unwrap();
-        assert!((gps - gps_of_utc(days_from_civil(2026, 12, 13), 3601.0)).abs() < 1e-6);
-    }
-
-    #[test]
-    fn kvh_rate_is_integrated_with_sign_and_xsens_ned_is_turned_to_flu() {
-        use landfix_proto::kvh::{KvhMode, KvhSample};
-        let mut c = SourceConverter::new(spec(Format::KvhBinary));
-        let mut out = Vec::new();
-        for i in 0..3 {
-            let k = KvhSample {
-                mode: KvhMode::Rate,
-                valid: true,
-                rate_radps: Some(0.1),
-                ..KvhSample::default()
-            };
-            c.convert(&Message::Kvh(k), 1.0 + 0.001 * f64::from(i), &mut out);
-        }
-        // Clockwise-positive 0.1 rad/s for 3 ms = −0.3 mrad counter-clockwise.
-        let SensorData::Fog(f) = out[2].data else {
-            panic!()
-        };
-        assert!((f.angle_rad + 0.0003).abs() < 1e-12);
-        // An invalid record is not fused.
-        c.convert(&Message::Kvh(KvhSample::default()), 1.01, &mut out);
-        assert_eq!(out.len(), 3);
-        assert_eq!(c.unusable, 1);
-
-        let mut x = SourceConverter::new(spec(Format::Xsens));
-        let m = landfix_proto::xsens::MtData {
-            acceleration_mps2: Some([1.0, 2.0, -9.8]),
-            rate_of_turn_radps: Some([0.1, 0.2, 0.3]),
-            euler_deg: Some([10.0, 5.0, 0.0]),
-            frame: landfix_proto::xsens::CoordFrame::Ned,
-            ..Default::default()
-        };
-        x.convert(&Message::XsensData(m), 2.0, &mut out);
-        let SensorData::Imu(i) = out[3].data else {
-            panic!()
-        };
-        assert_eq!(
-            (i.accel_fwd_mps2, i.accel_left_mps2, i.accel_up_mps2),
-            (1.0, -2.0, 9.8)
-        );
-        assert_eq!(
-            (i.gyro_fwd_radps, i.gyro_left_radps, i.gyro_up_radps),
-            (0.1, -0.2, -0.3)
-        );
-        // NED pitch is nose-up positive already; roll right-side-down positive in both.
-        assert!((i.pitch_rad.unwrap() - 5f64.to_radians()).abs() < 1e-12);
-        assert!((i.roll_rad.unwrap() - 10f64.to_radians()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn units() {
-        assert_eq!(speed_to_mps(36.0, "km/h"), Some(10.0));
-        assert_eq!(speed_to_mps(1.0, " MPH "), Some(0.447_04));
-        assert_eq!(speed_to_mps(1.0, "rpm"), None);
-    }
-}
+mod tests;

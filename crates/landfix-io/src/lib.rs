@@ -44,8 +44,11 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod capture;
+pub mod capture_clock;
 pub mod config;
 pub mod convert;
+pub mod counter_time;
 pub mod error;
 pub mod health;
 pub mod listen;
@@ -56,6 +59,7 @@ pub mod pose_packet;
 pub mod reader;
 pub mod record;
 pub mod runtime;
+pub mod sidecar;
 pub mod time_map;
 
 pub use error::IoError;

@@ -127,13 +127,14 @@ impl Pipeline {
         health.bytes_skipped = st.bytes_skipped;
         health.unusable = conv.unusable;
         // Several gyro records in one read (a batching reader, a burst from the UART) share one
-        // arrival stamp; the last is the newest, the others are one nominal period apart.
+        // arrival stamp; the last is the newest, the others are one nominal period apart
+        // (unless their own counter dated them).
         let n_fog = self
             .samples
             .iter()
             .filter(|s| matches!(s.data, SensorData::Fog(_)))
             .count();
-        if n_fog > 1 {
+        if n_fog > 1 && !conv.fog_dated_by_counter() {
             let period = conv.gyro_period_s();
             let mut k = n_fog;
             for s in self
@@ -151,6 +152,60 @@ impl Pipeline {
         for s in self.samples.drain(..) {
             self.engine.push(s, out);
         }
+    }
+
+    /// Decode one read of a capture without arrival stamps: `arrival_of` dates each message on
+    /// the pipeline's axis (from the device's own time, [`crate::capture_clock`]); the samples
+    /// are appended to `samples` for the caller to merge across sources by arrival and hand to
+    /// [`Self::push_sample`]. Same decoder and converter as [`Self::push_read`].
+    pub fn decode_dated(
+        &mut self,
+        source: usize,
+        bytes: &[u8],
+        arrival_of: &mut dyn FnMut(&landfix_proto::Message) -> f64,
+        samples: &mut Vec<Sample>,
+    ) {
+        let (Some(src), Some(health)) = (self.sources.get_mut(source), self.health.get_mut(source))
+        else {
+            return;
+        };
+        self.reads += 1;
+        let PipeSource { decoder, conv } = src;
+        let mut last = None;
+        decoder.feed(bytes, &mut |m| {
+            let t = arrival_of(&m);
+            last = Some(t);
+            conv.convert(&m, t, samples);
+        });
+        if let Some(t) = last {
+            health.on_bytes(t);
+        }
+        let st = decoder.stats();
+        health.checksum_errors = st.checksum_failures;
+        health.resyncs = st.resyncs;
+        health.bytes_skipped = st.bytes_skipped;
+        health.unusable = conv.unusable;
+    }
+
+    /// Hand one sample of `source` (from [`Self::decode_dated`]) to the estimator.
+    pub fn push_sample(&mut self, source: usize, s: Sample, out: &mut Vec<Solution>) {
+        if let Some(h) = self.health.get_mut(source) {
+            h.on_sample(s.data.kind(), s.t_arrival_s);
+        }
+        self.latest_arrival_s = self.latest_arrival_s.max(s.t_arrival_s);
+        self.engine.push(s, out);
+    }
+
+    /// Samples the device counters of `source` say were lost, and its counter clock resets.
+    pub fn counter_stats(&self, source: usize) -> (u64, u64) {
+        self.sources
+            .get(source)
+            .map_or((0, 0), |s| s.conv.counter_stats())
+    }
+
+    /// The estimator's reject counters so far.
+    pub fn rejected(&self) -> landfix_core::solution::RejectCounts {
+        self.engine.rejected()
     }
 
     /// Flush the estimator's reorder buffer (clean end of input).

@@ -318,7 +318,7 @@ fn spawn_readers(
     let mut threads = Vec::new();
     for (i, d) in cfg.serial.iter().enumerate() {
         let spec = SerialSpec {
-            path: d.path.clone(),
+            path: d.source_path().to_path_buf(),
             baud: d.baud,
             init: d.init.clone(),
             batch: Duration::from_secs_f64(d.batch_s),

@@ -108,6 +108,14 @@ impl TimeMapper {
         device_s + self.offset_s().unwrap_or(d)
     }
 
+    /// The same observations under another window length (applied from the next observation).
+    pub fn resized(&self, window_s: f64) -> Self {
+        Self {
+            window_s,
+            ..self.clone()
+        }
+    }
+
     /// Current `monotonic − device` offset, s (None before the first observation).
     pub fn offset_s(&self) -> Option<f64> {
         self.window.front().map(|&(_, d)| d - self.latency_s)

@@ -2,7 +2,10 @@
 //!
 //! [`write_wire`] encodes every sample with `landfix-proto`'s encoders, in arrival order, into one
 //! file per sensor port, each with a sidecar `*.arrivals.csv` (`offset_bytes,len_bytes,t_meas_s,
-//! t_arrival_s`: where each message starts in the file and when its bytes arrived):
+//! t_arrival_s`: where each message starts in the file and when its bytes arrived; the public
+//! format of `docs/wire-formats.md`, "Arrival sidecar"), the DBC the CAN log refers to, and a
+//! daemon configuration naming them all, so that `landfix replay --devices DIR/daemon.toml`
+//! replays them through the live decoders:
 //!
 //! | file | device | content |
 //! |---|---|---|
@@ -31,7 +34,7 @@ use landfix_proto::novatel::{
 };
 use landfix_proto::xsens::{self, CoordFrame, MtData, Precision};
 
-use crate::SimError;
+use crate::{Scenario, SimError};
 
 /// GPS week written into the NovAtel headers.
 pub const GPS_WEEK: u16 = 2345;
@@ -253,9 +256,65 @@ pub fn encode(samples: &[Sample]) -> Result<WireStreams, SimError> {
     Ok(w)
 }
 
-/// Encode and write `novatel.bin`, `kvh.bin`, `xsens.bin`, `can.log`, their `*.arrivals.csv` and
+/// The daemon configuration (`landfix run` / `replay --devices`) of the streams: captures in
+/// place of device paths, relative to the folder; latencies and rates from the scenario.
+pub fn daemon_toml(sc: &Scenario) -> String {
+    format!(
+        r#"# Written by `landfix sim --wire`: the streams of this folder as the daemon's devices.
+# Replay: landfix replay --devices daemon.toml [-o solutions.csv]   (paths relative to this file;
+# each capture's arrival times are in <stem>.arrivals.csv beside it).
+
+[[serial]]
+name = "gps"
+file = "novatel.bin"
+format = "novatel"
+latency_s = {gnss_lat}   # the receiver's minimum latency (scenario gnss.latency_min_s)
+timeout_s = 0.5
+
+[[serial]]
+name = "fog"
+file = "kvh.bin"
+format = "kvh-binary"
+latency_s = {fog_lat}
+sample_period_s = {fog_period}   # 1 / fog.rate_hz: the sync counter's step
+timeout_s = 0.05
+
+[[serial]]
+name = "imu"
+file = "xsens.bin"
+format = "xsens"
+latency_s = {imu_lat}
+timeout_s = 0.2
+
+[[can]]
+name = "odo"
+source = "candump_log"
+file = "can.log"
+log_rate = 0.0
+dbc = "{DBC_FILE}"
+message = "VEHICLE_SPEED"
+signal = "SPEED"
+latency_s = {odo_lat}
+timeout_s = 0.5
+
+[udp]
+rate_hz = 100.0
+"#,
+        gnss_lat = sc.gnss.latency_min_s,
+        fog_lat = sc.fog.latency_s,
+        fog_period = 1.0 / sc.fog.rate_hz,
+        imu_lat = sc.imu.latency_s,
+        odo_lat = sc.odometer.latency_min_s,
+    )
+}
+
+/// The DBC file written beside `can.log`.
+pub const DBC_FILE: &str = "landfix-vehicle.dbc";
+
+/// Encode and write `novatel.bin`, `kvh.bin`, `xsens.bin`, `can.log`, their `*.arrivals.csv`,
+/// `landfix-vehicle.dbc`, `daemon.toml` (the streams as devices, see [`daemon_toml`]) and
 /// `wire.json` (the conventions) into `dir`. Returns the files written.
-pub fn write_wire(samples: &[Sample], dir: &Path) -> Result<Vec<PathBuf>, SimError> {
+pub fn write_wire(samples: &[Sample], sc: &Scenario, dir: &Path) -> Result<Vec<PathBuf>, SimError> {
     let w = encode(samples)?;
     let io = |p: &Path, e: std::io::Error| SimError::Io {
         path: p.display().to_string(),
@@ -286,8 +345,17 @@ pub fn write_wire(samples: &[Sample], dir: &Path) -> Result<Vec<PathBuf>, SimErr
                   "euler_deg": "[roll, -pitch, 0]"},
         "can": {"file": "can.log", "format": "candump", "dbc": "landfix-vehicle.dbc", "message": "VEHICLE_SPEED", "signal": "SPEED",
                 "unit": "km/h", "timestamps": "arrival times, s"},
-        "arrivals": "*.arrivals.csv: offset_bytes,len_bytes,t_meas_s,t_arrival_s per message"
+        "arrivals": "*.arrivals.csv: offset_bytes,len_bytes,t_meas_s,t_arrival_s per message",
+        "daemon": "daemon.toml: landfix replay --devices daemon.toml"
     });
+    for (name, text) in [
+        (DBC_FILE, dbc::LANDFIX_VEHICLE_DBC.to_string()),
+        ("daemon.toml", daemon_toml(sc)),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| io(&p, e))?;
+        files.push(p);
+    }
     let p = dir.join("wire.json");
     std::fs::write(&p, serde_json::to_string_pretty(&meta).unwrap_or_default())
         .map_err(|e| io(&p, e))?;

@@ -9,6 +9,7 @@ pub mod eval_dataset;
 pub mod flags;
 pub mod listen;
 pub mod replay;
+pub mod replay_devices;
 pub mod run;
 pub mod samples;
 pub mod sim;

@@ -42,6 +42,10 @@ pub struct ReplayArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// INPUT is a daemon TOML (`landfix run`'s) whose devices are raw captures (`file = ...`):
+    /// replay them through the live decoders (README "Bring your own data").
+    #[arg(long)]
+    pub devices: bool,
     /// Also write the fused track as replay.geojson / replay.kml / replay.gpx into this folder
     /// (valid solutions thinned to 10 Hz, for QGIS / Google Earth).
     #[arg(long)]
@@ -52,6 +56,9 @@ pub struct ReplayArgs {
 const EXPORT_RATE_HZ: f64 = 10.0;
 
 pub fn run(a: ReplayArgs) -> Result<()> {
+    if a.devices {
+        return super::replay_devices::run(&a);
+    }
     if a.input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))

@@ -16,7 +16,8 @@ pub struct SimArgs {
     #[arg(long, default_value = "landfix-sim-out")]
     pub out: PathBuf,
     /// Also write each sensor's real byte stream (NovAtel binary, KVH binary, Xsens MTData2,
-    /// candump) with arrival-time sidecars into this directory.
+    /// candump) with arrival-time sidecars, the DBC and a daemon.toml for
+    /// `landfix replay --devices` into this directory.
     #[arg(long)]
     pub wire: Option<PathBuf>,
     /// Print the documented default scenario and exit.
@@ -64,10 +65,11 @@ pub fn run(a: SimArgs) -> Result<()> {
         a.out.display()
     );
     if let Some(dir) = &a.wire {
-        let files = landfix_sim::wire::write_wire(&out.samples, dir)?;
+        let files = landfix_sim::wire::write_wire(&out.samples, &out.scenario, dir)?;
         println!(
-            "wrote {} wire files to {}/ (see wire.json)",
+            "wrote {} wire files to {}/ (see wire.json; replay: landfix replay --devices {}/daemon.toml)",
             files.len(),
+            dir.display(),
             dir.display()
         );
     }

@@ -1,0 +1,465 @@
+//! Raw device captures in: the daemon's TOML with `file = "capture.bin"`, replayed as fast as
+//! possible through exactly the live decoders, converters and time mapping ([`Pipeline`]),
+//! losing nothing (`landfix replay --devices DAEMON.toml`).
+//!
+//! Time comes from where a real capture has it:
+//! 1. **Arrival sidecars** ([`crate::sidecar`]): every source has one (`arrivals = "…"` or
+//!    `<stem>.arrivals.csv` beside the capture). Each row's bytes are one read, fed with its
+//!    arrival stamp exactly as a reader thread would have dispatched it.
+//! 2. **Device time** when no source has one ([`crate::capture_clock`]): every message is dated
+//!    from its own time on an axis that starts at the capture's first GPS time.
+//!
+//! A mix (some sources with a sidecar, some without) is refused: the two axes are not the same.
+//! Sources are merged in arrival order (ties by source index) in one deterministic loop, no
+//! threads: the same captures and configuration give bit-identical solutions, and how the bytes
+//! are cut into reads does not change them (framers are chunk-agnostic; with device time each
+//! message carries its own date).
+
+use crate::IoError;
+use crate::capture_clock::{CaptureClock, GpsTimeOf};
+use crate::config::{CanSource, DaemonConfig};
+use crate::health::SourceHealth;
+use crate::pipeline::{Pipeline, load_dbc_files};
+use crate::sidecar;
+use landfix_core::{Sample, Solution};
+use landfix_proto::{Format, StreamDecoder};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+/// How much of each source the start scan decodes to find the first GPS time, bytes.
+const START_SCAN_BYTES: usize = 1 << 20;
+
+/// Options of a capture replay.
+#[derive(Debug, Clone)]
+pub struct CaptureOptions {
+    /// Bytes per read of a capture without sidecar (0 = the whole file at once). The output
+    /// does not depend on it; tests vary it.
+    pub read_bytes: usize,
+    /// Cut each sidecar row into reads of at most this many bytes, all with the row's stamp
+    /// (0 = one read per row, as the reader thread dispatched it).
+    pub split_rows_bytes: usize,
+}
+
+impl Default for CaptureOptions {
+    fn default() -> Self {
+        Self {
+            read_bytes: 4096,
+            split_rows_bytes: 0,
+        }
+    }
+}
+
+/// How a capture was timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeSource {
+    /// Arrival-time sidecars.
+    Sidecars,
+    /// The devices' own time.
+    DeviceTime,
+}
+
+/// One source's summary.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CaptureSourceReport {
+    /// Source name.
+    pub name: String,
+    /// The capture read.
+    pub file: PathBuf,
+    /// Its size, bytes.
+    pub bytes: u64,
+    /// Where its time came from (sidecar path or the device's own time).
+    pub timing: String,
+    /// Sidecar rows whose arrival stepped back (held at the previous one).
+    pub held_back: u64,
+    /// Decoding and sample counters.
+    pub health: SourceHealth,
+    /// Samples the device counter says were lost, and counter clock resets.
+    pub counter_gaps: u64,
+    /// Counter clock resets (silences, slips).
+    pub counter_resets: u64,
+    /// Device time only: the span its own count covered (KVH, Xsens), s.
+    pub counted_span_s: Option<f64>,
+    /// Device time only: counted span against the capture's GPS time span, parts per million
+    /// (positive: the configured period is too long or the device clock fast).
+    pub rate_drift_ppm: Option<f64>,
+}
+
+/// What a capture replay did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CaptureReport {
+    /// Sidecars or device time.
+    pub time_source: TimeSource,
+    /// Device time: GPS seconds of the axis zero (capture start).
+    pub start_gps_s: Option<f64>,
+    /// Device time: first to last GPS time of the capture, s.
+    pub gps_span_s: Option<f64>,
+    /// Per source, in configuration order (serial, then CAN).
+    pub sources: Vec<CaptureSourceReport>,
+    /// Solutions produced.
+    pub solutions: u64,
+    /// Samples fused or rejected by the estimator.
+    pub samples: u64,
+    /// The estimator's reject counters.
+    pub rejected: landfix_core::solution::RejectCounts,
+}
+
+struct Source {
+    name: String,
+    file: PathBuf,
+    bytes: Vec<u8>,
+    format: Format,
+    latency_s: f64,
+    period_s: f64,
+    sidecar: Option<PathBuf>,
+}
+
+/// Resolve a configured path against the TOML file's folder.
+fn resolve(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
+}
+
+/// The captures a configuration names, with paths resolved against `base_dir`, and the same
+/// configuration with its DBC paths resolved.
+fn load_sources(
+    cfg: &DaemonConfig,
+    base_dir: &Path,
+) -> Result<(Vec<Source>, DaemonConfig), IoError> {
+    let mut out = Vec::new();
+    let mut cfg = cfg.clone();
+    let read = |name: &str, p: &Path| -> Result<Vec<u8>, IoError> {
+        if !p.is_file() {
+            return Err(IoError::Source(
+                name.into(),
+                format!("{} is not a capture file", p.display()),
+            ));
+        }
+        std::fs::read(p).map_err(|e| IoError::Open(p.display().to_string(), e))
+    };
+    let sidecar_of =
+        |name: &str, file: &Path, key: Option<&PathBuf>| -> Result<Option<PathBuf>, IoError> {
+            match key {
+                Some(k) => {
+                    let p = resolve(base_dir, k);
+                    if p.is_file() {
+                        Ok(Some(p))
+                    } else {
+                        Err(IoError::Source(
+                            name.into(),
+                            format!("arrivals {} not found", p.display()),
+                        ))
+                    }
+                }
+                None => Ok(Some(sidecar::default_path(file)).filter(|p| p.is_file())),
+            }
+        };
+    for d in &cfg.serial {
+        let file = resolve(base_dir, d.source_path());
+        let (spec, _) = crate::convert::spec_for_serial(d)?;
+        out.push(Source {
+            name: d.name.clone(),
+            bytes: read(&d.name, &file)?,
+            format: spec.format,
+            latency_s: d.latency_s,
+            period_s: d.sample_period_s.unwrap_or(spec.gyro_period_s),
+            sidecar: sidecar_of(&d.name, &file, d.arrivals.as_ref())?,
+            file,
+        });
+    }
+    for d in &mut cfg.can {
+        let (p, format) = match d.source {
+            CanSource::CandumpLog => (d.file.clone(), Format::Candump),
+            CanSource::Slcan => (d.path.clone(), Format::Slcan),
+            CanSource::Socketcan => (None, Format::Candump),
+        };
+        let Some(p) = p else {
+            return Err(IoError::Source(
+                d.name.clone(),
+                "a live CAN interface is not a capture: use source = \"candump_log\" with `file`"
+                    .into(),
+            ));
+        };
+        let file = resolve(base_dir, &p);
+        d.dbc = resolve(base_dir, &d.dbc);
+        out.push(Source {
+            name: d.name.clone(),
+            bytes: read(&d.name, &file)?,
+            format,
+            latency_s: d.latency_s,
+            period_s: 0.0,
+            sidecar: sidecar_of(&d.name, &file, d.arrivals.as_ref())?,
+            file,
+        });
+    }
+    Ok((out, cfg))
+}
+
+/// Replay the captures of `cfg` (relative paths against `base_dir`); every solution goes to
+/// `emit` as it becomes due.
+pub fn replay_captures(
+    cfg: &DaemonConfig,
+    base_dir: &Path,
+    opts: &CaptureOptions,
+    emit: &mut dyn FnMut(&Solution) -> std::io::Result<()>,
+) -> Result<CaptureReport, IoError> {
+    let (sources, cfg) = load_sources(cfg, base_dir)?;
+    if sources.is_empty() {
+        return Err(IoError::Source(
+            "-".into(),
+            "no [[serial]] or [[can]] capture to replay".into(),
+        ));
+    }
+    let with: Vec<&str> = sources
+        .iter()
+        .filter(|s| s.sidecar.is_some())
+        .map(|s| s.name.as_str())
+        .collect();
+    let without: Vec<&str> = sources
+        .iter()
+        .filter(|s| s.sidecar.is_none())
+        .map(|s| s.name.as_str())
+        .collect();
+    if !with.is_empty() && !without.is_empty() {
+        return Err(IoError::Source(
+            without.join(", "),
+            format!(
+                "no arrival sidecar, while {} have one: give every source a sidecar or none",
+                with.join(", ")
+            ),
+        ));
+    }
+    let dbc = load_dbc_files(&cfg)?;
+    let mut pipe = Pipeline::new(&cfg, &dbc)?;
+    let mut sink = Sink {
+        emit,
+        solutions: 0,
+        samples: 0,
+        buf: Vec::with_capacity(64),
+    };
+    let mut report = if without.is_empty() {
+        replay_sidecars(&sources, &mut pipe, opts, &mut sink)?
+    } else {
+        replay_device_time(&sources, &mut pipe, opts, &mut sink)?
+    };
+    pipe.finish(&mut sink.buf);
+    sink.flush()?;
+    for (i, (r, h)) in report.sources.iter_mut().zip(pipe.health()).enumerate() {
+        r.health = h.clone();
+        (r.counter_gaps, r.counter_resets) = pipe.counter_stats(i);
+    }
+    report.solutions = sink.solutions;
+    report.samples = sink.samples;
+    report.rejected = pipe.rejected();
+    Ok(report)
+}
+
+struct Sink<'a> {
+    emit: &'a mut dyn FnMut(&Solution) -> std::io::Result<()>,
+    solutions: u64,
+    samples: u64,
+    buf: Vec<Solution>,
+}
+
+impl Sink<'_> {
+    fn flush(&mut self) -> Result<(), IoError> {
+        for s in self.buf.drain(..) {
+            (self.emit)(&s)?;
+            self.solutions += 1;
+        }
+        Ok(())
+    }
+}
+
+fn source_report(s: &Source, timing: String, held_back: u64) -> CaptureSourceReport {
+    CaptureSourceReport {
+        name: s.name.clone(),
+        file: s.file.clone(),
+        bytes: s.bytes.len() as u64,
+        timing,
+        held_back,
+        health: SourceHealth::new(&s.name, 1.0),
+        counter_gaps: 0,
+        counter_resets: 0,
+        counted_span_s: None,
+        rate_drift_ppm: None,
+    }
+}
+
+/// Every source has a sidecar: its rows are the reads, merged by arrival stamp.
+fn replay_sidecars(
+    sources: &[Source],
+    pipe: &mut Pipeline,
+    opts: &CaptureOptions,
+    sink: &mut Sink<'_>,
+) -> Result<CaptureReport, IoError> {
+    let mut reads = Vec::with_capacity(sources.len());
+    let mut reports = Vec::with_capacity(sources.len());
+    for s in sources {
+        let p = s.sidecar.as_deref().unwrap_or(Path::new(""));
+        let text =
+            std::fs::read_to_string(p).map_err(|e| IoError::Open(p.display().to_string(), e))?;
+        let sc = sidecar::parse(
+            &text,
+            s.bytes.len(),
+            &format!("{} ({})", s.name, p.display()),
+        )?;
+        reports.push(source_report(
+            s,
+            format!("sidecar {}", p.display()),
+            sc.held_back,
+        ));
+        reads.push(sc.reads);
+    }
+    let mut next = vec![0usize; sources.len()];
+    // Linear scan over a handful of sources beats a heap here.
+    while let Some(i) = (0..sources.len())
+        .filter(|&i| next[i] < reads[i].len())
+        .min_by_key(|&i| (reads[i][next[i]].t_arrival_ns, i))
+    {
+        let r = reads[i][next[i]];
+        next[i] += 1;
+        let bytes = &sources[i].bytes[r.start..r.end];
+        let step = match opts.split_rows_bytes {
+            0 => bytes.len(),
+            n => n,
+        };
+        for piece in bytes.chunks(step.max(1)) {
+            pipe.push_read(i, r.t_arrival_ns, piece, &mut sink.buf);
+            sink.flush()?;
+        }
+    }
+    sink.samples = pipe.health().iter().map(|h| h.samples).sum();
+    Ok(CaptureReport {
+        time_source: TimeSource::Sidecars,
+        start_gps_s: None,
+        gps_span_s: None,
+        sources: reports,
+        solutions: 0,
+        samples: 0,
+        rejected: Default::default(),
+    })
+}
+
+/// The capture start: the earliest GPS time in the first MiB of any source.
+fn capture_start_gps_s(sources: &[Source]) -> Option<f64> {
+    let mut start: Option<f64> = None;
+    for s in sources {
+        let mut dec = StreamDecoder::new(s.format);
+        let mut gps = GpsTimeOf::default();
+        let mut first = None;
+        let head = &s.bytes[..s.bytes.len().min(START_SCAN_BYTES)];
+        for piece in head.chunks(4096) {
+            dec.feed(piece, &mut |m| {
+                if first.is_none() {
+                    first = gps.of(&m);
+                }
+            });
+            if first.is_some() {
+                break;
+            }
+        }
+        if let Some(f) = first {
+            start = Some(start.map_or(f, |x: f64| x.min(f)));
+        }
+    }
+    start
+}
+
+/// No sidecars: each message dated by its device's own time, sources merged by that date.
+fn replay_device_time(
+    sources: &[Source],
+    pipe: &mut Pipeline,
+    opts: &CaptureOptions,
+    sink: &mut Sink<'_>,
+) -> Result<CaptureReport, IoError> {
+    let start = capture_start_gps_s(sources);
+    let mut clocks: Vec<CaptureClock> = sources
+        .iter()
+        .map(|s| CaptureClock::new(s.format, s.latency_s, s.period_s, start.unwrap_or(0.0)))
+        .collect();
+    let mut pos = vec![0usize; sources.len()];
+    let mut pending: Vec<VecDeque<Sample>> = vec![VecDeque::new(); sources.len()];
+    let mut scratch = Vec::with_capacity(256);
+    let step = if opts.read_bytes == 0 {
+        usize::MAX
+    } else {
+        opts.read_bytes
+    };
+    loop {
+        // Keep one decoded sample ahead per source (or its end).
+        for i in 0..sources.len() {
+            while pending[i].is_empty() && pos[i] < sources[i].bytes.len() {
+                let end = pos[i].saturating_add(step).min(sources[i].bytes.len());
+                let clock = &mut clocks[i];
+                scratch.clear();
+                pipe.decode_dated(
+                    i,
+                    &sources[i].bytes[pos[i]..end],
+                    &mut |m| clock.arrival_of(m),
+                    &mut scratch,
+                );
+                pending[i].extend(scratch.drain(..));
+                pos[i] = end;
+            }
+        }
+        let Some(i) = (0..sources.len())
+            .filter(|&i| !pending[i].is_empty())
+            .min_by(|&a, &b| {
+                pending[a][0]
+                    .t_arrival_s
+                    .total_cmp(&pending[b][0].t_arrival_s)
+                    .then(a.cmp(&b))
+            })
+        else {
+            break;
+        };
+        // Everything of this source up to the next other source's head can go at once.
+        let bound = (0..sources.len())
+            .filter(|&j| j != i)
+            .filter_map(|j| pending[j].front().map(|s| (s.t_arrival_s, j)))
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        while let Some(t) = pending[i].front().map(|s| s.t_arrival_s) {
+            if bound.is_some_and(|(tb, j)| t > tb || (t == tb && j < i)) {
+                break;
+            }
+            let Some(s) = pending[i].pop_front() else {
+                break;
+            };
+            sink.samples += 1;
+            pipe.push_sample(i, s, &mut sink.buf);
+        }
+        sink.flush()?;
+    }
+    let spans: Vec<(f64, f64)> = clocks.iter().filter_map(CaptureClock::gps_span).collect();
+    let gps_span_s = (!spans.is_empty()).then(|| {
+        let a = spans.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
+        let b = spans.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+        b - a
+    });
+    let reports = sources
+        .iter()
+        .zip(&clocks)
+        .map(|(s, c)| {
+            let mut r = source_report(s, format!("device time: {}", c.describe()), 0);
+            r.counted_span_s = c.counted_span_s();
+            r.rate_drift_ppm = match (r.counted_span_s, gps_span_s) {
+                (Some(c), Some(g)) if g > 0.0 => Some((c / g - 1.0) * 1e6),
+                _ => None,
+            };
+            r
+        })
+        .collect();
+    Ok(CaptureReport {
+        time_source: TimeSource::DeviceTime,
+        start_gps_s: start,
+        gps_span_s,
+        sources: reports,
+        solutions: 0,
+        samples: 0,
+        rejected: Default::default(),
+    })
+}

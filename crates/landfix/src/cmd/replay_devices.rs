@@ -1,0 +1,113 @@
+//! `landfix replay --devices DAEMON.toml [-o OUT]`: raw device captures through the live
+//! decoders and time mapping (landfix-io `capture`), as fast as possible, losing nothing.
+//!
+//! The daemon's own TOML with `file = "capture.bin"` in place of `path` (serial) and
+//! `source = "candump_log"` + `file` (CAN); relative paths are taken from the TOML's folder.
+//! Time: arrival sidecars when every capture has one, else each device's own time.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use landfix_core::Solution;
+use landfix_io::capture::{CaptureOptions, CaptureReport, TimeSource, replay_captures};
+use landfix_io::config::DaemonConfig;
+
+use super::atomic::{Output, refuse_same_file};
+use super::replay::{OutFormat, ReplayArgs};
+
+pub fn run(a: &ReplayArgs) -> Result<()> {
+    if a.config.is_some() || a.export.is_some() {
+        bail!(
+            "--devices: the daemon TOML carries the estimator configuration ([estimator]); drop --config / --export"
+        );
+    }
+    let toml_path = &a.input;
+    let text = std::fs::read_to_string(toml_path)
+        .with_context(|| format!("reading {}", toml_path.display()))?;
+    let cfg = DaemonConfig::from_toml_str(&text)
+        .with_context(|| format!("in {}", toml_path.display()))?;
+    let base = toml_path.parent().unwrap_or(Path::new("."));
+    if let Some(o) = &a.output {
+        let mut inputs: Vec<std::path::PathBuf> = vec![toml_path.clone()];
+        inputs.extend(cfg.serial.iter().map(|d| base.join(d.source_path())));
+        inputs.extend(
+            cfg.can
+                .iter()
+                .filter_map(|d| d.file.as_ref().map(|f| base.join(f))),
+        );
+        let refs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+        refuse_same_file(o, &refs)?;
+    }
+    let mut out = Output::open(a.output.as_deref())?;
+    if a.format == OutFormat::Csv {
+        writeln!(out, "{}", Solution::CSV_HEADER)?;
+    }
+    let mut row = String::with_capacity(512);
+    let format = a.format;
+    let mut emit = |s: &Solution| -> std::io::Result<()> {
+        row.clear();
+        match format {
+            OutFormat::Csv => s.write_csv_row(&mut row),
+            OutFormat::Jsonl => {
+                row.push_str(&serde_json::to_string(s).map_err(std::io::Error::other)?)
+            }
+        }
+        row.push('\n');
+        out.write_all(row.as_bytes())
+    };
+    let report = replay_captures(&cfg, base, &CaptureOptions::default(), &mut emit)
+        .with_context(|| format!("replaying the captures of {}", toml_path.display()))?;
+    out.finish()?;
+    print_summary(&report);
+    if report.samples == 0 {
+        bail!("the captures gave no sample (wrong `format`?); only a header was written");
+    }
+    Ok(())
+}
+
+fn print_summary(r: &CaptureReport) {
+    match r.time_source {
+        TimeSource::Sidecars => eprintln!("time: arrival sidecars"),
+        TimeSource::DeviceTime => eprintln!(
+            "time: the devices' own (no sidecars); capture start GPS {}, GPS span {}",
+            r.start_gps_s.map_or("none".into(), |t| format!("{t:.3} s")),
+            r.gps_span_s.map_or("none".into(), |t| format!("{t:.3} s"))
+        ),
+    }
+    for s in &r.sources {
+        let h = &s.health;
+        eprintln!(
+            "{}: {} B from {}, {}; {} samples, {} checksum errors, {} bytes skipped, {} unusable",
+            s.name,
+            s.bytes,
+            s.file.display(),
+            s.timing,
+            h.samples,
+            h.checksum_errors,
+            h.bytes_skipped,
+            h.unusable
+        );
+        if s.held_back > 0 {
+            eprintln!("  {} sidecar rows stepped back in time (held)", s.held_back);
+        }
+        if s.counter_gaps > 0 || s.counter_resets > 0 {
+            eprintln!(
+                "  device counter: {} samples lost, {} clock resets",
+                s.counter_gaps, s.counter_resets
+            );
+        }
+        if let (Some(c), Some(ppm)) = (s.counted_span_s, s.rate_drift_ppm) {
+            let warn = if ppm.abs() > 1000.0 {
+                " (check sample_period_s, and that the captures cover the same interval)"
+            } else {
+                ""
+            };
+            eprintln!("  counted {c:.3} s against GPS: drift {ppm:+.1} ppm{warn}");
+        }
+    }
+    eprintln!(
+        "replay --devices: {} samples, {} solutions, rejected: {}",
+        r.samples, r.solutions, r.rejected
+    );
+}
