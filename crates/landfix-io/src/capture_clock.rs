@@ -7,7 +7,7 @@
 //! | device | its time | arrival on the capture axis |
 //! |---|---|---|
 //! | NovAtel | header GPS week + ms | GPS time − start + `latency_s` |
-//! | UBX | NAV-PVT UTC date/time (when valid), NAV-DOP iTOW in that week | same |
+//! | UBX | NAV-PVT iTOW in the week of its UTC date (when valid), NAV-DOP iTOW in that week | same |
 //! | NMEA | UTC time of day + the last RMC date | same (nothing before the first date) |
 //! | KVH | record count (binary: unwrapped sync counter) × `sample_period_s` | count × period + `latency_s` |
 //! | Xsens | SampleTimeFine (10 kHz) since the first record; else record count × `sample_period_s` | same |
@@ -25,8 +25,6 @@ use landfix_proto::{Format, Message};
 const SECONDS_PER_WEEK: f64 = landfix_core::gps_time::SECONDS_PER_WEEK;
 /// A candump stamp above this is Unix time (1973 onwards), s.
 const UNIX_STAMP_MIN_S: f64 = 1e8;
-/// Days from 1970-01-01 to 1970-01-01 (`days_from_civil` counts from the Unix epoch).
-const UNIX_EPOCH_DAYS: i64 = 0;
 
 /// What a source's messages say about GPS time, with the state that needs (NMEA date, UBX week).
 #[derive(Debug, Clone, Default)]
@@ -43,13 +41,8 @@ impl GpsTimeOf {
             Message::BestPos(p) => Some(week_ms(p.header.gps_week, p.header.gps_tow_s)),
             Message::BestVel(v) => Some(week_ms(v.header.gps_week, v.header.gps_tow_s)),
             Message::PsrDop(d) => Some(week_ms(d.header.gps_week, d.header.gps_tow_s)),
-            Message::NavPvt(p) if p.valid & 0b11 == 0b11 => {
-                let days = days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
-                let sod = f64::from(p.hour) * 3600.0
-                    + f64::from(p.minute) * 60.0
-                    + f64::from(p.second)
-                    + f64::from(p.nano_ns) * 1e-9;
-                let g = gps_of_utc(days, sod);
+            Message::NavPvt(p) => {
+                let g = crate::convert::nav_pvt_gps_s(p)?;
                 self.ubx_week = Some(((g / SECONDS_PER_WEEK).floor() as i64, p.gps_tow_ms));
                 Some(g)
             }
@@ -82,7 +75,8 @@ impl GpsTimeOf {
 /// Unix seconds (UTC) → GPS seconds.
 fn unix_to_gps(unix_s: f64) -> f64 {
     let days = (unix_s / 86_400.0).floor();
-    gps_of_utc(UNIX_EPOCH_DAYS + days as i64, unix_s - days * 86_400.0)
+    // `gps_of_utc` counts days from the Unix epoch.
+    gps_of_utc(days as i64, unix_s - days * 86_400.0)
 }
 
 /// Dates one source's messages on the capture axis.

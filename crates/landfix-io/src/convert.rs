@@ -8,7 +8,7 @@
 //! | NovAtel PSRDOP | `Dop` | header time |
 //! | NMEA GGA (+ speed and course of an RMC of the same time of day, if it came first) | `Gnss` | UTC of day + the last RMC date → GPS time, through the mapper; arrival − latency until a date is known |
 //! | NMEA HDT | `Heading` | arrival − latency |
-//! | UBX NAV-PVT | `Gnss` with velocity | UTC date/time (when valid) → GPS time, through the mapper |
+//! | UBX NAV-PVT | `Gnss` with velocity | iTOW in the week of its UTC date (when valid), through the mapper |
 //! | UBX NAV-DOP | `Dop` | iTOW in the week of the last NAV-PVT, through the mapper; arrival − latency before one |
 //! | KVH DSP-3000 | `Fog` (integrated angle; rate and increments are integrated here) | binary: 2-bit sample counter at the configured rate through a [`DeviceClock`]; ASCII: arrival − latency |
 //! | Xsens MTData2 | `Imu` (body FLU; pitch/roll from the Euler angles) | SampleTimeFine through a [`DeviceClock`]; arrival − latency without it |
@@ -140,6 +140,23 @@ pub fn ubx_fix_quality(fix_type: u8, flags: u8) -> FixQuality {
         },
         _ => FixQuality::NoFix,
     }
+}
+
+/// GPS seconds of a NAV-PVT epoch when its UTC date and time are valid: the week from the UTC
+/// date, the time of week from iTOW (the navigation epoch itself; the UTC fields are that epoch
+/// rounded, `nano` then carries the sub-millisecond rest, e.g. −0.42 ms in the gpsd capture).
+pub fn nav_pvt_gps_s(p: &landfix_proto::ubx::NavPvt) -> Option<f64> {
+    if p.valid & 0b11 != 0b11 {
+        return None;
+    }
+    let days = days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
+    let sod = f64::from(p.hour) * 3600.0
+        + f64::from(p.minute) * 60.0
+        + f64::from(p.second)
+        + f64::from(p.nano_ns) * 1e-9;
+    let tow_s = f64::from(p.gps_tow_ms) * 1e-3;
+    let week = ((gps_of_utc(days, sod) - tow_s) / SECONDS_PER_WEEK).round();
+    Some(week * SECONDS_PER_WEEK + tow_s)
 }
 
 /// Speed in m/s from a DBC unit.
@@ -327,19 +344,15 @@ impl SourceConverter {
         (t, fix)
     }
 
-    /// NAV-PVT → (epoch, fix): GPS time from its UTC date and time when both are valid.
+    /// NAV-PVT → (epoch, fix): GPS time from its iTOW in the week of its UTC date when the
+    /// date and time are valid ([`nav_pvt_gps_s`]).
     fn nav_pvt_fix(&mut self, p: &landfix_proto::ubx::NavPvt, t_arrival_s: f64) -> (f64, GnssFix) {
-        let t = if p.valid & 0b11 == 0b11 {
-            let days = days_from_civil(i64::from(p.year), u32::from(p.month), u32::from(p.day));
-            let sod = f64::from(p.hour) * 3600.0
-                + f64::from(p.minute) * 60.0
-                + f64::from(p.second)
-                + f64::from(p.nano_ns) * 1e-9;
-            let gps = gps_of_utc(days, sod);
-            self.ubx_week = Some(((gps / SECONDS_PER_WEEK).floor() as i64, p.gps_tow_ms));
-            self.by_gps(t_arrival_s, gps)
-        } else {
-            self.by_arrival(t_arrival_s)
+        let t = match nav_pvt_gps_s(p) {
+            Some(gps) => {
+                self.ubx_week = Some(((gps / SECONDS_PER_WEEK).floor() as i64, p.gps_tow_ms));
+                self.by_gps(t_arrival_s, gps)
+            }
+            None => self.by_arrival(t_arrival_s),
         };
         let mut fix = GnssFix::position(p.lat_deg, p.lon_deg, p.height_ellipsoid_m);
         fix.quality = ubx_fix_quality(p.fix_type, p.flags);
