@@ -193,9 +193,10 @@ pub struct CanDevice {
     /// Checksum the frame carries when the DBC does not declare it: `toyota` or `xor8`.
     #[serde(default)]
     pub checksum: Option<String>,
-    /// Use the candump log's own time stamps as measurement epochs (through the time mapper)
-    /// instead of arrival − latency: frames that are out of order in the log are then re-sorted
-    /// by the estimator. Default true for `candump_log`, ignored for the other sources.
+    /// Use the source's own time stamps as measurement epochs (through the minimum-delay
+    /// mapper) instead of arrival − latency: a candump log's times (frames out of order in the
+    /// log are then re-sorted by the estimator), an slcan adapter's millisecond time stamps
+    /// when it sends them (`Z1`). Default true; ignored for SocketCAN.
     #[serde(default = "yes")]
     pub use_log_time: bool,
 }

@@ -12,7 +12,7 @@
 //! | UBX NAV-DOP | `Dop` | iTOW in the week of the last NAV-PVT, through the mapper; arrival − latency before one |
 //! | KVH DSP-3000 | `Fog` (integrated angle; rate and increments are integrated here) | binary: 2-bit sample counter at the configured rate through a [`DeviceClock`]; ASCII: arrival − latency |
 //! | Xsens MTData2 | `Imu` (body FLU; pitch/roll from the Euler angles) | SampleTimeFine through a [`DeviceClock`]; arrival − latency without it |
-//! | CAN frame with the configured DBC signal | `Odometer` (km/h, mph → m/s) | candump log time through the mapper, else arrival − latency |
+//! | CAN frame with the configured DBC signal | `Odometer` (km/h, mph → m/s) | candump log time through the mapper; slcan adapter time stamps (ms, 60 s wrap) through a [`DeviceClock`]; else arrival − latency |
 //!
 //! Everything else (receiver INS solutions, ESF, unknown or malformed frames) is counted as
 //! unusable, never fused. Device counters (KVH, Xsens) date samples only with
@@ -66,6 +66,7 @@ pub struct SourceConverter {
     fog_angle_rad: f64,
     fog_clock: Option<DeviceClock>,
     imu_clock: Option<DeviceClock>,
+    can_clock: Option<DeviceClock>,
     /// True when the last FOG sample was dated by its counter (no batch back-dating then).
     fog_by_counter: bool,
     /// GPS week of the last dated NAV-PVT and its iTOW, ms (dates NAV-DOP).
@@ -213,6 +214,7 @@ impl SourceConverter {
             fog_angle_rad: 0.0,
             fog_clock: None,
             imu_clock: None,
+            can_clock: None,
             fog_by_counter: false,
             ubx_week: None,
             unusable: 0,
@@ -231,7 +233,7 @@ impl SourceConverter {
 
     /// Samples the device counters say were lost, and counter clock resets (silences, slips).
     pub fn counter_stats(&self) -> (u64, u64) {
-        [&self.fog_clock, &self.imu_clock]
+        [&self.fog_clock, &self.imu_clock, &self.can_clock]
             .into_iter()
             .flatten()
             .fold((0, 0), |(g, r), c| (g + c.gaps(), r + c.resets))
@@ -311,6 +313,14 @@ impl SourceConverter {
         };
         let t = match (self.spec.use_log_time, f.timestamp_ns, self.spec.format) {
             (true, Some(ts), Format::Candump) => self.mapper.observe(t_arrival_s, ts as f64 * 1e-9),
+            (true, Some(ts), Format::Slcan) => {
+                let l = self.spec.latency_s;
+                // The adapter's 0–59 999 ms clock: a time stamp, not a sample counter; a silence
+                // of half its wrap (30 s) makes it ambiguous and starts a new segment.
+                self.can_clock
+                    .get_or_insert_with(|| DeviceClock::new(60_000, false, 1e-3, l, 30.0))
+                    .observe(t_arrival_s, ts / 1_000_000)
+            }
             _ => self.by_arrival(t_arrival_s),
         };
         out.push(Sample {
@@ -578,7 +588,7 @@ pub fn spec_for_can(
         gyro_sign: 1.0,
         gyro_period_s: 0.0,
         can_signal: Some(dec),
-        use_log_time: d.use_log_time && d.source == crate::config::CanSource::CandumpLog,
+        use_log_time: d.use_log_time && d.source != crate::config::CanSource::Socketcan,
         device_time: false,
     })
 }

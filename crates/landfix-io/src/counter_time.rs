@@ -14,9 +14,13 @@
 //!   a whole mapper window: a source silent for longer than `reset_gap_s` starts a new segment
 //!   (the offset is learnt again), and when the minimum delay over the last
 //!   [`SHORT_WINDOW_S`] stays more than [`SLIP_S`] above the long window's, the counter has
-//!   slipped (or the device clock stepped back) and the long window is re-anchored.
+//!   slipped and the long window is re-anchored. Only sample counters slip; a time-stamp
+//!   counter (SampleTimeFine, slcan milliseconds) is a clock, and at 10–50 Hz a loaded machine
+//!   can delay every sample of a second by more than [`SLIP_S`] (measured: re-anchoring the
+//!   10 Hz slcan clock on that made the loaded live p95 1.9 m instead of 0.12 m).
 //! - **Clock rate.** A device clock slower than the monotonic clock by ε makes the 30 s minimum
-//!   up to 30 s × ε stale (3 ms at 100 ppm); the slip guard bounds it at [`SLIP_S`].
+//!   up to 30 s × ε stale (3 ms at 100 ppm); for sample counters the slip guard bounds it at
+//!   [`SLIP_S`].
 //!
 //! Pure functions of (arrival, counter) sequences: replay gives the same epochs bit for bit.
 
@@ -121,10 +125,11 @@ impl DeviceClock {
 
     /// KVH DSP-3000 binary: 2-bit sync counter, one count per sample at `period_s`.
     pub fn kvh(period_s: f64, latency_s: f64) -> Self {
-        // The counter repeats every 4 samples (4 ms at 1 kHz): a silence of 0.1 s cannot be
-        // told from 4k lost samples, so it starts a new segment. Scheduling stalls that long
-        // are rare; a stall only costs the old arrival dating for the first samples after it.
-        Self::new(4, true, period_s, latency_s, 0.1)
+        // The counter repeats every 4 samples (4 ms at 1 kHz): a silence cannot be told from
+        // lost samples. A scheduling stall loses nothing (the bytes wait in the UART buffer),
+        // so only a silence of 1 s, longer than any stall, starts a new segment; shorter
+        // device gaps are caught by the slip guard.
+        Self::new(4, true, period_s, latency_s, 1.0)
     }
 
     /// Xsens SampleTimeFine: 10 kHz ticks, 32-bit wrap (≈ 5 days): unambiguous across any
@@ -156,7 +161,10 @@ impl DeviceClock {
         let (Some(long), Some(short)) = (self.long.offset_s(), self.short.offset_s()) else {
             return t;
         };
-        if short - long > SLIP_S && arrival_s - self.segment_start_s >= SHORT_WINDOW_S {
+        if self.unwrap.per_sample
+            && short - long > SLIP_S
+            && arrival_s - self.segment_start_s >= SHORT_WINDOW_S
+        {
             // Every sample of the last second was later than the long minimum by > SLIP_S:
             // no scheduler does that, a slipped counter does.
             self.long = self.short.resized(LONG_WINDOW_S);
@@ -238,9 +246,9 @@ mod tests {
             assert!((e - t).abs() < 1e-12, "{k}: {e}");
         }
         assert_eq!(c.gaps(), 1);
-        // 0.5 s silent (500 samples lost: the counter cannot tell): a new segment, dated again
+        // 1.5 s silent (1500 samples lost: the counter cannot tell): a new segment, dated again
         // from its own least-delayed sample.
-        let t1 = t + 0.5;
+        let t1 = t + 1.5;
         let e = c.observe(t1, 2);
         assert!((e - t1).abs() < 1e-12);
         assert_eq!(c.resets, 1);

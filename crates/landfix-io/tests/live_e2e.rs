@@ -47,6 +47,9 @@ struct Script {
     extra: String,
     /// Stall the estimator at this sim time for this long.
     stall: Option<(f64, Duration)>,
+    /// Date FOG, IMU and odometer by arrival (`device_time = false`, `use_log_time = false`),
+    /// the behaviour before issue 11.
+    arrival_dating: bool,
 }
 
 /// Collect datagrams on `sock` until `done` is set and the socket has been quiet for 50 ms.
@@ -106,7 +109,17 @@ fn live_run(events: &[WireEvent], script: Script) -> Live {
         String::new()
     };
     extra.push_str(&script.extra);
-    let text = config_toml(&links, &dbc, port, &extra);
+    let mut text = config_toml(&links, &dbc, port, &extra);
+    if script.arrival_dating {
+        for f in ["kvh-binary", "xsens"] {
+            let line = format!("format = \"{f}\"\n");
+            text = text.replace(&line, &format!("{line}device_time = false\n"));
+        }
+        text = text.replace(
+            "source = \"slcan\"\n",
+            "source = \"slcan\"\nuse_log_time = false\n",
+        );
+    }
     let cfg = DaemonConfig::from_toml_str(&text).unwrap();
     let recording = dir.path().join("live.mcap");
 
@@ -578,4 +591,146 @@ fn stalled_estimator_is_counted_flagged_and_costs_no_recorded_byte() {
         "no packet reported the overflow"
     );
     check_recording_and_replay(&live);
+}
+
+/// The GPS-aided packets' horizontal distance from the pipeline fed the same bytes with their
+/// ideal (simulated) arrival stamps, at the same GPS time (ideal solutions interpolated): what
+/// the live I/O path and the scheduler add. Also the p95 against the truth.
+fn live_vs_ideal_p95(
+    live: &Live,
+    events: &[WireEvent],
+    sim: &landfix_sim::SimOutput,
+    extra: &str,
+) -> (usize, f64, f64) {
+    let paths: Vec<PathBuf> = NAMES
+        .iter()
+        .map(|n| PathBuf::from(format!("/x/{n}")))
+        .collect();
+    let dbc = PathBuf::from("/x/speed.dbc");
+    let cfg = DaemonConfig::from_toml_str(&config_toml(&paths, &dbc, 9, extra)).unwrap();
+    let mut dbcs = std::collections::BTreeMap::new();
+    dbcs.insert(dbc.display().to_string(), DBC.to_string());
+    let mut p = landfix_io::pipeline::Pipeline::new(&cfg, &dbcs).unwrap();
+    let mut sols = Vec::new();
+    for e in events {
+        p.push_read(e.dev, (e.t_s * 1e9).round() as u64, &e.bytes, &mut sols);
+    }
+    let ideal: Vec<(f64, f64, f64)> = sols
+        .iter()
+        .filter_map(|s| Some((p.gps_seconds(s.t_s)?, s.lat_deg, s.lon_deg)))
+        .collect();
+    let o = &sim.scenario.origin;
+    let datum = Datum::new(o.lat_deg, o.lon_deg, o.height_m);
+    let (mut d, mut e) = (Vec::new(), Vec::new());
+    for (_, pk) in &live.packets {
+        if pk.flags & FLAG_GPS_TIME_VALID == 0 || pk.flags & FLAG_STALE != 0 || pk.status != 0 {
+            continue;
+        }
+        let g = f64::from(pk.gps_week) * 604_800.0 + pk.tow_s;
+        let i = ideal.partition_point(|x| x.0 < g);
+        if i == 0 || i >= ideal.len() || ideal[i].0 - ideal[i - 1].0 > 0.011 {
+            continue;
+        }
+        let (a, b) = (ideal[i - 1], ideal[i]);
+        let w = (g - a.0) / (b.0 - a.0);
+        let q = datum.geodetic_to_enu(a.1 + w * (b.1 - a.1), a.2 + w * (b.2 - a.2), o.height_m);
+        let r = datum.geodetic_to_enu(pk.lat_deg, pk.lon_deg, o.height_m);
+        d.push(((q[0] - r[0]).powi(2) + (q[1] - r[1]).powi(2)).sqrt());
+        e.push(horizontal_error_m(
+            &datum,
+            &sim.truth,
+            g - gps_base_s(),
+            pk.lat_deg,
+            pk.lon_deg,
+        ));
+    }
+    assert!(d.len() > 200, "only {} GPS-aided packets", d.len());
+    d.sort_by(f64::total_cmp);
+    e.sort_by(f64::total_cmp);
+    (d.len(), d[d.len() * 95 / 100], e[e.len() * 95 / 100])
+}
+
+/// Issue 11: four busy threads on this 2-core machine (load ≈ 5 with the daemon) delay the
+/// reader threads; FOG, IMU and odometer dated by their own counters keep the GPS-aided
+/// solution where the quiet run has it. A 10 m/s drive of ≈ 12 s, two live real-time runs
+/// (quiet, loaded), < 60 s in all.
+#[test]
+fn cpu_starvation_does_not_reach_the_filter() {
+    let sc = scenario_with_route(
+        r#"
+[[route]]
+kind = "stop"
+duration_s = 2.0
+[[route]]
+kind = "straight"
+length_m = 50.0
+speed_mps = 10.0
+[[route]]
+kind = "turn"
+angle_deg = 60.0
+radius_m = 30.0
+speed_mps = 10.0
+[[route]]
+kind = "straight"
+length_m = 40.0
+speed_mps = 10.0
+"#,
+    );
+    let sim = landfix_sim::simulate(&sc, 11).unwrap();
+    let events = wire_events(&sim.samples);
+    // Dating by the device counters makes a delayed sample's epoch right, but it still reaches
+    // the estimator late: the reorder window must cover the scheduling delay so the samples are
+    // fused in epoch order (the ideal run uses the same window).
+    let extra = std::env::var("LANDFIX_STARVATION_EXTRA")
+        .unwrap_or_else(|_| "\n[estimator.engine]\nreorder_window_s = 0.25\n".to_string());
+    let script = Script {
+        speed: 1.0,
+        linger: Duration::from_millis(300),
+        extra: extra.clone(),
+        ..Script::default()
+    };
+    let quiet = live_vs_ideal_p95(&live_run(&events, script.clone()), &events, &sim, &extra);
+    let hogged = |s: Script| {
+        let stop = Arc::new(AtomicBool::new(false));
+        let hogs: Vec<_> = (0..4)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(Ordering::Relaxed) {
+                        x = std::hint::black_box(
+                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
+                        );
+                    }
+                })
+            })
+            .collect();
+        let live = live_run(&events, s);
+        stop.store(true, Ordering::Relaxed);
+        hogs.into_iter().for_each(|h| h.join().unwrap());
+        live_vs_ideal_p95(&live, &events, &sim, &extra)
+    };
+    let loaded = hogged(script.clone());
+    // The arrival dating of before (FOG, IMU, odometer by arrival) for comparison: set
+    // LANDFIX_STARVATION_OLD=1 (a third 20 s run; not by default, to stay under a minute).
+    let old = std::env::var_os("LANDFIX_STARVATION_OLD").map(|_| {
+        hogged(Script {
+            arrival_dating: true,
+            ..script.clone()
+        })
+    });
+    eprintln!(
+        "GPS-aided p95 vs ideal arrivals (vs truth): quiet {:.3} m ({:.3}), 4 hogs {:.3} m ({:.3}); packets {} / {}; 4 hogs with arrival dating (p95, truth, packets): {old:?}",
+        quiet.1, quiet.2, loaded.1, loaded.2, quiet.0, loaded.0
+    );
+    // Target: within 1.5× of the quiet figure. A floor for a tiny quiet figure: 5 cm, what 5 ms
+    // of residual dating error (one 4 ms scheduler slice plus the 1 ms FOG period) makes at
+    // 10 m/s.
+    let allowed = (1.5 * quiet.1).max(quiet.1 + 0.05);
+    assert!(
+        loaded.1 <= allowed,
+        "loaded p95 {} vs quiet {} (allowed {allowed})",
+        loaded.1,
+        quiet.1
+    );
 }

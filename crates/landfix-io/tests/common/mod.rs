@@ -85,6 +85,17 @@ speed_mps = 6.0
     sc
 }
 
+/// The route of [`scenario`] replaced by `route_toml` (`[[route]]` tables).
+pub fn scenario_with_route(route_toml: &str) -> Scenario {
+    #[derive(serde::Deserialize)]
+    struct R {
+        route: Vec<landfix_sim::scenario::Leg>,
+    }
+    let mut sc = scenario();
+    sc.route = toml::from_str::<R>(route_toml).expect("route").route;
+    sc
+}
+
 /// Simulate the drive.
 pub fn simulate() -> SimOutput {
     landfix_sim::simulate(&scenario(), 11).expect("simulate")
@@ -170,6 +181,10 @@ pub fn wire_events(samples: &[Sample]) -> Vec<WireEvent> {
             SensorData::Imu(i) => {
                 let m = MtData {
                     packet_counter: Some(xsens_counter),
+                    // 10 kHz device time of the sample: what the daemon dates it by.
+                    sample_time_fine: Some(
+                        ((s.t_meas_s * 1e4).round() as u64 & 0xFFFF_FFFF) as u32,
+                    ),
                     acceleration_mps2: Some([i.accel_fwd_mps2, i.accel_left_mps2, i.accel_up_mps2]),
                     rate_of_turn_radps: Some([
                         i.gyro_fwd_radps,
@@ -189,7 +204,9 @@ pub fn wire_events(samples: &[Sample]) -> Vec<WireEvent> {
             }
             SensorData::Odometer(o) => {
                 let f = odo_enc.encode((o.speed_mps * 3.6).max(0.0));
-                landfix_proto::can::slcan::encode_frame(&f, None, &mut b);
+                // With the adapter's ms time stamp (slcan `Z1`): what the daemon dates it by.
+                let ms = ((s.t_meas_s * 1000.0).round() as i64).rem_euclid(60_000) as u16;
+                landfix_proto::can::slcan::encode_frame(&f, Some(ms), &mut b);
                 (ODO, true)
             }
             SensorData::Heading(_) => continue,
