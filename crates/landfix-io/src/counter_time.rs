@@ -157,14 +157,14 @@ impl DeviceClock {
         self.last_arrival_s = Some(arrival_s);
         let dev_s = self.unwrap.unwrap(raw) as f64 * self.tick_s;
         let t = self.long.observe(arrival_s, dev_s);
+        if !self.unwrap.per_sample {
+            return t; // a time stamp does not slip
+        }
         self.short.observe(arrival_s, dev_s);
         let (Some(long), Some(short)) = (self.long.offset_s(), self.short.offset_s()) else {
             return t;
         };
-        if self.unwrap.per_sample
-            && short - long > SLIP_S
-            && arrival_s - self.segment_start_s >= SHORT_WINDOW_S
-        {
+        if short - long > SLIP_S && arrival_s - self.segment_start_s >= SHORT_WINDOW_S {
             // Every sample of the last second was later than the long minimum by > SLIP_S:
             // no scheduler does that, a slipped counter does.
             self.long = self.short.resized(LONG_WINDOW_S);
