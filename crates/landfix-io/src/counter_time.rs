@@ -259,7 +259,8 @@ mod tests {
     /// 24 samples lost to line noise without a silence (a multiple of 4: the 2-bit counter
     /// comes back to the same value and says nothing was lost): the count falls 24 ms behind
     /// and every later sample looks 24 ms late. Once the short window holds only such samples
-    /// (1 s later) the long window is re-anchored and the error is zero again. A slip below
+    /// (1 s after the last good one, at t = 0.999 s) the long window is re-anchored and the
+    /// error is zero again. A slip below
     /// SLIP_S is never re-anchored: that is the residual this guard allows.
     #[test]
     fn slipped_counter_is_reanchored() {
@@ -269,10 +270,10 @@ mod tests {
             let lost = if k >= 1000 { 24 } else { 0 };
             let t = (k + lost) as f64 * 0.001;
             let e = c.observe(t, (k + lost) % 4);
-            if k >= 1000 && t < 1.024 + SHORT_WINDOW_S {
+            if k >= 1000 && t < 0.999 + SHORT_WINDOW_S - 1e-6 {
                 assert!((t - e - 0.024).abs() < 1e-9, "k {k}: error {}", e - t);
             }
-            if t > 1.024 + SHORT_WINDOW_S + 0.001 {
+            if t > 0.999 + SHORT_WINDOW_S + 0.0015 {
                 worst_after = worst_after.max((e - t).abs());
             }
         }
