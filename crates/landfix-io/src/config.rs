@@ -10,6 +10,7 @@
 //! baud = 115200
 //! format = "novatel_binary"        # a landfix-proto format name
 //! init = ["log bestposb ontime 0.05", "log bestvelb ontime 0.05"]
+//! # file = "gps.bin"               # a raw capture in place of `path` (replay --devices)
 //! latency_s = 0.0                  # transport latency subtracted from arrival time
 //! timeout_s = 0.5                  # silent longer than this => unhealthy
 //!
@@ -81,7 +82,17 @@ pub struct SerialDevice {
     /// Name used in logs, health and the recording's channel topic (`/raw/NAME`).
     pub name: String,
     /// Device path (a stable `/dev/serial/by-id/...` symlink is best: it survives replugging).
+    /// A regular file here is read offline, like `file`.
+    #[serde(default)]
     pub path: PathBuf,
+    /// A raw capture of the device's bytes, in place of `path` (read offline, to the end;
+    /// `landfix replay --devices` resolves it against the TOML file's folder).
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// Arrival-time sidecar of the capture (default: `<stem>.arrivals.csv` beside it, when
+    /// present). Format: `docs/wire-formats.md`, "Arrival sidecar".
+    #[serde(default)]
+    pub arrivals: Option<PathBuf>,
     /// Baud rate.
     #[serde(default = "default_baud")]
     pub baud: u32,
@@ -116,6 +127,21 @@ pub struct SerialDevice {
     /// back from the arrival time by their nominal period, so timing is kept.
     #[serde(default)]
     pub batch_s: f64,
+    /// Date FOG and IMU samples by the device's own counter (KVH binary sync counter at
+    /// `sample_period_s`, Xsens SampleTimeFine) through the minimum-delay mapper, so OS
+    /// scheduling delays do not reach the filter. Off by default (arrival − latency): a sample
+    /// dated right but delivered late is fused out of order unless `engine.reorder_window_s`
+    /// covers the scheduling delay (0.25 s under a CPU hog), which adds that much pose latency;
+    /// measured trade-off in docs/live.md §3.
+    #[serde(default)]
+    pub device_time: bool,
+}
+
+impl SerialDevice {
+    /// The device or capture to read: `file` when given, else `path`.
+    pub fn source_path(&self) -> &std::path::Path {
+        self.file.as_deref().unwrap_or(&self.path)
+    }
 }
 
 /// Where CAN frames come from.
@@ -151,6 +177,10 @@ pub struct CanDevice {
     /// candump log file.
     #[serde(default)]
     pub file: Option<PathBuf>,
+    /// Arrival-time sidecar of a captured `file` (`landfix replay --devices`; default
+    /// `<stem>.arrivals.csv` beside it, when present).
+    #[serde(default)]
+    pub arrivals: Option<PathBuf>,
     /// candump replay speed factor (1 = real time, 0 = as fast as possible).
     #[serde(default = "one")]
     pub log_rate: f64,
@@ -169,9 +199,10 @@ pub struct CanDevice {
     /// Checksum the frame carries when the DBC does not declare it: `toyota` or `xor8`.
     #[serde(default)]
     pub checksum: Option<String>,
-    /// Use the candump log's own time stamps as measurement epochs (through the time mapper)
-    /// instead of arrival − latency: frames that are out of order in the log are then re-sorted
-    /// by the estimator. Default true for `candump_log`, ignored for the other sources.
+    /// Use the source's own time stamps as measurement epochs (through the minimum-delay
+    /// mapper) instead of arrival − latency: a candump log's times (frames out of order in the
+    /// log are then re-sorted by the estimator), an slcan adapter's millisecond time stamps
+    /// when it sends them (`Z1`). Default true; ignored for SocketCAN.
     #[serde(default = "yes")]
     pub use_log_time: bool,
 }
@@ -326,6 +357,12 @@ impl DaemonConfig {
             }
         }
         for d in &self.serial {
+            if d.path.as_os_str().is_empty() == d.file.is_none() {
+                return bad(format!(
+                    "serial {:?}: give exactly one of `path` and `file`",
+                    d.name
+                ));
+            }
             let ok = d.baud != 0
                 && positive(d.timeout_s)
                 && d.latency_s.is_finite()
@@ -393,7 +430,7 @@ impl DaemonConfig {
             }
         };
         for d in &self.serial {
-            missing(format!("serial {:?} path", d.name), &d.path);
+            missing(format!("serial {:?} path", d.name), d.source_path());
         }
         for d in &self.can {
             match d.source {
@@ -478,5 +515,13 @@ mode = "paper"
         assert!(DaemonConfig::from_toml_str(dup).is_err());
         let can = "[[can]]\nname='o'\nsource='socketcan'\ndbc='d'\nmessage='m'\nsignal='s'\n";
         assert!(DaemonConfig::from_toml_str(can).is_err());
+        // A serial device names a path or a capture file, not both, not neither.
+        let both = "[[serial]]\nname='a'\npath='/x'\nfile='c.bin'\nformat='nmea'\n";
+        let neither = "[[serial]]\nname='a'\nformat='nmea'\n";
+        let file = "[[serial]]\nname='a'\nfile='c.bin'\nformat='nmea'\n";
+        assert!(DaemonConfig::from_toml_str(both).is_err());
+        assert!(DaemonConfig::from_toml_str(neither).is_err());
+        let c = DaemonConfig::from_toml_str(file).unwrap();
+        assert_eq!(c.serial[0].source_path(), std::path::Path::new("c.bin"));
     }
 }
