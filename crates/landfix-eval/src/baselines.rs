@@ -25,22 +25,49 @@ fn fill_geodetic(s: &mut Solution, datum: &Datum) {
 /// GPS-only baseline. `sigma_uere_m`: 1σ per axis per unit PDOP when the fix has no σ of its own.
 pub fn gps_only(samples: &[Sample], sigma_uere_m: f64) -> Vec<Solution> {
     let mut out = Vec::new();
-    let mut datum: Option<Datum> = None;
-    let mut yaw: Option<f64> = None;
+    let mut g = GpsOnly::new(sigma_uere_m);
     for s in samples {
+        g.push(s, &mut out);
+    }
+    out
+}
+
+/// [`gps_only`] one sample at a time.
+#[derive(Debug, Clone)]
+pub struct GpsOnly {
+    sigma_uere_m: f64,
+    datum: Option<Datum>,
+    yaw: Option<f64>,
+}
+
+impl GpsOnly {
+    /// A fresh baseline.
+    pub fn new(sigma_uere_m: f64) -> Self {
+        Self {
+            sigma_uere_m,
+            datum: None,
+            yaw: None,
+        }
+    }
+
+    /// Feed one sample; a usable fix (once a course is known) appends a solution.
+    pub fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        let sigma_uere_m = self.sigma_uere_m;
         let SensorData::Gnss(g) = &s.data else {
-            continue;
+            return;
         };
         if !g.quality.is_usable() {
-            continue;
+            return;
         }
-        let d = *datum.get_or_insert_with(|| Datum::new(g.lat_deg, g.lon_deg, g.height_m));
+        let d = *self
+            .datum
+            .get_or_insert_with(|| Datum::new(g.lat_deg, g.lon_deg, g.height_m));
         if let (Some(sp), Some(c)) = (g.speed_mps, g.course_deg)
             && sp >= 1.0
         {
-            yaw = Some(heading_deg_to_yaw(c));
+            self.yaw = Some(heading_deg_to_yaw(c));
         }
-        let Some(y) = yaw else { continue };
+        let Some(y) = self.yaw else { return };
         let [e, n, u] = d.geodetic_to_enu(g.lat_deg, g.lon_deg, g.height_m);
         let pd = g.pdop.unwrap_or(2.0);
         let se = g.sigma_e_m.unwrap_or(pd * sigma_uere_m);
@@ -62,7 +89,6 @@ pub fn gps_only(samples: &[Sample], sigma_uere_m: f64) -> Vec<Solution> {
         fill_geodetic(&mut sol, &d);
         out.push(sol);
     }
-    out
 }
 
 /// Options of the dead-reckoning baseline.
@@ -92,36 +118,73 @@ impl Default for DrOptions {
 /// Dead-reckoning-only baseline (odometer + FOG), initialised at the first fast-enough fix.
 pub fn dead_reckoning(samples: &[Sample], opt: &DrOptions) -> Vec<Solution> {
     let mut out = Vec::new();
-    let mut datum: Option<Datum> = None;
-    // State once initialised: position, yaw offset (yaw = fog + offset − drift·t), distance.
-    let mut st: Option<(f64, f64, f64, f64, f64)> = None; // (t, e, n, yaw_offset, dist)
-    let (mut fog_prev, mut fog_unwrapped, mut fog_t): (Option<f64>, f64, f64) = (None, 0.0, 0.0);
-    let mut speed = 0.0;
-    let mut sigma0: f64 = 1.0;
-    let dt_out = 1.0 / opt.output_rate_hz;
-    let mut next_out = f64::NAN;
+    let mut dr = DeadReckoning::new(opt);
     for s in samples {
+        dr.push(s, &mut out);
+    }
+    out
+}
+
+/// [`dead_reckoning`] one sample at a time.
+#[derive(Debug, Clone)]
+pub struct DeadReckoning {
+    opt: DrOptions,
+    datum: Option<Datum>,
+    /// State once initialised: (t, e, n, yaw_offset, dist); yaw = fog + offset − drift·t.
+    st: Option<(f64, f64, f64, f64, f64)>,
+    fog_prev: Option<f64>,
+    fog_unwrapped: f64,
+    fog_t: f64,
+    speed: f64,
+    sigma0: f64,
+    dt_out: f64,
+    next_out: f64,
+}
+
+impl DeadReckoning {
+    /// A fresh baseline.
+    pub fn new(opt: &DrOptions) -> Self {
+        Self {
+            opt: *opt,
+            datum: None,
+            st: None,
+            fog_prev: None,
+            fog_unwrapped: 0.0,
+            fog_t: 0.0,
+            speed: 0.0,
+            sigma0: 1.0,
+            dt_out: 1.0 / opt.output_rate_hz,
+            next_out: f64::NAN,
+        }
+    }
+
+    /// Feed one sample; a FOG sample on the output grid appends a solution.
+    pub fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        let opt = self.opt;
         match s.data {
             SensorData::Fog(f) => {
-                if let Some(p) = fog_prev {
-                    fog_unwrapped += wrap_pi(f.angle_rad - p);
+                if let Some(p) = self.fog_prev {
+                    self.fog_unwrapped += wrap_pi(f.angle_rad - p);
                 }
-                fog_prev = Some(f.angle_rad);
+                self.fog_prev = Some(f.angle_rad);
                 let t = s.t_meas_s;
-                if let Some((t0, e, n, off, dist)) = st.as_mut() {
+                let speed = self.speed;
+                let dt_out = self.dt_out;
+                if let Some((t0, e, n, off, dist)) = self.st.as_mut() {
                     let dt = t - *t0;
                     if dt > 0.0 {
-                        let yaw = fog_unwrapped + *off - opt.fog_drift_radps * t;
+                        let yaw = self.fog_unwrapped + *off - opt.fog_drift_radps * t;
                         *e += speed * dt * yaw.cos();
                         *n += speed * dt * yaw.sin();
                         *dist += speed.abs() * dt;
                         *t0 = t;
                     }
-                    if t + 1e-9 >= next_out {
-                        next_out +=
-                            dt_out * ((t + 1e-9 - next_out) / dt_out).floor().max(0.0) + dt_out;
-                        let yaw = fog_unwrapped + *off - opt.fog_drift_radps * t;
-                        let sig = sigma0.hypot(opt.sigma_growth_per_m * *dist);
+                    if t + 1e-9 >= self.next_out {
+                        self.next_out += dt_out
+                            * ((t + 1e-9 - self.next_out) / dt_out).floor().max(0.0)
+                            + dt_out;
+                        let yaw = self.fog_unwrapped + *off - opt.fog_drift_radps * t;
+                        let sig = self.sigma0.hypot(opt.sigma_growth_per_m * *dist);
                         let mut sol = Solution {
                             t_s: t,
                             east_m: *e,
@@ -134,32 +197,33 @@ pub fn dead_reckoning(samples: &[Sample], opt: &DrOptions) -> Vec<Solution> {
                             odometer_scale: 1.0,
                             ..Default::default()
                         };
-                        if let Some(d) = datum.as_ref() {
+                        if let Some(d) = self.datum.as_ref() {
                             fill_geodetic(&mut sol, d);
                         }
                         out.push(sol);
                     }
                 }
-                fog_t = t;
+                self.fog_t = t;
             }
-            SensorData::Odometer(o) => speed = o.speed_mps,
-            SensorData::Gnss(g) if st.is_none() && g.quality.is_usable() && fog_prev.is_some() => {
+            SensorData::Odometer(o) => self.speed = o.speed_mps,
+            SensorData::Gnss(g)
+                if self.st.is_none() && g.quality.is_usable() && self.fog_prev.is_some() =>
+            {
                 if let (Some(sp), Some(c)) = (g.speed_mps, g.course_deg)
                     && sp >= opt.init_min_speed_mps
                 {
                     let d = Datum::new(g.lat_deg, g.lon_deg, g.height_m);
                     let yaw0 = heading_deg_to_yaw(c);
-                    let off = yaw0 - fog_unwrapped + opt.fog_drift_radps * fog_t;
-                    sigma0 = g.sigma_e_m.unwrap_or(g.pdop.unwrap_or(2.0) * 0.5);
-                    st = Some((fog_t, 0.0, 0.0, off, 0.0));
-                    datum = Some(d);
-                    next_out = (fog_t / dt_out).ceil() * dt_out;
+                    let off = yaw0 - self.fog_unwrapped + opt.fog_drift_radps * self.fog_t;
+                    self.sigma0 = g.sigma_e_m.unwrap_or(g.pdop.unwrap_or(2.0) * 0.5);
+                    self.st = Some((self.fog_t, 0.0, 0.0, off, 0.0));
+                    self.datum = Some(d);
+                    self.next_out = (self.fog_t / self.dt_out).ceil() * self.dt_out;
                 }
             }
             _ => {}
         }
     }
-    out
 }
 
 #[cfg(test)]

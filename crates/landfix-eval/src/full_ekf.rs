@@ -111,6 +111,7 @@ impl Default for FullEkfConfig {
 }
 
 /// The full-state EKF.
+#[derive(Debug, Clone)]
 pub struct FullEkf {
     c: FullEkfConfig,
     x: V7,

@@ -31,17 +31,20 @@ mod csv_header;
 pub mod full_ekf;
 pub mod metrics;
 pub mod outage;
+pub mod plot_data;
 pub mod plots;
 pub mod reference;
 pub mod report;
 pub mod run;
+pub mod score;
 pub mod simulated;
 pub mod solutions_csv;
+pub mod stream;
 
 pub use metrics::{EpochError, EvalOptions, OutageMetrics, RunMetrics, epoch_errors, evaluate};
 pub use outage::{
-    OutageWindow, detect_gnss_gaps, generate_outages, inject_outages, merge_outages,
-    parse_outage_spec,
+    OutageWindow, detect_gnss_gaps, gaps_between_fixes, generate_outages, inject_outages,
+    merge_outages, parse_outage_spec, removed_by_outage,
 };
 pub use reference::{Reference, ReferenceEnu, ReferencePoint};
 pub use report::Report;

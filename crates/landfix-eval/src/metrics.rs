@@ -14,6 +14,7 @@ use landfix_core::{Sample, SensorData, Solution, Status};
 
 use crate::outage::OutageWindow;
 use crate::reference::Reference;
+use crate::score::{RunScorer, SampleStats};
 
 /// Lower edge of the two-sided 95 % chi-square band with 2 degrees of freedom: `-2 ln(0.975)`.
 pub const NEES2_LO: f64 = 0.050_635_615_968_579_8;
@@ -128,46 +129,50 @@ pub fn epoch_errors(
     reference: &Reference,
     opts: &EvalOptions,
 ) -> Vec<EpochError> {
-    let datum = reference.datum();
-    let mut out = Vec::with_capacity(solutions.len());
-    for s in solutions {
-        if s.status == Status::Invalid || !s.t_s.is_finite() {
-            continue;
-        }
-        let Some(r) = reference.at(s.t_s) else {
-            continue;
-        };
-        let [e, n, _] = datum.geodetic_to_enu(s.lat_deg, s.lon_deg, s.height_m);
-        let (de, dn) = (e - r.east_m, n - r.north_m);
-        let (pe, pn, c) = (
-            s.sigma_east_m * s.sigma_east_m,
-            s.sigma_north_m * s.sigma_north_m,
-            s.cov_en_m2,
-        );
-        let det = pe * pn - c * c;
-        let nees = (det > 0.0 && pe > 0.0 && det.is_finite())
-            .then(|| (pn * de * de - 2.0 * c * de * dn + pe * dn * dn) / det);
-        let heading_err_rad = match (r.yaw_rad, r.speed_mps) {
-            (Some(y), sp) if sp.is_none_or(|v| v >= opts.heading_min_speed_mps) => {
-                Some(wrap_pi(s.yaw_rad - y))
-            }
-            _ => None,
-        };
-        out.push(EpochError {
-            t_s: s.t_s,
-            east_m: e,
-            north_m: n,
-            err_east_m: de,
-            err_north_m: dn,
-            horizontal_m: de.hypot(dn),
-            two_sigma_m: 2.0 * (pe + pn).sqrt(),
-            nees,
-            heading_err_rad,
-            speed_err_mps: r.speed_mps.map(|v| s.speed_mps - v),
-            status: s.status,
-        });
+    solutions
+        .iter()
+        .filter_map(|s| epoch_error(s, reference, opts))
+        .collect()
+}
+
+/// The error of one solution, `None` when it is `Invalid`, its time is not finite or the
+/// reference has no point at its time.
+pub fn epoch_error(s: &Solution, reference: &Reference, opts: &EvalOptions) -> Option<EpochError> {
+    if s.status == Status::Invalid || !s.t_s.is_finite() {
+        return None;
     }
-    out
+    let r = reference.at(s.t_s)?;
+    let [e, n, _] = reference
+        .datum()
+        .geodetic_to_enu(s.lat_deg, s.lon_deg, s.height_m);
+    let (de, dn) = (e - r.east_m, n - r.north_m);
+    let (pe, pn, c) = (
+        s.sigma_east_m * s.sigma_east_m,
+        s.sigma_north_m * s.sigma_north_m,
+        s.cov_en_m2,
+    );
+    let det = pe * pn - c * c;
+    let nees = (det > 0.0 && pe > 0.0 && det.is_finite())
+        .then(|| (pn * de * de - 2.0 * c * de * dn + pe * dn * dn) / det);
+    let heading_err_rad = match (r.yaw_rad, r.speed_mps) {
+        (Some(y), sp) if sp.is_none_or(|v| v >= opts.heading_min_speed_mps) => {
+            Some(wrap_pi(s.yaw_rad - y))
+        }
+        _ => None,
+    };
+    Some(EpochError {
+        t_s: s.t_s,
+        east_m: e,
+        north_m: n,
+        err_east_m: de,
+        err_north_m: dn,
+        horizontal_m: de.hypot(dn),
+        two_sigma_m: 2.0 * (pe + pn).sqrt(),
+        nees,
+        heading_err_rad,
+        speed_err_mps: r.speed_mps.map(|v| s.speed_mps - v),
+        status: s.status,
+    })
 }
 
 /// Root mean square, `None` for an empty input.
@@ -215,7 +220,7 @@ pub fn data_duration_s(samples: &[Sample]) -> f64 {
     if hi > lo { hi - lo } else { 0.0 }
 }
 
-/// Evaluate one run.
+/// Evaluate one run (in memory: a loop over [`RunScorer`] and [`SampleStats`], which stream).
 ///
 /// - `solutions`: the run's output, in time order;
 /// - `samples`: the samples the run was fed (for the odometer-alone figure and the data duration);
@@ -230,104 +235,15 @@ pub fn evaluate(
     cpu_s: Option<f64>,
     opts: &EvalOptions,
 ) -> RunMetrics {
-    let ep = epoch_errors(solutions, reference, opts);
-    let horiz: Vec<f64> = ep.iter().map(|e| e.horizontal_m).collect();
-    let nees: Vec<f64> = ep.iter().filter_map(|e| e.nees).collect();
-    let in_band = nees
-        .iter()
-        .filter(|&&x| (NEES2_LO..=NEES2_HI).contains(&x))
-        .count();
-    let odo = odometer_errors(samples, reference);
-    let duration = data_duration_s(samples);
-    RunMetrics {
-        name: name.to_string(),
-        horizontal_rmse_m: rms(horiz.iter().copied()),
-        horizontal_p95_m: percentile(&horiz, 95.0),
-        horizontal_max_m: horiz.iter().copied().reduce(f64::max),
-        heading_rmse_deg: rms(ep.iter().filter_map(|e| e.heading_err_rad)).map(f64::to_degrees),
-        speed_rmse_mps: rms(ep.iter().filter_map(|e| e.speed_err_mps)),
-        odometer_speed_rmse_mps: rms(odo.iter().map(|x| x.1)),
-        nees_in_band_fraction: (!nees.is_empty()).then(|| in_band as f64 / nees.len() as f64),
-        nees_mean: (!nees.is_empty()).then(|| nees.iter().sum::<f64>() / nees.len() as f64),
-        cpu_s_per_hour_of_data: cpu_s
-            .filter(|_| duration > 0.0)
-            .map(|c| c * 3600.0 / duration),
-        epochs: ep.len(),
-        epochs_skipped: solutions.len() - ep.len(),
-        data_duration_s: duration,
-        outages: {
-            let period_s = output_period_s(solutions);
-            outages
-                .iter()
-                .map(|w| outage_metrics(w, solutions, &ep, reference, period_s))
-                .collect()
-        },
+    let mut stats = SampleStats::default();
+    for s in samples {
+        stats.push(s, reference);
     }
-}
-
-/// Median interval between consecutive solutions (over the first 1000), s.
-fn output_period_s(solutions: &[Solution]) -> f64 {
-    let mut d: Vec<f64> = solutions
-        .windows(2)
-        .take(1000)
-        .map(|w| w[1].t_s - w[0].t_s)
-        .filter(|x| *x > 0.0)
-        .collect();
-    if d.is_empty() {
-        return 0.0;
+    let mut scorer = RunScorer::new(outages, opts);
+    for s in solutions {
+        scorer.push(s, reference);
     }
-    d.sort_by(f64::total_cmp);
-    d[d.len() / 2]
-}
-
-fn outage_metrics(
-    w: &OutageWindow,
-    solutions: &[Solution],
-    ep: &[EpochError],
-    reference: &Reference,
-    period_s: f64,
-) -> OutageMetrics {
-    let (t0, t1) = (w.start_s, w.end_s());
-    let inside: Vec<&EpochError> = ep.iter().filter(|e| e.t_s >= t0 && e.t_s < t1).collect();
-    let distance_m = reference.distance_between_m(t0, t1);
-    // The error at the end is that of the solution a user holds when the outage ends: the last
-    // one inside it. A run that stops output (GPS only) holds a stale position — older than 1.5
-    // of its output periods — so it is compared with the reference at the end of the outage, not
-    // at its own epoch.
-    let end_error_m = inside.last().map(|e| {
-        if t1 - e.t_s > 1.5 * period_s {
-            reference.at(t1).map_or(e.horizontal_m, |r| {
-                (e.east_m - r.east_m).hypot(e.north_m - r.north_m)
-            })
-        } else {
-            e.horizontal_m
-        }
-    });
-    // Output gaps: over all solutions (even Invalid ones are output), plus the window edges.
-    let mut last = t0;
-    let mut max_gap = 0.0f64;
-    for s in solutions.iter().filter(|s| s.t_s >= t0 && s.t_s < t1) {
-        max_gap = max_gap.max(s.t_s - last);
-        last = s.t_s;
-    }
-    max_gap = max_gap.max(t1 - last);
-    OutageMetrics {
-        label: w.label.clone(),
-        start_s: t0,
-        duration_s: w.duration_s,
-        distance_m,
-        end_error_m,
-        end_error_pct: end_error_m
-            .filter(|_| distance_m >= 1.0)
-            .map(|e| 100.0 * e / distance_m),
-        max_error_m: inside
-            .iter()
-            .map(|e| e.horizontal_m)
-            .chain(end_error_m)
-            .reduce(f64::max),
-        max_output_gap_s: max_gap,
-        epochs: inside.len(),
-    }
+    scorer.finish(name, reference, &stats, cpu_s)
 }
 
 #[cfg(test)]

@@ -112,25 +112,34 @@ fn sort_and_check(w: &mut [OutageWindow]) -> Result<(), EvalError> {
 pub fn inject_outages(samples: &[Sample], windows: &[OutageWindow]) -> Vec<Sample> {
     samples
         .iter()
-        .filter(|s| {
-            !(matches!(s.data, SensorData::Gnss(_) | SensorData::Dop(_))
-                && windows.iter().any(|w| w.contains(s.t_meas_s)))
-        })
+        .filter(|s| !removed_by_outage(s, windows))
         .copied()
         .collect()
+}
+
+/// True when [`inject_outages`] removes this sample (a GNSS fix or DOP record inside a window).
+pub fn removed_by_outage(s: &Sample, windows: &[OutageWindow]) -> bool {
+    matches!(s.data, SensorData::Gnss(_) | SensorData::Dop(_))
+        && windows.iter().any(|w| w.contains(s.t_meas_s))
 }
 
 /// Natural outages: every gap of at least `min_gap_s` between consecutive *usable* GNSS fixes
 /// (by `t_meas_s`), labelled `"gap"`. The window runs from the last fix before the gap to the
 /// first fix after it.
 pub fn detect_gnss_gaps(samples: &[Sample], min_gap_s: f64) -> Vec<OutageWindow> {
-    let mut t: Vec<f64> = samples
+    let t: Vec<f64> = samples
         .iter()
         .filter_map(|s| match s.data {
             SensorData::Gnss(g) if g.quality.is_usable() => Some(s.t_meas_s),
             _ => None,
         })
         .collect();
+    gaps_between_fixes(t, min_gap_s)
+}
+
+/// [`detect_gnss_gaps`] from the fixes' epochs alone (any order): what a streaming reader keeps,
+/// 8 bytes a fix.
+pub fn gaps_between_fixes(mut t: Vec<f64>, min_gap_s: f64) -> Vec<OutageWindow> {
     t.sort_by(f64::total_cmp);
     t.windows(2)
         .filter(|p| p[1] - p[0] >= min_gap_s)

@@ -15,15 +15,16 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use landfix_core::{Sample, SensorData};
+use landfix_core::Sample;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::EvalError;
-use crate::metrics::{EvalOptions, epoch_errors, odometer_errors};
 use crate::outage::OutageWindow;
+use crate::plot_data::{Decimated, N, PlotCollector, PlotData};
 use crate::reference::Reference;
 use crate::run::Evaluation;
+use crate::score::SampleStats;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 const FONT_NAME: &str = "sans-serif";
@@ -62,15 +63,6 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Line or dots.
     pub style: Style,
-}
-
-/// Keep at most `n` points, evenly spaced (plots do not need 100 Hz).
-fn decimate(v: Vec<(f64, f64)>, n: usize) -> Vec<(f64, f64)> {
-    if v.len() <= n {
-        return v;
-    }
-    let step = v.len().div_ceil(n);
-    v.into_iter().step_by(step).collect()
 }
 
 fn perr<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> EvalError + '_ {
@@ -261,7 +253,8 @@ const GREY: RGBColor = RGBColor(90, 90, 90);
 const ORANGE: RGBColor = RGBColor(255, 127, 14);
 
 /// Write the four plots of an evaluation into `dir`. `fused` names the run shown as "fused"
-/// (normally `extended`). Returns the files written.
+/// (normally `extended`). Returns the files written. (In memory: the series are collected from
+/// the kept solutions exactly as a stream collects them, [`crate::plot_data`].)
 pub fn write_plots(
     ev: &Evaluation,
     reference: &Reference,
@@ -273,74 +266,45 @@ pub fn write_plots(
         file: dir.display().to_string(),
         msg: format!("no run named `{fused}`"),
     })?;
-    let opts = EvalOptions::default();
-    let fe = epoch_errors(&run.solutions, reference, &opts);
-    let t0 = reference.time_span_s().0;
-    let shade: Vec<(f64, f64)> = ev
-        .outages
+    let gps = ev.run("gps_only");
+    let mut c = PlotCollector::new(fused, reference, gps.is_some());
+    let mut stats = SampleStats::default();
+    for s in samples {
+        let odo = stats.push(s, reference);
+        c.sample(s, odo);
+    }
+    for r in gps.into_iter().chain((fused != "gps_only").then_some(run)) {
+        for s in &r.solutions {
+            c.solution(&r.name, s);
+        }
+    }
+    write_plot_data(&c.finish(), reference, &ev.outages, dir)
+}
+
+/// Draw the four plots from collected series (see [`crate::stream::StreamEval::with_plots`]).
+pub fn write_plot_data(
+    data: &PlotData,
+    reference: &Reference,
+    outages: &[OutageWindow],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, EvalError> {
+    let t0 = data.t0_s;
+    let shade: Vec<(f64, f64)> = outages
         .iter()
-        .map(|w: &OutageWindow| (w.start_s - t0, w.end_s() - t0))
+        .map(|w| (w.start_s - t0, w.end_s() - t0))
         .collect();
-    let c = PlotContext {
-        ev,
-        reference,
-        samples,
-        fused,
-        fe,
-        t0,
-        shade,
-        opts,
-    };
     Ok(vec![
-        fig3_speed_error(&c, dir)?,
-        fig5_heading(&c, dir)?,
-        fig7_trajectory(&c, dir)?,
-        horizontal_error(&c, dir)?,
+        fig3_speed_error(data, &shade, dir)?,
+        fig5_heading(data, &shade, dir)?,
+        fig7_trajectory(data, reference, outages, dir)?,
+        horizontal_error(data, &shade, dir)?,
     ])
 }
 
-/// Points per plotted series (trajectory: twice as many).
-const N: usize = 8000;
-
-/// What every plot of [`write_plots`] reads.
-struct PlotContext<'a> {
-    ev: &'a Evaluation,
-    reference: &'a Reference,
-    samples: &'a [Sample],
-    fused: &'a str,
-    /// Epoch errors of the fused run.
-    fe: Vec<crate::metrics::EpochError>,
-    /// Reference start, s (plots count time from it).
-    t0: f64,
-    /// Outage windows, s from `t0`.
-    shade: Vec<(f64, f64)>,
-    opts: EvalOptions,
-}
-
 /// Fig. 3: speed error, odometer alone vs fused.
-fn fig3_speed_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
-    let &PlotContext {
-        reference,
-        samples,
-        fused,
-        ref fe,
-        t0,
-        ref shade,
-        ..
-    } = c;
+fn fig3_speed_error(d: &PlotData, shade: &[(f64, f64)], dir: &Path) -> Result<PathBuf, EvalError> {
     let p = dir.join("fig3_speed_error.png");
-    let odo: Vec<(f64, f64)> = odometer_errors(samples, reference)
-        .into_iter()
-        .map(|(t, e)| (t - t0, e))
-        .collect();
-    let fs: Vec<(f64, f64)> = fe
-        .iter()
-        .filter_map(|e| e.speed_err_mps.map(|v| (e.t_s - t0, v)))
-        .collect();
-    let lim = crate::metrics::percentile(&odo.iter().map(|p| p.1.abs()).collect::<Vec<_>>(), 99.5)
-        .unwrap_or(1.0)
-        .max(0.2)
-        * 1.3;
+    let lim = d.odometer_p995.unwrap_or(1.0).max(0.2) * 1.3;
     xy_chart(
         &p,
         "Speed error: odometer alone vs fused (paper Fig. 3)",
@@ -350,13 +314,13 @@ fn fig3_speed_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalErro
             Series {
                 label: "odometer (raw CAN speed)".into(),
                 color: GREY,
-                points: decimate(odo, N),
+                points: d.odometer_err.clone(),
                 style: Style::Line,
             },
             Series {
-                label: format!("fused ({fused})"),
+                label: format!("fused ({})", d.fused),
                 color: BLUE,
-                points: decimate(fs, N),
+                points: d.fused_speed_err.clone(),
                 style: Style::Line,
             },
         ],
@@ -367,39 +331,21 @@ fn fig3_speed_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalErro
 }
 
 /// Fig. 5: heading error, GPS only vs fused.
-fn fig5_heading(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
-    let &PlotContext {
-        ev,
-        reference,
-        fused,
-        ref fe,
-        t0,
-        ref shade,
-        ref opts,
-        ..
-    } = c;
+fn fig5_heading(d: &PlotData, shade: &[(f64, f64)], dir: &Path) -> Result<PathBuf, EvalError> {
     let p = dir.join("fig5_heading.png");
     let mut series = Vec::new();
-    if let Some(g) = ev.run("gps_only") {
-        let ge: Vec<(f64, f64)> = epoch_errors(&g.solutions, reference, opts)
-            .iter()
-            .filter_map(|e| e.heading_err_rad.map(|h| (e.t_s - t0, h.to_degrees())))
-            .collect();
+    if let Some(g) = &d.gps_heading_err {
         series.push(Series {
             label: "GPS only (course over ground)".into(),
             color: ORANGE,
-            points: decimate(ge, N),
+            points: g.clone(),
             style: Style::Dots,
         });
     }
-    let fh: Vec<(f64, f64)> = fe
-        .iter()
-        .filter_map(|e| e.heading_err_rad.map(|h| (e.t_s - t0, h.to_degrees())))
-        .collect();
     series.push(Series {
-        label: format!("fused ({fused}, FOG + GPS)"),
+        label: format!("fused ({}, FOG + GPS)", d.fused),
         color: BLUE,
-        points: decimate(fh, N),
+        points: d.fused_heading_err.clone(),
         style: Style::Line,
     });
     xy_chart(
@@ -414,44 +360,30 @@ fn fig5_heading(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
     Ok(p)
 }
 
+/// Points per outage band of the trajectory plot.
+const BAND_POINTS: usize = 500;
+
 /// Fig. 7: trajectory (truth, GPS fixes, fused; outage stretches marked).
-fn fig7_trajectory(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
-    let &PlotContext {
-        ev,
-        reference,
-        samples,
-        fused,
-        ref fe,
-        ..
-    } = c;
+fn fig7_trajectory(
+    d: &PlotData,
+    reference: &Reference,
+    outages: &[OutageWindow],
+    dir: &Path,
+) -> Result<PathBuf, EvalError> {
     let p = dir.join("fig7_trajectory.png");
-    let datum = reference.datum();
-    let truth: Vec<(f64, f64)> = reference
-        .enu()
-        .iter()
-        .map(|r| (r.east_m, r.north_m))
-        .collect();
-    let gps: Vec<(f64, f64)> = samples
-        .iter()
-        .filter_map(|s| match s.data {
-            SensorData::Gnss(g) if g.quality.is_usable() => {
-                let [e, n, _] = datum.geodetic_to_enu(g.lat_deg, g.lon_deg, g.height_m);
-                Some((e, n))
-            }
-            _ => None,
-        })
-        .collect();
-    let fused_track: Vec<(f64, f64)> = fe.iter().map(|e| (e.east_m, e.north_m)).collect();
-    let bands: Vec<Vec<(f64, f64)>> = ev
-        .outages
+    let mut truth = Decimated::new(2 * N);
+    for r in reference.enu() {
+        truth.push((r.east_m, r.north_m));
+    }
+    let bands: Vec<Vec<(f64, f64)>> = outages
         .iter()
         .map(|w| {
-            reference
-                .enu()
-                .iter()
-                .filter(|r| w.contains(r.t_s))
-                .map(|r| (r.east_m, r.north_m))
-                .collect::<Vec<_>>()
+            let mut b = Decimated::new(BAND_POINTS);
+            for i in reference.indices_between(w.start_s, w.end_s()) {
+                let r = reference.enu_at(i);
+                b.push((r.east_m, r.north_m));
+            }
+            b.points()
         })
         .filter(|v| v.len() > 1)
         .collect();
@@ -462,19 +394,19 @@ fn fig7_trajectory(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError
             Series {
                 label: "truth".into(),
                 color: GREEN,
-                points: decimate(truth, 2 * N),
+                points: truth.points(),
                 style: Style::Line,
             },
             Series {
                 label: "GPS fixes".into(),
                 color: ORANGE,
-                points: decimate(gps, 2 * N),
+                points: d.gps_fixes.clone(),
                 style: Style::Dots,
             },
             Series {
-                label: format!("fused ({fused})"),
+                label: format!("fused ({})", d.fused),
                 color: BLUE,
-                points: decimate(fused_track, 2 * N),
+                points: d.fused_track.clone(),
                 style: Style::Line,
             },
         ],
@@ -484,37 +416,28 @@ fn fig7_trajectory(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError
 }
 
 /// Horizontal error with its 2σ envelope.
-fn horizontal_error(c: &PlotContext<'_>, dir: &Path) -> Result<PathBuf, EvalError> {
-    let &PlotContext {
-        fused,
-        ref fe,
-        t0,
-        ref shade,
-        ..
-    } = c;
+fn horizontal_error(d: &PlotData, shade: &[(f64, f64)], dir: &Path) -> Result<PathBuf, EvalError> {
     let p = dir.join("horizontal_error.png");
-    let he: Vec<(f64, f64)> = fe.iter().map(|e| (e.t_s - t0, e.horizontal_m)).collect();
-    let sig: Vec<(f64, f64)> = fe.iter().map(|e| (e.t_s - t0, e.two_sigma_m)).collect();
-    let top = crate::metrics::percentile(&he.iter().map(|p| p.1).collect::<Vec<_>>(), 99.9)
-        .unwrap_or(1.0)
-        .max(1.0)
-        * 1.2;
+    let top = d.horizontal_p999.unwrap_or(1.0).max(1.0) * 1.2;
     xy_chart(
         &p,
-        &format!("Horizontal error of {fused} with its 2σ envelope (GNSS outages shaded)"),
+        &format!(
+            "Horizontal error of {} with its 2σ envelope (GNSS outages shaded)",
+            d.fused
+        ),
         "time, s",
         "m",
         &[
             Series {
                 label: "horizontal error".into(),
                 color: BLUE,
-                points: decimate(he, N),
+                points: d.fused_horizontal.clone(),
                 style: Style::Line,
             },
             Series {
                 label: "2σ = 2·sqrt(σe² + σn²)".into(),
                 color: RED,
-                points: decimate(sig, N),
+                points: d.fused_two_sigma.clone(),
                 style: Style::Line,
             },
         ],

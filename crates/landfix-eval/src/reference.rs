@@ -19,7 +19,7 @@
 use landfix_core::geodesy::{Datum, wrap_pi};
 
 use crate::EvalError;
-use crate::csv_header::Csv;
+use crate::csv_header::CsvLines;
 
 /// One reference epoch.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -57,12 +57,22 @@ pub struct ReferenceEnu {
     pub speed_mps: Option<f64>,
 }
 
-/// A time-ordered reference trajectory.
+/// A time-ordered reference trajectory, held compactly: six `f64` per point (time, geodetic
+/// position, yaw and speed with NaN for "unknown"), the ENU projection recomputed when asked (the
+/// same deterministic function, so the same numbers) and the cumulative distance kept at every
+/// [`DIST_STRIDE`]-th point (continuing the same running sum, so the same numbers). 48 B a point:
+/// 8 h of a 100 Hz truth is 138 MB.
 #[derive(Debug, Clone)]
 pub struct Reference {
-    points: Vec<ReferencePoint>,
-    enu: Vec<ReferenceEnu>,
-    /// Cumulative horizontal distance from the first point, m.
+    t_s: Vec<f64>,
+    lat_deg: Vec<f64>,
+    lon_deg: Vec<f64>,
+    height_m: Vec<f64>,
+    /// NaN = unknown (every given value is finite).
+    yaw_rad: Vec<f64>,
+    /// NaN = unknown.
+    speed_mps: Vec<f64>,
+    /// Cumulative horizontal distance from the first point at points `k · DIST_STRIDE`, m.
     dist_m: Vec<f64>,
     datum: Datum,
     max_gap_s: f64,
@@ -71,65 +81,117 @@ pub struct Reference {
 /// Default largest gap between two reference points across which the reference is interpolated, s.
 pub const DEFAULT_MAX_GAP_S: f64 = 1.5;
 
-impl Reference {
-    /// Build from points sorted by strictly increasing `t_s` (all numbers finite).
-    pub fn new(points: Vec<ReferencePoint>) -> Result<Self, EvalError> {
-        if points.len() < 2 {
+/// Every how many points the cumulative distance is stored.
+pub const DIST_STRIDE: usize = 64;
+
+/// Builds a [`Reference`] point by point (e.g. from a CSV read line by line), validating each.
+#[derive(Debug)]
+pub struct ReferenceBuilder {
+    r: Reference,
+    /// Running distance and the ENU of the last point.
+    d_m: f64,
+    last_en: [f64; 2],
+}
+
+impl Default for ReferenceBuilder {
+    fn default() -> Self {
+        Self {
+            r: Reference {
+                t_s: Vec::new(),
+                lat_deg: Vec::new(),
+                lon_deg: Vec::new(),
+                height_m: Vec::new(),
+                yaw_rad: Vec::new(),
+                speed_mps: Vec::new(),
+                dist_m: Vec::new(),
+                datum: Datum::new(0.0, 0.0, 0.0),
+                max_gap_s: DEFAULT_MAX_GAP_S,
+            },
+            d_m: 0.0,
+            last_en: [0.0; 2],
+        }
+    }
+}
+
+impl ReferenceBuilder {
+    /// Append one point (finite numbers, strictly increasing time).
+    pub fn push(&mut self, p: ReferencePoint) -> Result<(), EvalError> {
+        let i = self.r.t_s.len();
+        let finite = p.t_s.is_finite()
+            && p.lat_deg.is_finite()
+            && p.lon_deg.is_finite()
+            && p.height_m.is_finite()
+            && p.yaw_rad.is_none_or(f64::is_finite)
+            && p.speed_mps.is_none_or(f64::is_finite);
+        if !finite {
+            return Err(EvalError::Reference(format!(
+                "point {i} has a non-finite number"
+            )));
+        }
+        if i > 0 && p.t_s <= self.r.t_s[i - 1] {
+            return Err(EvalError::Reference(format!(
+                "time not strictly increasing at point {i} (t_s = {})",
+                p.t_s
+            )));
+        }
+        if i == 0 {
+            self.r.datum = Datum::new(p.lat_deg, p.lon_deg, p.height_m);
+        }
+        let [e, n, _] = self
+            .r
+            .datum
+            .geodetic_to_enu(p.lat_deg, p.lon_deg, p.height_m);
+        if i > 0 {
+            self.d_m += (e - self.last_en[0]).hypot(n - self.last_en[1]);
+        }
+        self.last_en = [e, n];
+        if i % DIST_STRIDE == 0 {
+            self.r.dist_m.push(self.d_m);
+        }
+        self.r.t_s.push(p.t_s);
+        self.r.lat_deg.push(p.lat_deg);
+        self.r.lon_deg.push(p.lon_deg);
+        self.r.height_m.push(p.height_m);
+        self.r.yaw_rad.push(p.yaw_rad.unwrap_or(f64::NAN));
+        self.r.speed_mps.push(p.speed_mps.unwrap_or(f64::NAN));
+        Ok(())
+    }
+
+    /// The reference (at least two points).
+    pub fn finish(self) -> Result<Reference, EvalError> {
+        if self.r.t_s.len() < 2 {
             return Err(EvalError::Reference(
                 "need at least two reference points".into(),
             ));
         }
-        for (i, p) in points.iter().enumerate() {
-            let finite = p.t_s.is_finite()
-                && p.lat_deg.is_finite()
-                && p.lon_deg.is_finite()
-                && p.height_m.is_finite()
-                && p.yaw_rad.is_none_or(f64::is_finite)
-                && p.speed_mps.is_none_or(f64::is_finite);
-            if !finite {
-                return Err(EvalError::Reference(format!(
-                    "point {i} has a non-finite number"
-                )));
-            }
-            if i > 0 && p.t_s <= points[i - 1].t_s {
-                return Err(EvalError::Reference(format!(
-                    "time not strictly increasing at point {i} (t_s = {})",
-                    p.t_s
-                )));
-            }
+        let mut r = self.r;
+        for v in [
+            &mut r.t_s,
+            &mut r.lat_deg,
+            &mut r.lon_deg,
+            &mut r.height_m,
+            &mut r.yaw_rad,
+            &mut r.speed_mps,
+            &mut r.dist_m,
+        ] {
+            v.shrink_to_fit();
         }
-        let p0 = points[0];
-        let datum = Datum::new(p0.lat_deg, p0.lon_deg, p0.height_m);
-        let enu: Vec<ReferenceEnu> = points
-            .iter()
-            .map(|p| {
-                let [e, n, u] = datum.geodetic_to_enu(p.lat_deg, p.lon_deg, p.height_m);
-                ReferenceEnu {
-                    t_s: p.t_s,
-                    east_m: e,
-                    north_m: n,
-                    up_m: u,
-                    yaw_rad: p.yaw_rad,
-                    speed_mps: p.speed_mps,
-                }
-            })
-            .collect();
-        let mut dist_m = Vec::with_capacity(enu.len());
-        let mut d = 0.0;
-        for (i, q) in enu.iter().enumerate() {
-            if i > 0 {
-                let p = enu[i - 1];
-                d += (q.east_m - p.east_m).hypot(q.north_m - p.north_m);
-            }
-            dist_m.push(d);
+        Ok(r)
+    }
+}
+
+fn known(x: f64) -> Option<f64> {
+    (!x.is_nan()).then_some(x)
+}
+
+impl Reference {
+    /// Build from points sorted by strictly increasing `t_s` (all numbers finite).
+    pub fn new(points: Vec<ReferencePoint>) -> Result<Self, EvalError> {
+        let mut b = ReferenceBuilder::default();
+        for p in points {
+            b.push(p)?;
         }
-        Ok(Self {
-            points,
-            enu,
-            dist_m,
-            datum,
-            max_gap_s: DEFAULT_MAX_GAP_S,
-        })
+        b.finish()
     }
 
     /// Change the largest gap across which the reference is interpolated (default 1.5 s).
@@ -138,14 +200,58 @@ impl Reference {
         self
     }
 
-    /// The points as given.
-    pub fn points(&self) -> &[ReferencePoint] {
-        &self.points
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.t_s.len()
     }
 
-    /// The points in the evaluation ENU frame.
-    pub fn enu(&self) -> &[ReferenceEnu] {
-        &self.enu
+    /// Never true (a reference has at least two points); for clippy's `len` rule.
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+
+    /// Point `i` as given.
+    pub fn point(&self, i: usize) -> ReferencePoint {
+        ReferencePoint {
+            t_s: self.t_s[i],
+            lat_deg: self.lat_deg[i],
+            lon_deg: self.lon_deg[i],
+            height_m: self.height_m[i],
+            yaw_rad: known(self.yaw_rad[i]),
+            speed_mps: known(self.speed_mps[i]),
+        }
+    }
+
+    /// The points as given (a copy: the reference stores them column by column).
+    pub fn points(&self) -> Vec<ReferencePoint> {
+        (0..self.len()).map(|i| self.point(i)).collect()
+    }
+
+    /// Point `i` in the evaluation ENU frame.
+    pub fn enu_at(&self, i: usize) -> ReferenceEnu {
+        let [e, n, u] =
+            self.datum
+                .geodetic_to_enu(self.lat_deg[i], self.lon_deg[i], self.height_m[i]);
+        ReferenceEnu {
+            t_s: self.t_s[i],
+            east_m: e,
+            north_m: n,
+            up_m: u,
+            yaw_rad: known(self.yaw_rad[i]),
+            speed_mps: known(self.speed_mps[i]),
+        }
+    }
+
+    /// The points in the evaluation ENU frame, one by one.
+    pub fn enu(&self) -> impl Iterator<Item = ReferenceEnu> + '_ {
+        (0..self.len()).map(|i| self.enu_at(i))
+    }
+
+    /// Indices of the points with `t0_s <= t_s < t1_s`.
+    pub fn indices_between(&self, t0_s: f64, t1_s: f64) -> std::ops::Range<usize> {
+        let a = self.t_s.partition_point(|&x| x < t0_s);
+        let b = self.t_s.partition_point(|&x| x < t1_s);
+        a..b.max(a)
     }
 
     /// The evaluation datum (the first reference point).
@@ -155,32 +261,30 @@ impl Reference {
 
     /// First and last epoch, s.
     pub fn time_span_s(&self) -> (f64, f64) {
-        (self.points[0].t_s, self.points[self.points.len() - 1].t_s)
+        (self.t_s[0], self.t_s[self.len() - 1])
     }
 
-    /// Index `i` such that `t_s[i] <= t < t_s[i+1]`, or `None` outside / across a gap.
-    fn bracket(&self, t_s: f64) -> Option<(usize, f64)> {
-        let n = self.enu.len();
-        if !(t_s >= self.enu[0].t_s && t_s <= self.enu[n - 1].t_s) {
-            return None;
-        }
-        let i = self
-            .enu
-            .partition_point(|p| p.t_s <= t_s)
+    /// Index `i` such that `t_s[i] <= t < t_s[i+1]` (clamped to the last interval).
+    fn index(&self, t_s: f64) -> usize {
+        self.t_s
+            .partition_point(|&x| x <= t_s)
             .saturating_sub(1)
-            .min(n - 2);
-        let (a, b) = (self.enu[i], self.enu[i + 1]);
-        if b.t_s - a.t_s > self.max_gap_s {
-            return None;
-        }
-        Some((i, (t_s - a.t_s) / (b.t_s - a.t_s)))
+            .min(self.len() - 2)
     }
 
     /// Reference at `t_s` in the evaluation ENU frame, linearly interpolated (yaw on the circle);
     /// `None` outside the reference or across a gap longer than the maximum.
     pub fn at(&self, t_s: f64) -> Option<ReferenceEnu> {
-        let (i, f) = self.bracket(t_s)?;
-        let (a, b) = (self.enu[i], self.enu[i + 1]);
+        let n = self.len();
+        if !(t_s >= self.t_s[0] && t_s <= self.t_s[n - 1]) {
+            return None;
+        }
+        let i = self.index(t_s);
+        if self.t_s[i + 1] - self.t_s[i] > self.max_gap_s {
+            return None;
+        }
+        let (a, b) = (self.enu_at(i), self.enu_at(i + 1));
+        let f = (t_s - a.t_s) / (b.t_s - a.t_s);
         let lerp = |x: f64, y: f64| x + (y - x) * f;
         let yaw_rad = match (a.yaw_rad, b.yaw_rad) {
             (Some(x), Some(y)) => Some(wrap_pi(x + wrap_pi(y - x) * f)),
@@ -200,24 +304,34 @@ impl Reference {
         })
     }
 
+    /// Cumulative distance at point `i`: the stored value at the stride point before it, continued
+    /// with the same running sum that built it.
+    fn dist_at_index(&self, i: usize) -> f64 {
+        let k = i / DIST_STRIDE;
+        let mut d = self.dist_m[k];
+        let mut p = self.enu_at(k * DIST_STRIDE);
+        for j in k * DIST_STRIDE + 1..=i {
+            let q = self.enu_at(j);
+            d += (q.east_m - p.east_m).hypot(q.north_m - p.north_m);
+            p = q;
+        }
+        d
+    }
+
     /// Horizontal distance travelled along the reference from its start to `t_s`, m (clamped to
     /// the reference's span).
     pub fn distance_at_m(&self, t_s: f64) -> f64 {
-        let n = self.enu.len();
-        if t_s <= self.enu[0].t_s {
+        let n = self.len();
+        if t_s <= self.t_s[0] {
             return 0.0;
         }
-        if t_s >= self.enu[n - 1].t_s {
-            return self.dist_m[n - 1];
+        if t_s >= self.t_s[n - 1] {
+            return self.dist_at_index(n - 1);
         }
-        let i = self
-            .enu
-            .partition_point(|p| p.t_s <= t_s)
-            .saturating_sub(1)
-            .min(n - 2);
-        let (a, b) = (self.enu[i], self.enu[i + 1]);
-        let f = (t_s - a.t_s) / (b.t_s - a.t_s);
-        self.dist_m[i] + (self.dist_m[i + 1] - self.dist_m[i]) * f
+        let i = self.index(t_s);
+        let f = (t_s - self.t_s[i]) / (self.t_s[i + 1] - self.t_s[i]);
+        let (d0, d1) = (self.dist_at_index(i), self.dist_at_index(i + 1));
+        d0 + (d1 - d0) * f
     }
 
     /// Horizontal distance travelled between two epochs, m.
@@ -227,7 +341,7 @@ impl Reference {
 
     /// Total horizontal length, m.
     pub fn length_m(&self) -> f64 {
-        self.dist_m[self.dist_m.len() - 1]
+        self.dist_at_index(self.len() - 1)
     }
 
     /// CSV header written by [`Reference::to_csv`].
@@ -235,39 +349,46 @@ impl Reference {
 
     /// Serialise as CSV (header + one row per point; shortest round-trip floats).
     pub fn to_csv(&self) -> String {
-        write_reference_csv(&self.points)
+        write_reference_csv(&self.points())
     }
 
     /// Parse the CSV form (see the module docs). Columns are found by header name.
     pub fn from_csv_str(text: &str) -> Result<Self, EvalError> {
+        Self::from_csv_reader(text.as_bytes())
+    }
+
+    /// Parse the CSV form line by line (a reference file is never held whole in memory).
+    pub fn from_csv_reader(r: impl std::io::BufRead) -> Result<Self, EvalError> {
         let err = |e: String| EvalError::Reference(format!("reference CSV: {e}"));
-        let csv = Csv::parse(text).ok_or_else(|| err("empty".into()))?;
+        let mut lines = CsvLines::new(r);
+        let cols = lines.header().map_err(err)?;
+        let need = |name: &str| cols.need(name).map_err(err);
         let (it, ila, ilo, ih) = (
-            csv.need("t_s").map_err(err)?,
-            csv.need("lat_deg").map_err(err)?,
-            csv.need("lon_deg").map_err(err)?,
-            csv.need("height_m").map_err(err)?,
+            need("t_s")?,
+            need("lat_deg")?,
+            need("lon_deg")?,
+            need("height_m")?,
         );
-        let (iy, isp) = (csv.find("yaw_rad"), csv.find("speed_mps"));
-        let mut points = Vec::with_capacity(csv.rows.len());
-        for (line, f) in &csv.rows {
-            let num = |i: usize| csv.num(*line, f, i).map_err(err);
+        let (iy, isp) = (cols.find("yaw_rad"), cols.find("speed_mps"));
+        let mut b = ReferenceBuilder::default();
+        while let Some((line, f)) = lines.next_row().map_err(err)? {
+            let num = |i: usize| cols.num(line, &f, i).map_err(err);
             let opt = |i: Option<usize>| -> Result<Option<f64>, EvalError> {
-                match i.and_then(|i| f.get(i).map(|s| (i, *s))) {
+                match i.and_then(|i| f.get(i).map(|s| (i, s.as_str()))) {
                     None | Some((_, "")) => Ok(None),
                     Some((i, _)) => num(i).map(Some),
                 }
             };
-            points.push(ReferencePoint {
+            b.push(ReferencePoint {
                 t_s: num(it)?,
                 lat_deg: num(ila)?,
                 lon_deg: num(ilo)?,
                 height_m: num(ih)?,
                 yaw_rad: opt(iy)?,
                 speed_mps: opt(isp)?,
-            });
+            })?;
         }
-        Self::new(points)
+        b.finish()
     }
 }
 
@@ -358,6 +479,7 @@ mod tests {
         let r = line_ref();
         let back = Reference::from_csv_str(&r.to_csv()).unwrap();
         assert_eq!(back.points(), r.points());
+        assert_eq!(back.length_m(), r.length_m());
         assert!(Reference::from_csv_str("t_s,lat_deg\n1,2\n").is_err());
         assert!(
             Reference::from_csv_str("t_s,lat_deg,lon_deg,height_m\n1,2,3,x\n2,2,3,4\n").is_err()

@@ -8,15 +8,17 @@
 //!   predicting at every FOG sample,
 //!
 //! times each one's fusion with the thread's CPU clock ([`crate::cpu`]), and evaluates all of them
-//! against the reference with the same outage windows.
+//! against the reference with the same outage windows. The work is done by
+//! [`crate::stream::StreamEval`], chunk by chunk; [`run_all`] feeds it a slice and keeps the
+//! solutions.
 
 use landfix_core::config::{Config, Mode};
 use landfix_core::{Sample, Solution};
 
 use crate::EvalError;
-use crate::baselines::{DrOptions, dead_reckoning, gps_only};
-use crate::cpu::timed;
-use crate::full_ekf::{self, FullEkfConfig};
+pub use crate::stream::{Estimator, StreamEval, StreamOutcome};
+
+use crate::full_ekf::FullEkfConfig;
 use crate::metrics::{EvalOptions, RunMetrics, evaluate};
 use crate::outage::OutageWindow;
 use crate::reference::Reference;
@@ -83,16 +85,6 @@ impl Evaluation {
     }
 }
 
-fn repeat<T>(n: usize, mut f: impl FnMut() -> T) -> (T, f64) {
-    let (mut out, mut best) = timed(&mut f);
-    for _ in 1..n.max(1) {
-        let (o, c) = timed(&mut f);
-        out = o;
-        best = best.min(c);
-    }
-    (out, best)
-}
-
 /// Run the engine in one mode over samples in arrival order.
 pub fn run_engine(
     cfg: &Config,
@@ -104,7 +96,13 @@ pub fn run_engine(
     landfix_core::engine::run(&c, samples.iter()).map_err(|e| EvalError::Config(e.to_string()))
 }
 
+/// Samples per chunk of [`run_all`] (and the CLI's streaming reader): a few MB, and few enough
+/// clock reads that timing costs nothing.
+pub const CHUNK_SAMPLES: usize = 16_384;
+
 /// Run everything and evaluate it. `samples` may be in any order; they are fed in arrival order.
+/// In memory (every run's solutions are kept, for plots and exports); [`StreamEval`] is the same
+/// evaluation without holding anything per sample or solution.
 pub fn run_all(
     samples: &[Sample],
     reference: &Reference,
@@ -114,55 +112,14 @@ pub fn run_all(
 ) -> Result<Evaluation, EvalError> {
     let mut arrival = samples.to_vec();
     arrival.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
-    let reps = opt.timing_repetitions;
-    let mut runs = Vec::new();
-    if opt.simple_baselines {
-        let uere = opt.config.gnss.sigma_uere_m;
-        let (s, c) = repeat(reps, || gps_only(&arrival, uere));
-        runs.push(RunSeries {
-            name: "gps_only".into(),
-            solutions: s,
-            cpu_s: c,
-        });
-        let (s, c) = repeat(reps, || dead_reckoning(&arrival, &DrOptions::default()));
-        runs.push(RunSeries {
-            name: "dead_reckoning".into(),
-            solutions: s,
-            cpu_s: c,
-        });
+    let mut st = StreamEval::new(reference, outages, opt, true)?;
+    for c in arrival.chunks(CHUNK_SAMPLES) {
+        st.push_chunk(c);
     }
-    for (name, mode) in [("paper", Mode::Paper), ("extended", Mode::Extended)] {
-        let (s, c) = repeat(reps, || run_engine(&opt.config, mode, &arrival));
-        runs.push(RunSeries {
-            name: name.into(),
-            solutions: s?,
-            cpu_s: c,
-        });
-    }
-    if let Some(fc) = opt.full_ekf {
-        let (s, c) = repeat(reps, || full_ekf::run(&arrival, fc));
-        runs.push(RunSeries {
-            name: "full_ekf".into(),
-            solutions: s,
-            cpu_s: c,
-        });
-        if opt.full_ekf_1khz {
-            let fc1 = FullEkfConfig {
-                rate_hz: 1000.0,
-                ..fc
-            };
-            let (s, c) = repeat(reps, || full_ekf::run(&arrival, fc1));
-            runs.push(RunSeries {
-                name: "full_ekf_1khz".into(),
-                solutions: s,
-                cpu_s: c,
-            });
-        }
-    }
-    let metrics = score_runs(&runs, reference, &arrival, outages, &opt.eval);
+    let out = st.finish();
     Ok(Evaluation {
-        report: Report::new(metrics, notes),
-        runs,
+        report: Report::new(out.metrics, notes),
+        runs: out.runs,
         outages: outages.to_vec(),
     })
 }

@@ -117,10 +117,23 @@ pub fn calibrate(
 /// reference (for plots).
 pub fn evaluate_simulation(
     sim: &SimOutput,
-    mut opt: RunAllOptions,
-    mut notes: Vec<String>,
+    opt: RunAllOptions,
+    notes: Vec<String>,
 ) -> Result<(Evaluation, Reference), EvalError> {
     let reference = reference_of(sim)?;
+    let (opt, notes) = calibrated(sim, &reference, opt, notes);
+    let ev = run_all(&sim.samples, &reference, &outages_of(sim), notes, &opt)?;
+    Ok((ev, reference))
+}
+
+/// The options and notes of [`evaluate_simulation`] after the open-ground calibration (for a
+/// streaming evaluation of the same simulation, [`crate::stream::StreamEval`]).
+pub fn calibrated(
+    sim: &SimOutput,
+    reference: &Reference,
+    mut opt: RunAllOptions,
+    mut notes: Vec<String>,
+) -> (RunAllOptions, Vec<String>) {
     let open_end_s = sim
         .truth
         .iter()
@@ -130,7 +143,7 @@ pub fn evaluate_simulation(
     notes.extend(calibrate(
         &mut opt.config,
         &sim.samples,
-        &reference,
+        reference,
         0.0,
         open_end_s,
     ));
@@ -145,6 +158,5 @@ pub fn evaluate_simulation(
         fc.sigma_odo_mps = (rs.iter().map(|r| r[0][0]).sum::<f64>() / 3.0).sqrt();
         fc.sigma_accel_mps2 = (rs.iter().map(|r| r[1][1]).sum::<f64>() / 3.0).sqrt();
     }
-    let ev = run_all(&sim.samples, &reference, &outages_of(sim), notes, &opt)?;
-    Ok((ev, reference))
+    (opt, notes)
 }

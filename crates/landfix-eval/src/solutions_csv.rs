@@ -8,7 +8,7 @@
 use landfix_core::{Solution, Status};
 
 use crate::EvalError;
-use crate::csv_header::Csv;
+use crate::csv_header::{Cols, CsvLines};
 
 fn status(s: &str) -> Option<Status> {
     Some(match s {
@@ -22,32 +22,71 @@ fn status(s: &str) -> Option<Status> {
 
 /// Parse solutions from CSV text.
 pub fn parse_solutions_csv(text: &str) -> Result<Vec<Solution>, EvalError> {
-    let err = |e: String| EvalError::Solutions(e);
-    let csv = Csv::parse(text).ok_or_else(|| err("empty file".into()))?;
-    let mut idx = [0; 8];
-    for (i, name) in idx.iter_mut().zip([
-        "t_s",
-        "lat_deg",
-        "lon_deg",
-        "height_m",
-        "speed_mps",
-        "yaw_rad",
-        "sigma_east_m",
-        "sigma_north_m",
-    ]) {
-        *i = csv.need(name).map_err(err)?;
+    let mut r = SolutionsCsv::new(text.as_bytes())?;
+    let mut out = Vec::new();
+    while let Some(s) = r.next_solution()? {
+        out.push(s);
     }
-    let i_status = csv.need("status").map_err(err)?;
-    let i_cov = csv.find("cov_en_m2");
-    let mut out = Vec::with_capacity(csv.rows.len());
-    for (line, f) in &csv.rows {
-        let num = |i: usize| csv.num(*line, f, i).map_err(err);
-        let v: Vec<f64> = idx.iter().map(|&i| num(i)).collect::<Result<_, _>>()?;
+    Ok(out)
+}
+
+/// Solutions read one line at a time (`landfix eval --solutions` on an 8-hour file).
+pub struct SolutionsCsv<R> {
+    lines: CsvLines<R>,
+    cols: Cols,
+    idx: [usize; 8],
+    i_status: usize,
+    i_cov: Option<usize>,
+}
+
+impl<R: std::io::BufRead> SolutionsCsv<R> {
+    /// Read the header; the error names a missing column.
+    pub fn new(r: R) -> Result<Self, EvalError> {
+        let err = EvalError::Solutions;
+        let mut lines = CsvLines::new(r);
+        let cols = lines
+            .header()
+            .map_err(|e| err(if e == "empty" { "empty file".into() } else { e }))?;
+        let mut idx = [0; 8];
+        for (i, name) in idx.iter_mut().zip([
+            "t_s",
+            "lat_deg",
+            "lon_deg",
+            "height_m",
+            "speed_mps",
+            "yaw_rad",
+            "sigma_east_m",
+            "sigma_north_m",
+        ]) {
+            *i = cols.need(name).map_err(err)?;
+        }
+        let i_status = cols.need("status").map_err(err)?;
+        let i_cov = cols.find("cov_en_m2");
+        Ok(Self {
+            lines,
+            cols,
+            idx,
+            i_status,
+            i_cov,
+        })
+    }
+
+    /// The next solution, `None` at the end of the file.
+    pub fn next_solution(&mut self) -> Result<Option<Solution>, EvalError> {
+        let err = EvalError::Solutions;
+        let Some((line, f)) = self.lines.next_row().map_err(err)? else {
+            return Ok(None);
+        };
+        let num = |i: usize| self.cols.num(line, &f, i).map_err(err);
+        let mut v = [0.0; 8];
+        for (x, &i) in v.iter_mut().zip(&self.idx) {
+            *x = num(i)?;
+        }
         let st = f
-            .get(i_status)
+            .get(self.i_status)
             .and_then(|s| status(s))
             .ok_or_else(|| err(format!("line {line}: bad status")))?;
-        out.push(Solution {
+        Ok(Some(Solution {
             t_s: v[0],
             lat_deg: v[1],
             lon_deg: v[2],
@@ -56,15 +95,14 @@ pub fn parse_solutions_csv(text: &str) -> Result<Vec<Solution>, EvalError> {
             yaw_rad: v[5],
             sigma_east_m: v[6],
             sigma_north_m: v[7],
-            cov_en_m2: match i_cov {
+            cov_en_m2: match self.i_cov {
                 Some(i) => num(i)?,
                 None => 0.0,
             },
             status: st,
             ..Default::default()
-        });
+        }))
     }
-    Ok(out)
 }
 
 #[cfg(test)]

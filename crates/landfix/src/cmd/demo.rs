@@ -42,16 +42,16 @@ pub fn run(a: DemoArgs) -> Result<()> {
         ),
         format!("command: landfix demo --seed {}", a.seed),
     ];
-    let (ev, reference) = super::eval::evaluate_sim(&sim, cfg, notes)?;
+    let (report, out, reference) = super::eval::evaluate_sim(&sim, cfg, notes, a.write_data)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if a.write_data {
         landfix_sim::output::write_all(&sim, &a.out)?;
     }
-    let files =
-        super::eval::write_outputs(&ev, &reference, &sim.samples, &a.out, true, a.write_data)?;
-    print!("{}", ev.report.table());
-    if let Some(g) = ev
-        .report
+    let outages = landfix_eval::simulated::outages_of(&sim);
+    let plots = out.plots.as_ref().map(|d| (d, &reference, &outages[..]));
+    let files = super::eval::write_outputs(&report, plots, &out.runs, &a.out, a.write_data)?;
+    print!("{}", report.table());
+    if let Some(g) = report
         .run("extended")
         .and_then(|r| r.outages.iter().find(|o| o.label == "garage"))
     {
