@@ -68,6 +68,9 @@ pub fn parse_outage_spec(spec: &str, t0_s: f64) -> Result<Vec<OutageWindow>, Eva
     Ok(out)
 }
 
+/// Most windows [`generate_outages`] gives (a million: 8 h with one every 29 ms).
+pub const MAX_GENERATED: usize = 1_000_000;
+
 /// Periodic windows of `len_s` every `every_s` seconds over `[t0_s, t1_s]`; the first window starts
 /// one period after `t0_s` (so the filter has converged), and none runs past `t1_s`.
 pub fn generate_outages(
@@ -79,6 +82,13 @@ pub fn generate_outages(
     if !(len_s.is_finite() && every_s.is_finite() && len_s > 0.0 && every_s > len_s) {
         return Err(EvalError::Outage(format!(
             "--outage-len ({len_s}) must be > 0 and smaller than --outage-every ({every_s})"
+        )));
+    }
+    // A hostile time span (1e308 s) would ask for windows without end.
+    if (t1_s - t0_s) / every_s > MAX_GENERATED as f64 {
+        return Err(EvalError::Outage(format!(
+            "--outage-every {every_s} over {:.3e} s would give more than {MAX_GENERATED} windows",
+            t1_s - t0_s
         )));
     }
     let mut out = Vec::new();

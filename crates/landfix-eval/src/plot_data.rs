@@ -36,7 +36,7 @@ impl Decimated {
 
     /// Offer a point.
     pub fn push(&mut self, p: (f64, f64)) {
-        if self.seen % self.stride == 0 {
+        if self.seen.is_multiple_of(self.stride) {
             self.pts.push(p);
             if self.pts.len() >= 2 * self.cap {
                 let mut k = 0;

@@ -145,7 +145,7 @@ impl ReferenceBuilder {
             self.d_m += (e - self.last_en[0]).hypot(n - self.last_en[1]);
         }
         self.last_en = [e, n];
-        if i % DIST_STRIDE == 0 {
+        if i.is_multiple_of(DIST_STRIDE) {
             self.r.dist_m.push(self.d_m);
         }
         self.r.t_s.push(p.t_s);

@@ -1,6 +1,6 @@
 //! Metrics accumulated as solutions come ([`RunScorer`]) and as samples come ([`SampleStats`]),
 //! so a run is scored without holding its solutions: memory per run is a few sums, the largest 5 %
-//! of horizontal errors beyond 2 MB spilled to disk (for the exact nearest-rank 95th percentile,
+//! of horizontal errors beyond 512 kB spilled to disk (for the exact nearest-rank 95th percentile,
 //! [`ExactQuantile`]), the first
 //! 1001 epochs (output period) and one small state per outage window.
 //!
@@ -14,8 +14,8 @@ use crate::metrics::{EpochError, EvalOptions, NEES2_HI, NEES2_LO, OutageMetrics,
 use crate::outage::OutageWindow;
 use crate::reference::Reference;
 
-/// Values kept before they are spilled to a temporary file (2 MB).
-const SPILL_VALUES: usize = 1 << 18;
+/// Values kept before they are spilled to a temporary file (512 kB; 11 min of 100 Hz epochs).
+const SPILL_VALUES: usize = 1 << 16;
 
 /// Candidates few enough to sort in memory when selecting from a spilled stream.
 const SELECT_IN_MEMORY: usize = 1 << 20;

@@ -9,7 +9,7 @@
 
 use landfix_core::config::Mode;
 use landfix_core::engine::Engine;
-use landfix_core::{Sample, Solution};
+use landfix_core::{Sample, Solution, Status};
 
 use crate::EvalError;
 use crate::baselines::{DeadReckoning, DrOptions, GpsOnly};
@@ -36,13 +36,21 @@ pub enum Estimator {
 }
 
 impl Estimator {
-    /// Feed one sample (arrival order); solutions that became due are appended to `out`.
+    /// Feed one sample (arrival order); solutions that became due are appended to `out`. A
+    /// baseline's solution with a non-finite number is marked `invalid`, as the engine marks its
+    /// own (a hostile time stamp can overflow a prediction).
     pub fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        let n = out.len();
         match self {
             Self::GpsOnly(g) => g.push(s, out),
             Self::DeadReckoning(d) => d.push(s, out),
-            Self::Engine(e) => e.push_ref(s, out),
+            Self::Engine(e) => return e.push_ref(s, out),
             Self::FullEkf(f) => f.push(s, out),
+        }
+        for sol in &mut out[n..] {
+            if !sol.is_finite() {
+                sol.status = Status::Invalid;
+            }
         }
     }
 
