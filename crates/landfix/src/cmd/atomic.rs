@@ -220,6 +220,30 @@ impl StagingDir {
     }
 }
 
+/// Run `write` on a staging folder for `dir`, then move what it wrote into `dir`
+/// ([`StagingDir`]); on error nothing in `dir` changes. Returns `write`'s result.
+pub fn staged<T>(dir: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+    let stage = StagingDir::create(dir)?;
+    let t = write(stage.path())?;
+    stage.commit()?;
+    Ok(t)
+}
+
+/// Write the `--export` files (GeoJSON, KML, GPX) of one track into `dir`, staged.
+pub fn write_export(dir: &Path, track: landfix_datasets::export::Track) -> Result<()> {
+    let written = staged(dir, |d| {
+        landfix_datasets::export::write_all(d, "replay", &[track], None)
+            .with_context(|| format!("exporting to {}", dir.display()))
+    })?;
+    for f in written {
+        eprintln!(
+            "wrote {}",
+            dir.join(f.file_name().unwrap_or_default()).display()
+        );
+    }
+    Ok(())
+}
+
 fn move_tree(from: &Path, to: &Path) -> Result<()> {
     let entries = std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))?;
     for e in entries {

@@ -45,7 +45,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let (report, out, reference) = super::eval::evaluate_sim(&sim, cfg, notes, a.write_data)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if a.write_data {
-        landfix_sim::output::write_all(&sim, &a.out)?;
+        super::atomic::staged(&a.out, |d| Ok(landfix_sim::output::write_all(&sim, d)?))?;
     }
     let outages = landfix_eval::simulated::outages_of(&sim);
     let plots = out.plots.as_ref().map(|d| (d, &reference, &outages[..]));

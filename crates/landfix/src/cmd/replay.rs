@@ -140,11 +140,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         );
     }
     if let Some(dir) = &a.export {
-        let files = landfix_datasets::export::write_all(dir, "replay", &[track], None)
-            .with_context(|| format!("exporting to {}", dir.display()))?;
-        for f in files {
-            eprintln!("wrote {}", f.display());
-        }
+        super::atomic::write_export(dir, track)?;
     }
     out.finish()?;
     bar.finish_and_clear();

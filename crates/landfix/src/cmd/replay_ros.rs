@@ -70,11 +70,7 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let mut sols = sols;
     write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     if let Some(dir) = &a.export {
-        let files = landfix_datasets::export::write_all(dir, "replay", &[track], None)
-            .with_context(|| format!("exporting to {}", dir.display()))?;
-        for f in files {
-            eprintln!("wrote {}", f.display());
-        }
+        super::atomic::write_export(dir, track)?;
     }
     out.finish()?;
     eprintln!(

@@ -46,7 +46,8 @@ pub fn run(a: SimArgs) -> Result<()> {
     let sc = load_scenario(a.scenario.as_deref())?;
     let seed = a.seed.unwrap_or(sc.seed);
     let out = landfix_sim::simulate(&sc, seed)?;
-    landfix_sim::output::write_all(&out, &a.out)?;
+    // Staged: a failed write leaves an earlier simulation's files as they were.
+    super::atomic::staged(&a.out, |d| Ok(landfix_sim::output::write_all(&out, d)?))?;
     let s = &out.stats;
     println!(
         "scenario `{}` seed {seed}: {:.1} s, {:.0} m, max {:.1} m/s, {} GNSS fixes, {} outages (longest {:.1} s), {} multipath bursts, {} drop-outs",
