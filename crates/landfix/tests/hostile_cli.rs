@@ -409,3 +409,32 @@ fn run_fails_at_once_when_no_device_exists() {
     assert!(!o.status.success() && no_crash(&o), "{}", stderr(&o));
     assert!(stderr(&o).contains("no data was read"), "{}", stderr(&o));
 }
+
+#[test]
+fn eval_refuses_to_write_over_its_own_inputs() {
+    let d = dir("evalsame");
+    let input = d.join("report.json");
+    std::fs::write(&input, samples(2)).unwrap();
+    std::fs::write(
+        d.join("truth.csv"),
+        "t_s,lat_deg,lon_deg,height_m\n0,52.5,13.4,40\n",
+    )
+    .unwrap();
+    let before = std::fs::read(&input).unwrap();
+    let o = run(&[
+        "eval".as_ref(),
+        "--samples".as_ref(),
+        input.as_os_str(),
+        "--reference".as_ref(),
+        d.join("truth.csv").as_os_str(),
+        "--out".as_ref(),
+        d.as_os_str(),
+    ]);
+    assert!(!o.status.success() && no_crash(&o), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("would be overwritten"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(&input).unwrap(), before, "input untouched");
+}

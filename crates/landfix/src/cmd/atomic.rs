@@ -108,6 +108,27 @@ pub fn refuse_same_file(output: &Path, inputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
+/// Error when an input lies in the output folder `dir` under a name the command writes there
+/// (`writes(file_name)`): the atomic rename at the end would replace it.
+pub fn refuse_inputs_in(dir: &Path, writes: impl Fn(&str) -> bool, inputs: &[&Path]) -> Result<()> {
+    let Ok(dir) = dir.canonicalize() else {
+        return Ok(()); // not there yet: holds no input
+    };
+    for input in inputs {
+        let (Ok(c), Some(name)) = (input.canonicalize(), input.file_name()) else {
+            continue;
+        };
+        if c.parent() == Some(dir.as_path()) && writes(&name.to_string_lossy()) {
+            bail!(
+                "input {} would be overwritten by this command's output in {}: choose another --out",
+                input.display(),
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 #[cfg(unix)]
 fn same_inode(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
     use std::os::unix::fs::MetadataExt;

@@ -155,6 +155,19 @@ pub fn write_outputs(
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
+    let mut inputs: Vec<&Path> = vec![&a.samples, &a.reference];
+    inputs.extend(a.config.as_deref());
+    inputs.extend(a.solutions.as_deref());
+    super::atomic::refuse_inputs_in(
+        &a.out,
+        |n| {
+            n == "report.json"
+                || n == "report.md"
+                || n.ends_with(".png")
+                || (n.starts_with("solutions_") && n.ends_with(".csv"))
+        },
+        &inputs,
+    )?;
     let f = std::fs::File::open(&a.reference)
         .with_context(|| format!("reading {}", a.reference.display()))?;
     let reference = Reference::from_csv_reader(std::io::BufReader::new(f))
