@@ -262,6 +262,11 @@ impl ReadState {
     /// One framed record (top level or inside a chunk).
     fn record(&mut self, rec: &mut Recording, op: u8, body: &[u8], at: u64) -> Result<(), IoError> {
         use mcap::records::Record;
+        if op == mcap::records::op::ATTACHMENT {
+            // Never written by landfix, and mcap 0.26's attachment parser panics on a record
+            // shorter than its header + CRC (found by the mcap_replay fuzz target): skip unread.
+            return Ok(());
+        }
         let parsed = match mcap::parse_record(op, body) {
             Ok(r) => r,
             Err(e) => {
