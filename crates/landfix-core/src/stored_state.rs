@@ -131,29 +131,18 @@ fn field(
     }
 }
 
-fn psd2(name: &'static str, m: &[[f64; 2]; 2]) -> Result<(), StoredStateError> {
-    let finite = m.iter().flatten().all(|x| x.is_finite());
-    let sym = (m[0][1] - m[1][0]).abs() <= 1e-9 * (m[0][0].abs() + m[1][1].abs()).max(1e-300);
-    let psd = m[0][0] >= 0.0 && m[1][1] >= 0.0 && m[0][0] * m[1][1] - m[0][1] * m[1][0] >= -1e-12;
-    if finite && sym && psd {
-        Ok(())
-    } else {
-        Err(StoredStateError::Covariance(name))
-    }
-}
-
-fn psd3(name: &'static str, m: &[[f64; 3]; 3]) -> Result<(), StoredStateError> {
-    let mat = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
-    let finite = mat.iter().all(|x| x.is_finite());
-    let sym = (mat - mat.transpose()).abs().max() <= 1e-9 * mat.abs().max().max(1e-300);
-    // Symmetric: PSD iff every eigenvalue ≥ 0 (to rounding).
-    let psd = finite
-        && sym
+/// A symmetric positive semi-definite covariance (to rounding), any size.
+fn psd<const N: usize>(name: &'static str, m: &[[f64; N]; N]) -> Result<(), StoredStateError> {
+    let mat = nalgebra::DMatrix::<f64>::from_fn(N, N, |i, j| m[i][j]);
+    let scale = mat.abs().max();
+    let ok = mat.iter().all(|x| x.is_finite())
+        && (&mat - mat.transpose()).abs().max() <= 1e-9 * scale.max(1e-300)
+        // Symmetric: PSD iff every eigenvalue ≥ 0.
         && mat
             .symmetric_eigenvalues()
             .iter()
-            .all(|&e| e >= -1e-12 * mat.abs().max().max(1.0));
-    if psd {
+            .all(|&e| e >= -1e-12 * scale.max(1.0));
+    if ok {
         Ok(())
     } else {
         Err(StoredStateError::Covariance(name))
@@ -214,7 +203,7 @@ impl StoredState {
                 "within 0.5–2",
             )?;
         }
-        psd2("position_cov_m2", &s.position_cov_m2)?;
+        psd("position_cov_m2", &s.position_cov_m2)?;
         let max_var = s.position_cov_m2[0][0].max(s.position_cov_m2[1][1]);
         field(
             "position_cov_m2",
@@ -222,14 +211,14 @@ impl StoredState {
             max_var <= MAX_POSITION_SIGMA_M * MAX_POSITION_SIGMA_M,
             "σ ≤ 10 km",
         )?;
-        psd2("heading_cov", &s.heading_cov)?;
+        psd("heading_cov", &s.heading_cov)?;
         field(
             "heading_cov",
             s.heading_cov[0][0],
             s.heading_cov[0][0] <= std::f64::consts::PI * std::f64::consts::PI,
             "yaw σ ≤ π",
         )?;
-        psd3("odometer_scale_cov", &s.odometer_scale_cov)
+        psd("odometer_scale_cov", &s.odometer_scale_cov)
     }
 
     /// [`StoredState::validate`], then the age against a wall clock: usable when saved at most

@@ -3,8 +3,8 @@
 //!
 //! Writes go to `FILE.tmp` beside the target, are synced, then renamed over it: a power cut
 //! leaves the old state or the new one, never half a file. Disk work happens on a saver thread
-//! fed through a one-slot channel, so the estimator thread never waits on the disk (a newer state
-//! replaces one not yet written). A missing file is a first start; a corrupt, stale or
+//! fed through a one-slot channel, so the estimator thread never waits on the disk (a state offered
+//! while the slot is full is dropped; the next one, `save_every_s` later, is newer anyway). A missing file is a first start; a corrupt, stale or
 //! future-dated one is reported and ignored.
 
 use std::io::Write;

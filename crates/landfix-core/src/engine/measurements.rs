@@ -35,7 +35,7 @@ const REVERSING_BELOW_MPS: f64 = -0.5;
 const MIN_PDOP: f64 = 0.5;
 /// Vertical σ from the horizontal one when the receiver gives none (VDOP ≈ 1.5 HDOP for a
 /// typical open-sky constellation).
-const SIGMA_UP_PER_HORIZONTAL: f64 = 1.5;
+pub(super) const SIGMA_UP_PER_HORIZONTAL: f64 = 1.5;
 
 impl Engine {
     /// A released sample at its measurement time `t`.

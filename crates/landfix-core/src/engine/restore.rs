@@ -11,13 +11,12 @@
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
 use super::Engine;
+// Vertical σ per horizontal σ, as for a fix without its own σ_up.
+use super::measurements::SIGMA_UP_PER_HORIZONTAL;
 use crate::geodesy::Datum;
 use crate::stored_state::{
     RestoreStatus, STORED_STATE_VERSION, StoredGyro, StoredState, StoredStateError,
 };
-
-/// Vertical σ per horizontal σ of a restored position (as for a fix without its own σ_up).
-const SIGMA_UP_PER_HORIZONTAL: f64 = 1.5;
 
 /// The stored state handed to the engine and what became of it.
 #[derive(Debug, Clone)]

@@ -250,10 +250,15 @@ pub fn staged<T>(dir: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T
     Ok(t)
 }
 
-/// Write the `--export` files (GeoJSON, KML, GPX) of one track into `dir`, staged.
-pub fn write_export(dir: &Path, track: landfix_datasets::export::Track) -> Result<()> {
+/// Write the `--export` files (`STEM.geojson`, `.kml`, `.gpx`) of `tracks` into `dir`, staged.
+pub fn write_export(
+    dir: &Path,
+    stem: &str,
+    tracks: &[landfix_datasets::export::Track],
+    t0_unix_s: Option<f64>,
+) -> Result<()> {
     let written = staged(dir, |d| {
-        landfix_datasets::export::write_all(d, "replay", &[track], None)
+        landfix_datasets::export::write_all(d, stem, tracks, t0_unix_s)
             .with_context(|| format!("exporting to {}", dir.display()))
     })?;
     for f in written {

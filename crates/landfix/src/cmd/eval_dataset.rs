@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use landfix_core::config::Config;
 use landfix_datasets::evaluate::{self, DatasetEvaluation, EvalDatasetOptions, Exports, Plots};
-use landfix_datasets::export::{Track, write_all};
+use landfix_datasets::export::Track;
 use std::path::{Path, PathBuf};
 
 /// Which recording.
@@ -137,14 +137,5 @@ fn export(dir: &Path, e: &Exports) -> Result<()> {
     for (name, s) in &e.runs {
         tracks.push(Track::from_solutions(name.clone(), s, 10.0));
     }
-    let stage = super::atomic::StagingDir::create(dir)?;
-    let written = write_all(stage.path(), &e.stem, &tracks, e.t0_unix_s)?;
-    stage.commit()?;
-    for f in written {
-        eprintln!(
-            "wrote {}",
-            dir.join(f.file_name().unwrap_or_default()).display()
-        );
-    }
-    Ok(())
+    super::atomic::write_export(dir, &e.stem, &tracks, e.t0_unix_s)
 }

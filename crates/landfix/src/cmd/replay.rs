@@ -140,7 +140,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         );
     }
     if let Some(dir) = &a.export {
-        super::atomic::write_export(dir, track)?;
+        super::atomic::write_export(dir, "replay", &[track], None)?;
     }
     out.finish()?;
     bar.finish_and_clear();

@@ -70,7 +70,7 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let mut sols = sols;
     write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     if let Some(dir) = &a.export {
-        super::atomic::write_export(dir, track)?;
+        super::atomic::write_export(dir, "replay", &[track], None)?;
     }
     out.finish()?;
     eprintln!(
