@@ -438,3 +438,33 @@ fn eval_refuses_to_write_over_its_own_inputs() {
     );
     assert_eq!(std::fs::read(&input).unwrap(), before, "input untouched");
 }
+
+#[test]
+fn run_refuses_a_state_file_that_is_its_own_config() {
+    let d = dir("statecfg");
+    let cfg_path = d.join("cfg.toml");
+    let cfg = format!(
+        "[[serial]]\nname = \"gps\"\npath = \"{}\"\nformat = \"nmea\"\n\n[udp]\ndestinations = [\"127.0.0.1:9\"]\n\n[state]\nfile = \"{}\"\n",
+        d.join("gps.nmea").display(),
+        cfg_path.display()
+    );
+    std::fs::write(d.join("gps.nmea"), "").unwrap();
+    std::fs::write(&cfg_path, &cfg).unwrap();
+    let o = run(&[
+        "run".as_ref(),
+        cfg_path.as_os_str(),
+        "--duration-s".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert!(!o.status.success() && no_crash(&o), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("refusing to overwrite"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&cfg_path).unwrap(),
+        cfg,
+        "config untouched"
+    );
+}

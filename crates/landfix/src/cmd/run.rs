@@ -56,6 +56,17 @@ pub fn run(a: RunArgs) -> Result<()> {
             a.config.display()
         );
     }
+    if let Some(st) = &cfg.state {
+        // The state file is rewritten every few seconds: it must not be any input.
+        let mut inputs: Vec<&std::path::Path> = vec![&a.config];
+        inputs.extend(cfg.serial.iter().map(|d| d.source_path()));
+        for c in &cfg.can {
+            inputs.extend(c.path.as_deref().into_iter().chain(c.file.as_deref()));
+            inputs.push(&c.dbc);
+        }
+        super::atomic::refuse_same_file(&st.file, &inputs)
+            .with_context(|| format!("[state] file in {}", a.config.display()))?;
+    }
     for p in cfg.source_problems() {
         tracing::warn!("{p}");
     }
