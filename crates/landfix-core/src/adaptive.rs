@@ -52,6 +52,22 @@
 //! - **Odometer noise** λ_o: accepted comparisons d = v_GNSS − k·v_odo (speed along the slope),
 //!   their slow mean (scale error, slip) removed: E[(d − d̄)²] = σ_GNSS² + λ_o²·w·R_vv, with
 //!   w = (1 − a)² + a² for an odometer value interpolated at fraction a between two readings.
+//! - **Accelerometer noise** λ_acc (the speed filter's R_aa, eq. (7)): the mean IMU acceleration ā
+//!   of each odometer interval against the odometer's own derivative across it,
+//!   r = ā − (v_hi − v_lo)/(t_hi − t_lo), v_lo and v_hi the calibrated odometer speeds
+//!   [`ACCEL_HALF_SPAN_S`] before and after the interval's centre (so the estimate lags by that
+//!   much). Its slow mean (bias, road grade) removed, E[(r − r̄)²] = λ_acc²·R_aa + 2σ_v²/D²
+//!   with D = t_hi − t_lo and σ_v² the odometer's *white* noise, measured from the odometer alone:
+//!   each sample against the line through its neighbours, e = v₁ − (w·v₀ + (1 − w)·v₂), has
+//!   Var(e) = σ_v²·(1 + w² + (1 − w)²) (acceleration changes within two odometer intervals are
+//!   negligible). Not the configured R_vv: that covers scale error and slip as well (0.07 (m/s)²
+//!   above 10 m/s, for a CAN speed whose white noise is < 1e-4). Acceleration the derivative
+//!   smooths away counts as accelerometer noise — the speed filter's constant-acceleration model
+//!   cannot follow it either. Neither filter's covariance enters (no feedback), and only moving,
+//!   non-slipping samples are taken. Why: R_aa is a property of the vehicle as much as of the
+//!   sensor (vibration, a phone in a cradle, a skid-steer's lever arm); a datasheet value was
+//!   55–84× too small on two real recordings (docs/evaluation.md), and a too-small R_aa makes the
+//!   speed filter follow the accelerometer instead of the wheels.
 
 /// Samples before an estimate is applied.
 pub const MIN_SAMPLES: f64 = 20.0;
@@ -65,6 +81,15 @@ pub const CORR_LAG_S: f64 = 1.0;
 const CORR_LAG_TOL_S: f64 = 0.1;
 /// Innovations kept for the autocorrelation (20 Hz over the lag and its tolerance).
 const INNOVATION_RING: usize = 64;
+/// Half-span of the odometer derivative the accelerometer is compared with, s: wide enough that
+/// the derivative's own noise (2·R_vv/D², 0.03 (m/s)² for the paper's odometer) stays below a
+/// good accelerometer's, short enough to follow a vehicle's acceleration changes.
+pub const ACCEL_HALF_SPAN_S: f64 = 0.25;
+/// Comparisons before the accelerometer estimate is applied (10 s of a 10 Hz odometer: the
+/// variance is then known to ≈ 15 %).
+const ACCEL_MIN_SAMPLES: f64 = 20.0;
+/// Odometer samples kept for the derivative (a 200 Hz odometer over 2·[`ACCEL_HALF_SPAN_S`] + slack).
+const ODOMETER_RING: usize = 256;
 
 /// A running mean forgetting with time constant τ.
 #[derive(Debug, Clone, Copy, Default)]
@@ -113,6 +138,13 @@ pub struct NoiseScales {
     pub gyro_bias: f64,
     /// Odometer speed noise.
     pub odometer: f64,
+    /// Accelerometer noise in the speed filter (its R_aa). Absent in older outputs: 1.
+    #[serde(default = "one")]
+    pub accel: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for NoiseScales {
@@ -123,19 +155,46 @@ impl Default for NoiseScales {
             gyro_arw: 1.0,
             gyro_bias: 1.0,
             odometer: 1.0,
+            accel: 1.0,
         }
     }
 }
 
-/// `GNSS white ×1.05, correlated ×1.00; gyro ARW ×0.20, bias σ ×1.0; odometer ×1.22`.
+/// `GNSS white ×1.05, correlated ×1.00; gyro ARW ×0.20, bias σ ×1.0; odometer ×1.22;
+/// accelerometer ×8.90`.
 impl std::fmt::Display for NoiseScales {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "GNSS white ×{:.2}, correlated ×{:.2}; gyro ARW ×{:.2}, bias σ ×{:.1}; odometer ×{:.2}",
-            self.gnss_white, self.gnss_corr, self.gyro_arw, self.gyro_bias, self.odometer
+            "GNSS white ×{:.2}, correlated ×{:.2}; gyro ARW ×{:.2}, bias σ ×{:.1}; odometer ×{:.2}; \
+             accelerometer ×{:.2}",
+            self.gnss_white,
+            self.gnss_corr,
+            self.gyro_arw,
+            self.gyro_bias,
+            self.odometer,
+            self.accel
         )
     }
+}
+
+/// One odometer sample as the accelerometer estimator sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct OdometerSample {
+    /// Measurement time, s.
+    pub t_s: f64,
+    /// Calibrated speed, m/s.
+    pub v_mps: f64,
+    /// Mean IMU along-track acceleration since the previous odometer sample, m/s².
+    pub a_mps2: Option<f64>,
+    /// Time since the previous odometer sample (the interval `a_mps2` averages), s.
+    pub dt_s: f64,
+    /// Configured odometer variance at this speed, (m/s)².
+    pub r_vv: f64,
+    /// Configured accelerometer variance at this speed, (m/s²)².
+    pub r_aa: f64,
+    /// Moving and not slipping (the sample may enter the estimate).
+    pub usable: bool,
 }
 
 /// One accepted fix as the GNSS estimators remember it.
@@ -162,6 +221,8 @@ pub struct Limits {
     pub max_scale: f64,
     /// Largest gyro-bias factor.
     pub max_bias_scale: f64,
+    /// Largest accelerometer factor.
+    pub max_accel_scale: f64,
     /// Gain of the correlated-share loop.
     pub corr_gain: f64,
     /// Configured white share of the fix variance, 1 − f².
@@ -181,6 +242,12 @@ pub struct AdaptiveNoise {
     last_window: Option<(f64, f64, f64)>,
     odo_mean: RunningMean,
     odo_var: RunningMean,
+    /// Odometer samples for the derivative, each with "already compared".
+    odo_ring: std::collections::VecDeque<(OdometerSample, bool)>,
+    accel_mean: RunningMean,
+    accel_var: RunningMean,
+    /// The odometer's white-noise variance, (m/s)².
+    odo_white: RunningMean,
 }
 
 impl Limits {
@@ -193,6 +260,7 @@ impl Limits {
             min_scale: a.min_scale,
             max_scale: a.max_scale,
             max_bias_scale: a.max_gyro_bias_scale,
+            max_accel_scale: a.max_accel_scale,
             corr_gain: a.gnss_corr_gain,
             white_share: 1.0 - f * f,
         }
@@ -213,6 +281,10 @@ impl AdaptiveNoise {
             last_window: None,
             odo_mean: RunningMean::default(),
             odo_var: RunningMean::default(),
+            odo_ring: std::collections::VecDeque::with_capacity(ODOMETER_RING),
+            accel_mean: RunningMean::default(),
+            accel_var: RunningMean::default(),
+            odo_white: RunningMean::default(),
         }
     }
 
@@ -233,6 +305,7 @@ impl AdaptiveNoise {
             gyro_arw: self.scale_of(&self.arw),
             gyro_bias: self.bias_sigma(bias_initial_sigma) / bias_initial_sigma,
             odometer: self.odometer_scale(),
+            accel: self.accel_scale(),
         }
     }
 
@@ -358,6 +431,102 @@ impl AdaptiveNoise {
     fn odometer_scale(&self) -> f64 {
         self.scale_of(&self.odo_var)
     }
+
+    /// σ factor of the accelerometer noise (1 until [`ACCEL_MIN_SAMPLES`] comparisons).
+    fn accel_scale(&self) -> f64 {
+        match self.accel_var.mean_any() {
+            Some(v) if self.accel_var.n >= ACCEL_MIN_SAMPLES => v
+                .max(0.0)
+                .sqrt()
+                .clamp(self.lim.min_scale, self.lim.max_accel_scale),
+            _ => 1.0,
+        }
+    }
+
+    /// An odometer sample: compares every earlier interval whose derivative span it completes.
+    pub fn on_odometer(&mut self, s: OdometerSample) {
+        if self.odo_ring.len() == ODOMETER_RING {
+            self.odo_ring.pop_front();
+        }
+        self.odo_ring.push_back((s, false));
+        self.odometer_white_noise();
+        for j in 0..self.odo_ring.len() {
+            let (sj, done) = self.odo_ring[j];
+            let centre = sj.t_s - 0.5 * sj.dt_s;
+            if done || centre + ACCEL_HALF_SPAN_S > s.t_s {
+                continue;
+            }
+            self.odo_ring[j].1 = true;
+            if let Some(q) = self.accel_comparison(j, centre) {
+                self.accel_var.push(sj.t_s, q, self.lim.tau_s);
+            }
+        }
+        let keep_s = 2.0 * ACCEL_HALF_SPAN_S + 1.0;
+        while self
+            .odo_ring
+            .front()
+            .is_some_and(|(f, done)| *done && s.t_s - f.t_s > keep_s)
+        {
+            self.odo_ring.pop_front();
+        }
+    }
+
+    /// The newest three odometer samples: the middle one against the line through the others.
+    fn odometer_white_noise(&mut self) {
+        let n = self.odo_ring.len();
+        if n < 3 {
+            return;
+        }
+        let [s0, s1, s2] = [n - 3, n - 2, n - 1].map(|i| self.odo_ring[i].0);
+        let span = s2.t_s - s0.t_s;
+        if !(s0.usable && s1.usable && s2.usable)
+            || span <= 0.0
+            || span > 3.0 * s2.dt_s.max(s1.dt_s)
+        {
+            return;
+        }
+        let w = (s2.t_s - s1.t_s) / span;
+        let e2 = (s1.v_mps - (w * s0.v_mps + (1.0 - w) * s2.v_mps)).powi(2);
+        let x = e2 / (1.0 + w * w + (1.0 - w).powi(2));
+        let ok = self
+            .odo_white
+            .mean()
+            .is_none_or(|m| x <= PAIR_CLIP * m.max(1e-12));
+        if x.is_finite() && ok {
+            self.odo_white.push(s2.t_s, x, self.lim.tau_s);
+        }
+    }
+
+    /// The normalised square of sample `j`'s residual against the odometer derivative across
+    /// `centre` ± [`ACCEL_HALF_SPAN_S`], or None (no acceleration, span not covered, a gap, a
+    /// sample not usable, the second gate).
+    fn accel_comparison(&mut self, j: usize, centre: f64) -> Option<f64> {
+        let sj = self.odo_ring[j].0;
+        let a = sj.a_mps2?;
+        let h = ACCEL_HALF_SPAN_S;
+        let lo = self
+            .odo_ring
+            .iter()
+            .rev()
+            .find(|(o, _)| o.t_s <= centre - h)?
+            .0;
+        let hi = self.odo_ring.iter().find(|(o, _)| o.t_s >= centre + h)?.0;
+        let span_s = hi.t_s - lo.t_s;
+        // A gap in the odometer (more than three intervals beyond the span): no comparison.
+        if !(sj.usable && lo.usable && hi.usable) || span_s > 2.0 * h + 3.0 * sj.dt_s {
+            return None;
+        }
+        let r = a - (hi.v_mps - lo.v_mps) / span_s;
+        let mean = self.accel_mean.mean_any();
+        self.accel_mean.push(sj.t_s, r, self.lim.tau_s);
+        let m = mean?;
+        let white = self.odo_white.mean().unwrap_or(0.5 * (lo.r_vv + hi.r_vv));
+        let deriv_var = 2.0 * white / (span_s * span_s);
+        let d2 = (r - m).powi(2);
+        // Second gate at the largest variance the estimate may reach: a pothole is not noise.
+        let bound = PAIR_CLIP * self.lim.max_accel_scale.powi(2) * sj.r_aa;
+        (d2.is_finite() && d2 <= bound && sj.r_aa > 0.0).then(|| (d2 - deriv_var) / sj.r_aa)
+    }
 }
 
 #[cfg(test)]
@@ -373,6 +542,7 @@ mod tests {
             min_scale: 0.2,
             max_scale: 5.0,
             max_bias_scale: 30.0,
+            max_accel_scale: 30.0,
             corr_gain: 16.0,
             white_share: 0.75,
         }
@@ -467,5 +637,52 @@ mod tests {
         assert!((s.gyro_arw - 0.5).abs() < 0.06, "{}", s.gyro_arw);
         // The unlearned bias (b̂ = 0) of 1e-4 = 10 configured σ: the floor follows it.
         assert!((s.gyro_bias - 10.0).abs() < 1.0, "{}", s.gyro_bias);
+    }
+
+    /// A 10 Hz odometer (σ 0.02 m/s, a CAN wheel speed) and an accelerometer whose noise is `k` ×
+    /// the configured σ, on a drive accelerating as a 20 s sine of 1 m/s² with a 0.1 m/s² bias:
+    /// the comparison with the odometer derivative finds k. The derivative over D = 0.5 s adds
+    /// V_d = 2σ_v²/D² = 0.0032 (m/s²)², so σ(λ²)/λ² ≈ (1 + V_d/(k²R_aa))·√(2/n_eff); 300 s through
+    /// τ = 120 s is ≈ 2400 effective samples, halved for the shared odometer samples → n_eff 1200;
+    /// the bound is 5σ of λ (half that of λ²). The 0.5 s smoothing of the sine changes the
+    /// variance by (ωH)²/6 < 0.1 %. Below k ≈ 1 the derivative noise dominates and the estimate
+    /// is only loosely determined (the default `min_scale` 1 never shrinks R_aa anyway).
+    /// Samples marked not usable (a slipping wheel with 3 m/s errors) do not enter; the
+    /// configured odometer variance (100× its white noise) does not either.
+    #[test]
+    fn accelerometer_noise_from_the_odometer_derivative() {
+        let run = |k: f64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(13);
+            let mut a = AdaptiveNoise::new(lim());
+            let (sigma_v, r_aa) = (0.02f64, 0.0027f64);
+            let w = std::f64::consts::TAU / 20.0;
+            for i in 1..3000 {
+                let t = i as f64 * 0.1;
+                let v = 10.0 + (1.0 - (w * t).cos()) / w;
+                // Mean acceleration over (t − 0.1, t]: (v(t) − v(t − 0.1)) / 0.1.
+                let a_mean = ((w * t).cos() - (w * (t - 0.1)).cos()) / (-w * 0.1);
+                let slipping = i % 50 == 0;
+                let n_v: f64 = StandardNormal.sample(&mut rng);
+                let n_a: f64 = StandardNormal.sample(&mut rng);
+                a.on_odometer(OdometerSample {
+                    t_s: t,
+                    v_mps: v + sigma_v * n_v + if slipping { 3.0 } else { 0.0 },
+                    a_mps2: Some(a_mean + 0.1 + k * r_aa.sqrt() * n_a),
+                    dt_s: 0.1,
+                    // Configured 100× the white noise (as R_vv also covers scale and slip).
+                    r_vv: 100.0 * sigma_v * sigma_v,
+                    r_aa,
+                    usable: !slipping,
+                });
+            }
+            a.scales(1e-5).accel
+        };
+        for k in [1.0, 3.0, 8.0] {
+            let v_d = 2.0 * 0.02f64.powi(2) / 0.25;
+            let tol = 5.0 * 0.5 * (1.0 + v_d / (k * k * 0.0027)) * (2.0f64 / 1200.0).sqrt();
+            let got = run(k);
+            eprintln!("true {k}: estimated {got:.3} (bound ±{tol:.3})");
+            assert!((got / k - 1.0).abs() < tol, "true {k}, estimated {got}");
+        }
     }
 }

@@ -426,6 +426,8 @@ pub struct AdaptiveConfig {
     pub gyro: bool,
     /// Odometer speed noise (accepted GNSS-speed comparisons).
     pub odometer: bool,
+    /// Accelerometer noise in the speed filter (IMU against the odometer derivative).
+    pub accel: bool,
     /// Time constant of every running estimate, s.
     pub time_constant_s: f64,
     /// Smallest factor on a configured σ (1: the estimates only ever inflate the configured noise).
@@ -434,6 +436,8 @@ pub struct AdaptiveConfig {
     pub max_scale: f64,
     /// Largest factor on the configured initial gyro bias σ (the floor the bias σ is kept at).
     pub max_gyro_bias_scale: f64,
+    /// Largest factor on the configured accelerometer σ of the speed filter.
+    pub max_accel_scale: f64,
     /// Gain of the correlated-share loop (per unit innovation autocorrelation, per time constant).
     pub gnss_corr_gain: f64,
 }
@@ -445,10 +449,12 @@ impl Default for AdaptiveConfig {
             gnss: true,
             gyro: true,
             odometer: true,
+            accel: true,
             time_constant_s: 120.0,
             min_scale: 1.0,
             max_scale: 5.0,
             max_gyro_bias_scale: 30.0,
+            max_accel_scale: 30.0,
             gnss_corr_gain: 16.0,
         }
     }

@@ -226,12 +226,13 @@ impl Solution {
                 self.adapted.gyro_arw,
                 self.adapted.gyro_bias,
                 self.adapted.odometer,
+                self.adapted.accel,
             ])
             .all(|v| v.is_finite())
     }
 
     /// CSV header matching [`Solution::write_csv_row`].
-    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale,adapt_gnss_white_scale,adapt_gnss_corr_scale,adapt_gyro_arw_scale,adapt_gyro_bias_scale,adapt_odometer_noise_scale";
+    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale,adapt_gnss_white_scale,adapt_gnss_corr_scale,adapt_gyro_arw_scale,adapt_gyro_bias_scale,adapt_odometer_noise_scale,adapt_accel_noise_scale";
 
     /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting, so the
     /// text is bit-exact and deterministic.
@@ -243,7 +244,7 @@ impl Solution {
         }
         let _ = write!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             status_name(self.status),
             self.outage_s,
             self.health_mask,
@@ -262,6 +263,7 @@ impl Solution {
             self.adapted.gyro_arw,
             self.adapted.gyro_bias,
             self.adapted.odometer,
+            self.adapted.accel,
         );
     }
 }

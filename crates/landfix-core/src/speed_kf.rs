@@ -35,6 +35,8 @@ pub struct SpeedKf {
     odometer_slip_var: f64,
     /// Factor on the odometer's 1σ (adaptive noise, extended; 1 otherwise).
     odometer_sigma_scale: f64,
+    /// Factor on the accelerometer's 1σ (adaptive noise, extended; 1 otherwise).
+    accel_sigma_scale: f64,
 }
 
 fn m2(m: &crate::config::Matrix2) -> Matrix2<f64> {
@@ -81,6 +83,7 @@ impl SpeedKf {
             r_high: r(&cfg.r_high),
             odometer_slip_var: 0.0,
             odometer_sigma_scale: 1.0,
+            accel_sigma_scale: 1.0,
         }
     }
 
@@ -88,6 +91,12 @@ impl SpeedKf {
     /// R_va by it, so R stays positive definite.
     pub fn set_odometer_sigma_scale(&mut self, k: f64) {
         self.odometer_sigma_scale = k;
+    }
+
+    /// Factor on the accelerometer's 1σ in every speed interval (adaptive noise): R_aa by its
+    /// square, R_va by it.
+    pub fn set_accel_sigma_scale(&mut self, k: f64) {
+        self.accel_sigma_scale = k;
     }
 
     /// R of the speed interval as configured (no adaptive factor).
@@ -166,11 +175,12 @@ impl SpeedKf {
     /// Measurement covariance for the current speed interval (eq. (7)).
     pub fn measurement_noise(&self, speed_mps: f64) -> Matrix2<f64> {
         let mut r = self.configured_measurement_noise(speed_mps);
-        let k = self.odometer_sigma_scale;
-        if k != 1.0 {
-            r[(0, 0)] *= k * k;
-            r[(0, 1)] *= k;
-            r[(1, 0)] *= k;
+        let (ko, ka) = (self.odometer_sigma_scale, self.accel_sigma_scale);
+        if ko != 1.0 || ka != 1.0 {
+            r[(0, 0)] *= ko * ko;
+            r[(1, 1)] *= ka * ka;
+            r[(0, 1)] *= ko * ka;
+            r[(1, 0)] *= ko * ka;
         }
         r
     }

@@ -34,12 +34,15 @@ fn husky_odometry_imu_end_point_matches_robot_localization() {
         e
     };
     // In-sample (accelerometer variance measured on this bag): within robot_localization's own
-    // 1.0452 m (measured 0.63 m; 0.46 m with adaptive noise estimation off).
+    // 1.0452 m (measured 0.51 m).
     let e = end_error("extended_odom_imu/in_sample");
     assert!(e < expect.tolerance_m, "in-sample end {e:.2} m off");
-    // A priori (defaults for an Xsens in a car): measured 12.98 m — the default accelerometer
-    // variance is 84× too small for this IMU (docs/datasets.md). Reported, and finite.
-    assert!(end_error("extended_odom_imu/a_priori").is_finite());
+    // A priori (defaults for an Xsens in a car, whose accelerometer variance is 84× too small for
+    // this IMU): the online accelerometer-noise estimate brings the end from 12.98 m (without
+    // it) to 1.50 m — robot_localization's 1.05 m is missed by 0.45 m (docs/datasets.md). The
+    // bound is a regression guard at 1.5× the measured figure, 8× below the unlearnt one.
+    let e = end_error("extended_odom_imu/a_priori");
+    assert!(e < 2.25, "a priori end {e:.2} m off");
     // With GPS the fused track stays on the SBAS fixes.
     let husky::HuskyRun::Scored(m) = run("extended/a_priori") else {
         panic!("extended is not a scored run")
@@ -53,15 +56,17 @@ fn comma2k19_outage_median_within_one_percent() {
     let ev = comma2k19::evaluate_dir(&shared_data_dir("comma2k19-rav4-seg40"), &opts())
         .expect("comma2k19 data in ../shared/data");
     // Target: cross-validated median end error ≤ 1 % of distance over the 30 s windows at
-    // 20/25/30 s (calibrated on the segment outside each window ± 2 s; measured 0.74 % as
+    // 20/25/30 s (calibrated on the segment outside each window ± 2 s; measured 0.75 % as
     // stamped, 0.46 % with the reference offset applied).
     let m = ev.report.median_by_run["extended/cross_validated"];
     assert!(m.median_end_error_pct.unwrap() <= 1.0, "{m:?}");
     assert!(m.median_end_error_pct_ref_offset.unwrap() <= 1.0, "{m:?}");
-    // A priori (defaults, mount from the data before the window) is reported: measured 5.53 %
-    // (2.39 % with adaptive noise estimation off).
+    // The same target a priori (defaults, mount from the data before the window; the speed
+    // filter's accelerometer noise learnt online): measured 0.76 % / 0.47 % (5.53 % without the
+    // accelerometer estimate: the default R_aa is 140× below this phone's).
     let a = ev.report.median_by_run["extended/a_priori"];
-    assert!(a.median_end_error_pct.is_some_and(f64::is_finite), "{a:?}");
+    assert!(a.median_end_error_pct.unwrap() <= 1.0, "{a:?}");
+    assert!(a.median_end_error_pct_ref_offset.unwrap() <= 1.0, "{a:?}");
     let off = ev.report.reference_time_offset_s;
     assert!((0.05..0.2).contains(&off), "offset {off}");
     // 3 windows × 3 protocols × 6 runs, named RUN@START:DUR/LABEL.

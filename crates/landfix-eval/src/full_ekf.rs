@@ -97,8 +97,13 @@ pub struct FullEkfConfig {
     pub correlated_fraction: f64,
     /// Its correlation time, s (as `gnss.correlation_time_s`).
     pub correlation_time_s: f64,
-    /// Adaptive GNSS noise scales (as the cascade's `[adaptive]`; None = fixed).
+    /// Adaptive noise scales (as the cascade's `[adaptive]`; None = fixed).
     pub adaptive: Option<landfix_core::adaptive::Limits>,
+    /// With `adaptive`: the GNSS white and correlated factors (as `adaptive.gnss`).
+    pub adaptive_gnss: bool,
+    /// With `adaptive`: also the accelerometer noise, by the cascade's estimator (IMU against
+    /// the odometer's derivative) on this filter's σ_a (as `adaptive.accel`).
+    pub adaptive_accel: bool,
 }
 
 impl FullEkfConfig {
@@ -106,8 +111,11 @@ impl FullEkfConfig {
     pub fn with_gnss_model_of(mut self, cfg: &landfix_core::config::Config) -> Self {
         self.correlated_fraction = cfg.gnss.correlated_fraction;
         self.correlation_time_s = cfg.gnss.correlation_time_s;
-        self.adaptive = (cfg.adaptive.enabled && cfg.adaptive.gnss)
-            .then(|| landfix_core::adaptive::Limits::of(cfg));
+        let a = &cfg.adaptive;
+        self.adaptive =
+            (a.enabled && (a.gnss || a.accel)).then(|| landfix_core::adaptive::Limits::of(cfg));
+        self.adaptive_gnss = a.gnss;
+        self.adaptive_accel = a.accel;
         self
     }
 }
@@ -137,6 +145,8 @@ impl Default for FullEkfConfig {
             correlated_fraction: 0.0,
             correlation_time_s: 20.0,
             adaptive: None,
+            adaptive_gnss: false,
+            adaptive_accel: false,
         }
         .with_gnss_model_of(&landfix_core::config::Config::default())
     }
@@ -168,6 +178,11 @@ pub struct FullEkf {
     adapt: Option<landfix_core::adaptive::AdaptiveNoise>,
     /// Adapted factors on the white and correlated fix σ.
     scales: (f64, f64),
+    /// Adapted factor on σ_a.
+    accel_scale: f64,
+    /// Sum and count of the along-track accelerations since the last odometer sample.
+    accel_since_odo: (f64, u32),
+    last_odo_s: f64,
     last_fix_s: f64,
     rejects: u32,
     pitch_rad: f64,
@@ -203,6 +218,9 @@ impl FullEkf {
             corr_var_m2: 0.0,
             adapt: c.adaptive.map(landfix_core::adaptive::AdaptiveNoise::new),
             scales: (1.0, 1.0),
+            accel_scale: 1.0,
+            accel_since_odo: (0.0, 0),
+            last_odo_s: f64::NAN,
             last_fix_s: f64::NEG_INFINITY,
             rejects: 0,
             pitch_rad: 0.0,
@@ -233,23 +251,54 @@ impl FullEkf {
                 if let Some(p) = i.pitch_rad {
                     self.pitch_rad = p;
                 }
+                let z = i.accel_fwd_mps2 - GRAVITY_MPS2 * self.pitch_rad.sin();
+                self.accel_since_odo.0 += z;
+                self.accel_since_odo.1 += 1;
                 if self.datum.is_some() {
-                    let z = i.accel_fwd_mps2 - GRAVITY_MPS2 * self.pitch_rad.sin();
                     let mut h = SMatrix::<f64, 1, NX>::zeros();
                     h[A] = 1.0;
-                    self.update1(z - self.x[A], h, self.c.sigma_accel_mps2.powi(2), None);
+                    let r = (self.accel_scale * self.c.sigma_accel_mps2).powi(2);
+                    self.update1(z - self.x[A], h, r, None);
                 }
             }
-            SensorData::Odometer(o) if self.datum.is_some() => {
-                let mut h = SMatrix::<f64, 1, NX>::zeros();
-                h[V] = self.x[K];
-                h[K] = self.x[V];
+            SensorData::Odometer(o) => {
                 let r = self.c.sigma_odo_mps.powi(2) + (self.c.sigma_odo_rel * o.speed_mps).powi(2);
-                self.update1(o.speed_mps - self.x[K] * self.x[V], h, r, None);
+                self.adapt_accel(s.t_meas_s, o.speed_mps, r);
+                if self.datum.is_some() {
+                    let mut h = SMatrix::<f64, 1, NX>::zeros();
+                    h[V] = self.x[K];
+                    h[K] = self.x[V];
+                    self.update1(o.speed_mps - self.x[K] * self.x[V], h, r, None);
+                }
             }
             SensorData::Gnss(g) if g.quality.is_usable() => self.gnss(s.t_meas_s, &g),
             _ => {}
         }
+    }
+
+    /// The accelerometer-noise estimate at an odometer sample (`adaptive_accel`): the mean
+    /// acceleration since the previous sample against the odometer's derivative.
+    fn adapt_accel(&mut self, t: f64, v_raw_mps: f64, r_vv: f64) {
+        let (sum, n) = std::mem::take(&mut self.accel_since_odo);
+        let dt_s = t - std::mem::replace(&mut self.last_odo_s, t);
+        let Some(a) = self.adapt.as_mut().filter(|_| self.c.adaptive_accel) else {
+            return;
+        };
+        if !dt_s.is_finite() {
+            return;
+        }
+        let k = self.x[K];
+        a.on_odometer(landfix_core::adaptive::OdometerSample {
+            t_s: t,
+            v_mps: v_raw_mps / k,
+            a_mps2: (n > 0).then(|| sum / f64::from(n)),
+            dt_s,
+            r_vv: r_vv / (k * k),
+            // σ_a is per IMU sample; the estimator compares the interval's mean.
+            r_aa: self.c.sigma_accel_mps2.powi(2) / f64::from(n.max(1)),
+            usable: v_raw_mps.abs() > 0.02,
+        });
+        self.accel_scale = a.scales(1.0).accel;
     }
 
     fn fog(&mut self, t: f64, angle_rad: f64, out: &mut Vec<Solution>) {
@@ -519,7 +568,7 @@ impl FullEkf {
                     let ikh = M7::identity() - k * h;
                     self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
                     if self.heading_ok
-                        && let Some(a) = self.adapt.as_mut()
+                        && let Some(a) = self.adapt.as_mut().filter(|_| c.adaptive_gnss)
                     {
                         a.on_fix(landfix_core::adaptive::AcceptedFix {
                             t_s: t_meas,
@@ -591,6 +640,7 @@ impl FullEkf {
             adapted: landfix_core::adaptive::NoiseScales {
                 gnss_white: self.scales.0,
                 gnss_corr: self.scales.1,
+                accel: self.accel_scale,
                 ..Default::default()
             },
         }

@@ -33,17 +33,20 @@ pub enum Param {
     GnssCorrTime,
     /// Odometer white noise.
     OdometerNoise,
+    /// IMU accelerometer white noise (the speed filter's R_aa).
+    AccelNoise,
 }
 
 impl Param {
     /// Every parameter.
-    pub const ALL: [Param; 6] = [
+    pub const ALL: [Param; 7] = [
         Param::FogDrift,
         Param::FogArw,
         Param::GnssWhite,
         Param::GnssCorrSigma,
         Param::GnssCorrTime,
         Param::OdometerNoise,
+        Param::AccelNoise,
     ];
 
     /// Short name for the table.
@@ -55,6 +58,7 @@ impl Param {
             Param::GnssCorrSigma => "gnss corr σ",
             Param::GnssCorrTime => "gnss corr time",
             Param::OdometerNoise => "odometer noise",
+            Param::AccelNoise => "accel noise",
         }
     }
 
@@ -66,6 +70,7 @@ impl Param {
             Param::GnssCorrSigma => sc.gnss.sigma_corr_per_pdop_m *= k,
             Param::GnssCorrTime => sc.gnss.corr_time_s *= k,
             Param::OdometerNoise => sc.odometer.noise_mps *= k,
+            Param::AccelNoise => sc.imu.accel_noise_mps2 *= k,
         }
     }
 }

@@ -43,6 +43,7 @@
 //! | `adaptive.time_constant_s` | 1–1e5 | slower than the sensors' rates, within a drive |
 //! | `adaptive.min_scale` | 0.01–1; `max_scale` 1–100 | factors on configured σ |
 //! | `adaptive.max_gyro_bias_scale` | 1–1e4; `gnss_corr_gain` 0–100 | |
+//! | `adaptive.max_accel_scale` | 1–1e3 | factor on the speed filter's accelerometer σ |
 
 use super::{Config, ConfigError, Matrix2};
 
@@ -142,6 +143,7 @@ impl Config {
             1e4,
         )?;
         in_range("adaptive.gnss_corr_gain", a.gnss_corr_gain, 0.0, 100.0)?;
+        in_range("adaptive.max_accel_scale", a.max_accel_scale, 1.0, 1e3)?;
         Ok(())
     }
 

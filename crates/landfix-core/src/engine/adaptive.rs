@@ -7,11 +7,13 @@
 //! - zero-velocity window (`supervisor::detect_zero_velocity`, before the bias update) → gyro
 //!   ARW factor → the heading filter's angle noise, and the bias-σ floor;
 //! - accepted GNSS-speed comparison (`measurements::scale_update`) → odometer factor → the speed
-//!   filter's R.
+//!   filter's R;
+//! - odometer sample with the mean IMU acceleration (`measurements::on_odometer`) → accelerometer
+//!   factor → the speed filter's R_aa.
 
 use nalgebra::Matrix2;
 
-use crate::adaptive::{AcceptedFix, AdaptiveNoise, Limits, NoiseScales};
+use crate::adaptive::{AcceptedFix, AdaptiveNoise, Limits, NoiseScales, OdometerSample};
 use crate::config::Config;
 use crate::gyro::HeadingSource;
 
@@ -24,6 +26,7 @@ pub(super) struct AdaptiveStage {
     gnss: bool,
     gyro: bool,
     odometer: bool,
+    accel: bool,
     /// End of the last zero-velocity window (a window starting there is of the same stop), s.
     last_window_end_s: f64,
     pub current: NoiseScales,
@@ -41,6 +44,7 @@ impl AdaptiveStage {
             gnss: a.gnss,
             gyro: a.gyro,
             odometer: a.odometer,
+            accel: a.accel,
             last_window_end_s: f64::NAN,
             current: NoiseScales::default(),
         })
@@ -135,6 +139,34 @@ impl Engine {
         let s = a.est.scales(1.0);
         a.current.odometer = s.odometer;
         self.speed.kf_mut().set_odometer_sigma_scale(s.odometer);
+    }
+
+    /// An odometer sample at `t`: calibrated speed `v_mps`, mean IMU acceleration since the
+    /// previous one `a_mps2` over `dt_s`; `usable` when moving and not slipping.
+    pub(super) fn adapt_on_odometer(
+        &mut self,
+        t: f64,
+        v_mps: f64,
+        a_mps2: Option<f64>,
+        dt_s: f64,
+        usable: bool,
+    ) {
+        let r = self.speed.kf().configured_measurement_noise(v_mps);
+        let Some(a) = self.adapt.as_mut().filter(|a| a.accel) else {
+            return;
+        };
+        a.est.on_odometer(OdometerSample {
+            t_s: t,
+            v_mps,
+            a_mps2,
+            dt_s,
+            r_vv: r[(0, 0)],
+            r_aa: r[(1, 1)],
+            usable,
+        });
+        let s = a.est.scales(1.0);
+        a.current.accel = s.accel;
+        self.speed.kf_mut().set_accel_sigma_scale(s.accel);
     }
 
     /// The factors in use (all 1 without the stage).

@@ -121,6 +121,12 @@ impl Engine {
         };
         let v_cal = k * v_raw_mps;
         let a_imu = self.imu.take_accel();
+        if self.speed.is_initialised() {
+            let moving = v_raw_mps.abs() > self.cfg.odometer.stopped_speed_mps;
+            let usable = moving && self.speed.kf().odometer_slip_var() == 0.0;
+            let dt_s = t - self.speed.t_s();
+            self.adapt_on_odometer(t, v_cal, a_imu, dt_s, usable);
+        }
         self.speed.odometer_update(t, v_cal, a_imu);
         self.odo.remember(t, v_raw_mps, self.cfg.engine.history_s);
         if let Some(p) = self.odo.pending_speed
