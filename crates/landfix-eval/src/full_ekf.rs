@@ -294,8 +294,9 @@ impl FullEkf {
             a_mps2: (n > 0).then(|| sum / f64::from(n)),
             dt_s,
             r_vv: r_vv / (k * k),
-            // σ_a is per IMU sample; the estimator compares the interval's mean.
-            r_aa: self.c.sigma_accel_mps2.powi(2) / f64::from(n.max(1)),
+            // σ_a is an error budget (noise + pitch error × g + bias), mostly parts that do not
+            // average out over one odometer interval: the interval's mean is held to σ_a itself.
+            r_aa: self.c.sigma_accel_mps2.powi(2),
             usable: v_raw_mps.abs() > 0.02,
         });
         self.accel_scale = a.scales(1.0).accel;
