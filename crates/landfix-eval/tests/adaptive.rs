@@ -74,3 +74,36 @@ fn gnss_white_mismatch_is_estimated() {
         );
     }
 }
+
+/// Accelerometer noise 10× the simulator's nominal (0.6 m/s² per 50 Hz sample): the speed
+/// filter's R_aa factor comes from the IMU against the odometer's derivative. From the white
+/// accelerometer part alone: the mean of the 5 samples of each 10 Hz odometer interval has σ
+/// 0.6/√5 = 0.268 m/s² against the configured √0.0027 = 0.052 → factor 5.2. Seen in the
+/// residuals (seeds 1–2, 670-sample stretches): variance 0.083–0.115 (m/s²)², of which the
+/// odometer derivative's 0.015–0.04 is measured and removed (the calibrated odometer's white
+/// variance is 0.002–0.005 (m/s)², 2–5× its 0.03² noise: it also jumps when its motion-state
+/// coefficient switches) → factors 4.0–5.4 along the drive, the end value being the last
+/// ~2 minutes' (τ = 120 s). Measured at the end: 4.75 / 4.03 / 4.41 (seeds 1–3); bounds
+/// 3.5–6.5, ≈ 12 % beyond the range seen along the drive. With the factor the speed filter
+/// follows the wheels and the horizontal RMSE drops: 0.540 → 0.495, 0.379 → 0.333, 0.492 →
+/// 0.427 m (asserted: on < off on every seed).
+#[test]
+fn accelerometer_noise_mismatch_is_estimated() {
+    let sc = Scenario::short_scenario();
+    for seed in SEEDS {
+        let cfg = nominal_config(&sc, seed).unwrap();
+        let (off, on) = run_row(&sc, &cfg, &row(Param::AccelNoise, 10.0), seed).unwrap();
+        eprintln!(
+            "accel noise ×10, seed {seed}: factor {:.2}, NEES in band off {:.3} on {:.3}, \
+             RMSE off {:.3} on {:.3} m",
+            on.adapted.accel, off.nees_in_band, on.nees_in_band, off.rmse_m, on.rmse_m
+        );
+        assert!(
+            on.adapted.accel > 3.5 && on.adapted.accel < 6.5,
+            "seed {seed}: {:?}",
+            on.adapted
+        );
+        assert!(off.adapted.accel == 1.0, "adaptation off reports 1");
+        assert!(on.rmse_m < off.rmse_m, "seed {seed}");
+    }
+}
