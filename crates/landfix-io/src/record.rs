@@ -249,11 +249,11 @@ impl<W: Write + Seek> McapRecorder<W> {
     }
 
     /// A pure ROS 2 bag: profile `ros2`, only the `cdr` channels (`/landfix/odom`,
-    /// `/landfix/fix`), as `rosbags` and the MCAP `ros2` profile require (a `jsonschema` channel
+    /// `/landfix/fix`, `/tf`), as `rosbags` and the MCAP `ros2` profile require (a `jsonschema` channel
     /// makes `rosbags` refuse the whole file).
     pub fn ros2_only(out: W, unix_origin_ns: u64) -> Result<Self, IoError> {
         use crate::viz::View;
-        let views = [View::Odometry, View::NavSatFix];
+        let views = [View::Odometry, View::NavSatFix, View::TfMessage];
         Self::build(out, None, &[], unix_origin_ns, &views, "ros2")
     }
 

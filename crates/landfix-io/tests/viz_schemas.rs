@@ -36,7 +36,7 @@ fn provenance() -> Vec<(String, String)> {
 #[test]
 fn vendored_schemas_are_the_published_files() {
     let listed = provenance();
-    assert_eq!(listed.len(), 15, "{listed:?}");
+    assert_eq!(listed.len(), 18, "{listed:?}");
     for (path, id) in &listed {
         let bytes = std::fs::read(format!("{CRATE}/schemas/{path}")).unwrap();
         assert_eq!(
@@ -118,6 +118,20 @@ fn ros2_schema_texts_are_rosbag2_concatenations_of_the_published_msg_files() {
             "sensor_msgs/NavSatFix",
             vec![
                 "sensor_msgs/NavSatStatus",
+                "std_msgs/Header",
+                "builtin_interfaces/Time",
+            ],
+        ),
+        (
+            // TFMessage's one field names its type qualified; TransformStamped's `Transform` is
+            // qualified with geometry_msgs; sorted: geometry_msgs/Transform < std_msgs/Header.
+            "tf2_msgs/msg/TFMessage",
+            "tf2_msgs/TFMessage",
+            vec![
+                "geometry_msgs/TransformStamped",
+                "geometry_msgs/Transform",
+                "geometry_msgs/Quaternion",
+                "geometry_msgs/Vector3",
                 "std_msgs/Header",
                 "builtin_interfaces/Time",
             ],
@@ -209,6 +223,22 @@ struct NavSatFix {
     position_covariance_type: u8,
 }
 
+#[derive(Debug, Deserialize)]
+struct Transform {
+    translation: Point, // geometry_msgs/Vector3: the same three float64
+    rotation: Quaternion,
+}
+#[derive(Debug, Deserialize)]
+struct TransformStamped {
+    header: Header,
+    child_frame_id: String,
+    transform: Transform,
+}
+#[derive(Debug, Deserialize)]
+struct TfMessage {
+    transforms: Vec<TransformStamped>,
+}
+
 /// A solution with every field distinct, heading north-west-ish.
 fn solution() -> Solution {
     Solution {
@@ -243,7 +273,8 @@ const UNIX_NS: u64 = 1_765_000_000_123_456_789;
 #[test]
 fn cdr_decodes_with_an_independent_decoder() {
     let s = solution();
-    let odo: Odometry = cdr::deserialize(&viz::cdr::odometry(&s, UNIX_NS)).unwrap();
+    let frames = viz::Frames::DEFAULT;
+    let odo: Odometry = cdr::deserialize(&viz::cdr::odometry(&s, UNIX_NS, frames)).unwrap();
     assert_eq!(
         (odo.header.stamp.sec, odo.header.stamp.nanosec),
         (1_765_000_000, 123_456_789)
@@ -268,7 +299,7 @@ fn cdr_decodes_with_an_independent_decoder() {
     assert_eq!(odo.twist.twist.angular.z, 0.05);
     assert!((odo.twist.covariance[0][0] - 0.01).abs() < 1e-15);
 
-    let fix: NavSatFix = cdr::deserialize(&viz::cdr::nav_sat_fix(&s, UNIX_NS)).unwrap();
+    let fix: NavSatFix = cdr::deserialize(&viz::cdr::nav_sat_fix(&s, UNIX_NS, frames)).unwrap();
     assert_eq!(fix.header.frame_id, "base_link");
     assert_eq!((fix.status.status, fix.status.service), (0, 0));
     assert_eq!(
@@ -280,6 +311,33 @@ fn cdr_decodes_with_an_independent_decoder() {
         [ee, 0.12, 0.0, 0.12, nn, 0.0, 0.0, 0.0, uu]
     );
     assert_eq!(fix.position_covariance_type, 3);
+
+    // Other frame ids land where the .msg files put them.
+    let other = viz::Frames {
+        map: "odom",
+        base: "base_footprint",
+    };
+    let tf: TfMessage = cdr::deserialize(&viz::cdr::tf_message(&s, UNIX_NS, other)).unwrap();
+    assert_eq!(tf.transforms.len(), 1);
+    let t = &tf.transforms[0];
+    assert_eq!(
+        (t.header.stamp.sec, t.header.stamp.nanosec),
+        (1_765_000_000, 123_456_789)
+    );
+    assert_eq!(
+        (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
+        ("odom", "base_footprint")
+    );
+    let p = &t.transform.translation;
+    assert_eq!((p.x, p.y, p.z), (s.east_m, s.north_m, s.up_m));
+    let q = &t.transform.rotation;
+    assert_eq!((q.x, q.y), (0.0, 0.0));
+    assert!((q.z - 1.0f64.sin()).abs() < 1e-15 && (q.w - 1.0f64.cos()).abs() < 1e-15); // yaw 2 rad
+    let odo: Odometry = cdr::deserialize(&viz::cdr::odometry(&s, UNIX_NS, other)).unwrap();
+    assert_eq!(
+        (odo.header.frame_id.as_str(), odo.child_frame_id.as_str()),
+        ("odom", "base_footprint")
+    );
 }
 
 /// A JSON-schema check of the keywords the published Foxglove schemas use (type, properties,
@@ -418,14 +476,14 @@ fn recording_reads_back_with_the_mcap_reader() {
     }
     let (w, n) = rec.finish_into_inner().unwrap();
     drop(w.into_inner().unwrap());
-    assert_eq!(n as usize, sols.len() + 5 * with_pose);
+    assert_eq!(n as usize, sols.len() + 6 * with_pose);
 
     let bytes = std::fs::read(&path).unwrap();
     // Summary, indexes and CRCs (mcap's own checks).
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let stats = summary.stats.unwrap();
     assert_eq!(stats.message_count, n);
-    assert_eq!(summary.channels.len(), 6);
+    assert_eq!(summary.channels.len(), 7);
     for ch in summary.channels.values() {
         let spec = CHANNELS.iter().find(|c| c.topic == ch.topic).unwrap();
         assert_eq!(ch.message_encoding, spec.message_encoding);
@@ -456,6 +514,10 @@ fn recording_reads_back_with_the_mcap_reader() {
         if m.channel.topic == "/landfix/odom" {
             let _: Odometry = cdr::deserialize(&m.data).unwrap();
         }
+        if m.channel.topic == "/tf" {
+            let tf: TfMessage = cdr::deserialize(&m.data).unwrap();
+            assert_eq!(tf.transforms.len(), 1);
+        }
     }
     assert_eq!(per_topic["/landfix/solution"], sols.len() as u64);
     for t in [
@@ -464,6 +526,7 @@ fn recording_reads_back_with_the_mcap_reader() {
         "/landfix/tf",
         "/landfix/odom",
         "/landfix/fix",
+        "/tf",
     ] {
         assert_eq!(per_topic[t], with_pose as u64, "{t}");
     }
@@ -531,7 +594,7 @@ fn foxglove_websocket_serves_a_location_fix() {
     let adv = next_text(&mut ws);
     assert_eq!(adv["op"], "advertise");
     let channels = adv["channels"].as_array().unwrap();
-    assert_eq!(channels.len(), 6);
+    assert_eq!(channels.len(), 7);
     let loc = channels
         .iter()
         .find(|c| c["schemaName"] == "foxglove.LocationFix")

@@ -78,6 +78,7 @@ fn jsonl_replay_writes_a_deterministic_mcap_with_unix_log_times() {
         count("/landfix/location")
     );
     assert_eq!(count("/landfix/location"), count("/landfix/fix"));
+    assert_eq!(count("/tf"), count("/landfix/fix"));
     // No raw channels (a JSON Lines input has none) and Unix log times from the origin.
     assert!(msgs.iter().all(|m| !m.0.starts_with("/raw/")));
     let first = msgs.iter().find(|m| m.0 == "/landfix/solution").unwrap();
@@ -103,7 +104,8 @@ fn jsonl_replay_writes_a_deterministic_mcap_with_unix_log_times() {
         topics,
         [
             ("/landfix/fix".into(), "cdr".into(), "ros2msg".into()),
-            ("/landfix/odom".into(), "cdr".into(), "ros2msg".into())
+            ("/landfix/odom".into(), "cdr".into(), "ros2msg".into()),
+            ("/tf".into(), "cdr".into(), "ros2msg".into())
         ]
     );
     assert_eq!(ros2_profile(&ros2), "ros2");

@@ -1,16 +1,18 @@
 //! A minimal CDR encoder (OMG CDR, little endian, the `CDR_LE` encapsulation ROS 2 writes) for
-//! the two ROS 2 messages we publish: `nav_msgs/msg/Odometry` and `sensor_msgs/msg/NavSatFix`.
+//! the three ROS 2 messages we write and publish: `nav_msgs/msg/Odometry`,
+//! `sensor_msgs/msg/NavSatFix` and `tf2_msgs/msg/TFMessage`. One function per message, used by
+//! the MCAP recording, the Foxglove view and the live DDS topics alike.
 //!
 //! Why hand-written: the Rust CDR crates are serde-based — `cdr` 0.2.4 (small, but its last
 //! release is years old) or `cdr-encoding` (maintained with the RustDDS stack) — and would need
-//! serde mirrors of the ROS types anyway; two fixed message layouts need ~60 lines. `cdr` is
+//! serde mirrors of the ROS types anyway; three fixed message layouts need ~80 lines. `cdr` is
 //! used as the independent decoder in the tests. The layout rules used: a 4-byte encapsulation header `00 01 00 00`;
 //! every primitive aligned to its size, counted from the first byte after the header; a string
 //! is a u32 length including its NUL, the bytes, the NUL; a fixed-size array is its elements
-//! without a length. The tests decode what this writes with the independent `cdr` crate and
+//! without a length; a sequence (`T[]`) is a u32 element count, then the elements. The tests decode what this writes with the independent `cdr` crate and
 //! serde structs written from the published `.msg` files.
 
-use super::{BASE_FRAME, MAP_FRAME, NOT_ESTIMATED_VAR, enu_covariance, sec_nsec, yaw_quaternion};
+use super::{Frames, NOT_ESTIMATED_VAR, enu_covariance, sec_nsec, yaw_quaternion};
 use landfix_core::Solution;
 
 /// CDR little-endian writer.
@@ -79,17 +81,22 @@ fn header(w: &mut CdrWriter, unix_ns: u64, frame_id: &str) {
     w.string(frame_id);
 }
 
-/// `nav_msgs/msg/Odometry`: pose of `base_link` in `map`, twist in `base_link`.
-pub fn odometry(s: &Solution, unix_ns: u64) -> Vec<u8> {
-    let mut w = CdrWriter::new();
-    header(&mut w, unix_ns, MAP_FRAME);
-    w.string(BASE_FRAME);
+/// `geometry_msgs/Point` (or `Vector3`) of the ENU position, then the yaw `Quaternion`.
+fn position_and_yaw(w: &mut CdrWriter, s: &Solution) {
     for v in [s.east_m, s.north_m, s.up_m] {
         w.f64(v);
     }
     for v in yaw_quaternion(s.yaw_rad) {
         w.f64(v);
     }
+}
+
+/// `nav_msgs/msg/Odometry`: pose of `frames.base` in `frames.map`, twist in `frames.base`.
+pub fn odometry(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    header(&mut w, unix_ns, frames.map);
+    w.string(frames.base);
+    position_and_yaw(&mut w, s);
     let p = enu_covariance(s);
     let mut pose_cov = [0.0; 36];
     for r in 0..3 {
@@ -129,12 +136,12 @@ pub const STATUS_FIX: i8 = 0;
 /// `sensor_msgs/msg/NavSatStatus` SERVICE_UNKNOWN (the solution does not say which systems).
 pub const SERVICE_UNKNOWN: u16 = 0;
 
-/// `sensor_msgs/msg/NavSatFix` of a solution (frame `base_link`; status FIX for every solution
-/// written, aided or dead reckoning: the covariance says how good it is, the solution JSON
-/// says which).
-pub fn nav_sat_fix(s: &Solution, unix_ns: u64) -> Vec<u8> {
+/// `sensor_msgs/msg/NavSatFix` of a solution (frame `frames.base`; status FIX for every
+/// solution written, aided or dead reckoning: the covariance says how good it is, the solution
+/// JSON says which).
+pub fn nav_sat_fix(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
     let mut w = CdrWriter::new();
-    header(&mut w, unix_ns, BASE_FRAME);
+    header(&mut w, unix_ns, frames.base);
     w.i8(STATUS_FIX);
     w.u16(SERVICE_UNKNOWN);
     w.f64(s.lat_deg);
@@ -144,5 +151,16 @@ pub fn nav_sat_fix(s: &Solution, unix_ns: u64) -> Vec<u8> {
         w.f64(v);
     }
     w.u8(super::COVARIANCE_TYPE_KNOWN);
+    w.into_bytes()
+}
+
+/// `tf2_msgs/msg/TFMessage` with one `geometry_msgs/TransformStamped`: `frames.map` →
+/// `frames.base` (translation = ENU position, rotation = yaw about Up), stamped with the epoch.
+pub fn tf_message(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.u32(1); // transforms: sequence of one
+    header(&mut w, unix_ns, frames.map);
+    w.string(frames.base);
+    position_and_yaw(&mut w, s);
     w.into_bytes()
 }

@@ -1,6 +1,7 @@
 //! Views of a [`Solution`] that standard tools open: Foxglove (JSON with the published Foxglove
 //! JSON schemas) and ROS 2 (CDR with `ros2msg` schemas), for the MCAP recording
-//! ([`crate::record`]) and the live Foxglove WebSocket view ([`ws`]).
+//! ([`crate::record`]), the live Foxglove WebSocket view ([`ws`]) and the live ROS 2 topics
+//! (`dds`, cargo feature `ros2`; the same [`cdr`] functions, with the frame ids of [`Frames`]).
 //!
 //! | topic | encoding | schema (encoding) | what |
 //! |---|---|---|---|
@@ -10,6 +11,7 @@
 //! | `/landfix/tf` | `json` | `foxglove.FrameTransform` (`jsonschema`) | 3D panel: transform `map` → `base_link` |
 //! | `/landfix/odom` | `cdr` | `nav_msgs/msg/Odometry` (`ros2msg`) | ROS 2: pose + twist with covariances |
 //! | `/landfix/fix` | `cdr` | `sensor_msgs/msg/NavSatFix` (`ros2msg`) | ROS 2: lat/lon/height, ENU covariance |
+//! | `/tf` | `cdr` | `tf2_msgs/msg/TFMessage` (`ros2msg`) | ROS 2: one transform `map` → `base_link` |
 //!
 //! Frames: `map` is ENU about the datum (x East, y North, z Up); `base_link` is the vehicle,
 //! forward-left-up. The orientation is the rotation about Up by `yaw_rad` (ENU, from East,
@@ -27,7 +29,7 @@
 //! and pitch rates, assumed zero) get [`NOT_ESTIMATED_VAR`].
 //!
 //! Which solutions: only those with a status other than `invalid` and a finite position and yaw
-//! produce the five view messages; the solution JSON is written for every solution.
+//! produce the six view messages; the solution JSON is written for every solution.
 //!
 //! Times: every message carries the solution epoch as Unix time (`unix_ns` argument, built by the
 //! caller from the measurement time axis); the monotonic epoch stays in the solution JSON
@@ -49,6 +51,24 @@ pub const BASE_FRAME: &str = "base_link";
 /// of a large variance; rad² or (m/s)²).
 pub const NOT_ESTIMATED_VAR: f64 = 1e6;
 
+/// The frame ids the ROS 2 messages carry: the ENU datum's frame and the vehicle's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Frames<'a> {
+    /// Frame of the ENU datum (`header.frame_id` of Odometry and of the transform).
+    pub map: &'a str,
+    /// Frame of the vehicle (Odometry's `child_frame_id`, NavSatFix's `frame_id`, the
+    /// transform's child).
+    pub base: &'a str,
+}
+
+impl Frames<'static> {
+    /// `map` → `base_link`, as every recording writes them.
+    pub const DEFAULT: Self = Self {
+        map: MAP_FRAME,
+        base: BASE_FRAME,
+    };
+}
+
 /// `position_covariance_type` KNOWN (Foxglove and ROS use the same codes).
 pub const COVARIANCE_TYPE_KNOWN: u8 = 3;
 
@@ -66,7 +86,7 @@ pub struct ChannelSpec {
 }
 
 /// The view channels, in [`View`] order.
-pub const CHANNELS: [ChannelSpec; 6] = [
+pub const CHANNELS: [ChannelSpec; 7] = [
     ChannelSpec {
         topic: crate::record::SOLUTION_TOPIC,
         message_encoding: "json",
@@ -103,6 +123,12 @@ pub const CHANNELS: [ChannelSpec; 6] = [
         schema_name: "sensor_msgs/msg/NavSatFix",
         schema_encoding: "ros2msg",
     },
+    ChannelSpec {
+        topic: "/tf",
+        message_encoding: "cdr",
+        schema_name: "tf2_msgs/msg/TFMessage",
+        schema_encoding: "ros2msg",
+    },
 ];
 
 /// Index into [`CHANNELS`].
@@ -120,6 +146,8 @@ pub enum View {
     Odometry = 4,
     /// sensor_msgs/msg/NavSatFix.
     NavSatFix = 5,
+    /// tf2_msgs/msg/TFMessage.
+    TfMessage = 6,
 }
 
 /// The vendored Foxglove schemas and ours (see `schemas/PROVENANCE.md`).
@@ -140,17 +168,19 @@ pub fn schema_text(view: View) -> String {
         View::FrameTransform => FRAME_TRANSFORM_SCHEMA.into(),
         View::Odometry => ros2_schema::full_text("nav_msgs/msg/Odometry"),
         View::NavSatFix => ros2_schema::full_text("sensor_msgs/msg/NavSatFix"),
+        View::TfMessage => ros2_schema::full_text("tf2_msgs/msg/TFMessage"),
     }
 }
 
 /// All views in [`CHANNELS`] order.
-pub const VIEWS: [View; 6] = [
+pub const VIEWS: [View; 7] = [
     View::Solution,
     View::LocationFix,
     View::PoseInFrame,
     View::FrameTransform,
     View::Odometry,
     View::NavSatFix,
+    View::TfMessage,
 ];
 
 /// `(sec, nsec)` of a Unix time in ns.
@@ -256,18 +286,20 @@ pub fn frame_transform(s: &Solution, unix_ns: u64) -> Vec<u8> {
     }))
 }
 
-/// The messages of one solution: `(view, payload)`; the solution JSON always, the five views
-/// when [`has_pose`].
+/// The messages of one solution: `(view, payload)`; the solution JSON always, the six views
+/// when [`has_pose`] (ROS 2 frames [`Frames::DEFAULT`]).
 pub fn encode_all(s: &Solution, unix_ns: u64) -> Vec<(View, Vec<u8>)> {
-    let mut out = Vec::with_capacity(6);
+    let mut out = Vec::with_capacity(VIEWS.len());
+    let frames = Frames::DEFAULT;
     // Solution has only numbers, a string enum and a struct of integers: always serialises.
     out.push((View::Solution, serde_json::to_vec(s).unwrap_or_default()));
     if has_pose(s) {
         out.push((View::LocationFix, location_fix(s, unix_ns)));
         out.push((View::PoseInFrame, pose_in_frame(s, unix_ns)));
         out.push((View::FrameTransform, frame_transform(s, unix_ns)));
-        out.push((View::Odometry, cdr::odometry(s, unix_ns)));
-        out.push((View::NavSatFix, cdr::nav_sat_fix(s, unix_ns)));
+        out.push((View::Odometry, cdr::odometry(s, unix_ns, frames)));
+        out.push((View::NavSatFix, cdr::nav_sat_fix(s, unix_ns, frames)));
+        out.push((View::TfMessage, cdr::tf_message(s, unix_ns, frames)));
     }
     out
 }

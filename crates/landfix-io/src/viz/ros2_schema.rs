@@ -11,7 +11,7 @@
 use std::collections::{BTreeSet, HashSet};
 
 /// The vendored definitions: `(package/Type, text)`.
-pub const MSG_FILES: [(&str, &str); 12] = [
+pub const MSG_FILES: [(&str, &str); 15] = [
     (
         "nav_msgs/Odometry",
         include_str!("../../schemas/ros2/nav_msgs/msg/Odometry.msg"),
@@ -19,6 +19,18 @@ pub const MSG_FILES: [(&str, &str); 12] = [
     (
         "sensor_msgs/NavSatFix",
         include_str!("../../schemas/ros2/sensor_msgs/msg/NavSatFix.msg"),
+    ),
+    (
+        "tf2_msgs/TFMessage",
+        include_str!("../../schemas/ros2/tf2_msgs/msg/TFMessage.msg"),
+    ),
+    (
+        "geometry_msgs/TransformStamped",
+        include_str!("../../schemas/ros2/geometry_msgs/msg/TransformStamped.msg"),
+    ),
+    (
+        "geometry_msgs/Transform",
+        include_str!("../../schemas/ros2/geometry_msgs/msg/Transform.msg"),
     ),
     (
         "sensor_msgs/NavSatStatus",

@@ -56,7 +56,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub mcap: Option<PathBuf>,
     /// Also write a pure ROS 2 bag (MCAP, profile `ros2`: `nav_msgs/msg/Odometry` on
-    /// `/landfix/odom`, `sensor_msgs/msg/NavSatFix` on `/landfix/fix`) for rosbags and `ros2 bag`.
+    /// `/landfix/odom`, `sensor_msgs/msg/NavSatFix` on `/landfix/fix`, `tf2_msgs/msg/TFMessage`
+    /// on `/tf`) for rosbags and `ros2 bag`.
     #[arg(long)]
     pub ros2_mcap: Option<PathBuf>,
     /// Unix time (UTC, s) of t = 0 of the input's time axis, for a JSON Lines or `--devices`
