@@ -36,11 +36,19 @@
 //! [foxglove]                        # optional live view: a LISTENING port
 //! bind = "127.0.0.1:8765"
 //!
+//! [ros2]                            # optional live ROS 2 topics over DDS (keys: `ros2.rs`)
+//! domain_id = 0
+//!
 //! [estimator]                       # landfix-core Config, same keys as `landfix config`
 //! ```
 //!
-//! Every network entry is a destination except `[foxglove] bind`, the one listening port (off
-//! unless the table is given; loopback unless `bind` says otherwise).
+//! Every network entry is a destination except `[foxglove] bind`, the one listening TCP port (off
+//! unless the table is given; loopback unless `bind` says otherwise), and `[ros2]`, whose DDS
+//! participant listens on the RTPS UDP ports of its domain on every interface (off unless the
+//! table is given).
+
+mod ros2;
+pub use ros2::{MAX_DOMAIN_ID, Ros2Config, topic_name_problem};
 
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
@@ -71,6 +79,9 @@ pub struct DaemonConfig {
     /// Optional live Foxglove WebSocket view (a listening port; [`crate::viz::ws`]).
     #[serde(default)]
     pub foxglove: Option<FoxgloveConfig>,
+    /// Optional live ROS 2 topics over DDS ([`Ros2Config`]; cargo feature `ros2`).
+    #[serde(default)]
+    pub ros2: Option<Ros2Config>,
     /// Queue sizes.
     #[serde(default)]
     pub queues: QueueConfig,
@@ -417,13 +428,16 @@ impl DaemonConfig {
         if let Some(s) = &self.state {
             s.validate().map_err(ConfigError::Invalid)?;
         }
+        if let Some(r) = &self.ros2 {
+            r.validate().map_err(ConfigError::Invalid)?;
+        }
         Ok(())
     }
 
     /// True when a TOML text is a daemon file (it has one of the daemon's own tables) rather than
     /// an estimator configuration.
     pub fn looks_like_daemon(text: &str) -> bool {
-        const DAEMON_TABLES: [&str; 10] = [
+        const DAEMON_TABLES: [&str; 11] = [
             "serial",
             "can",
             "udp",
@@ -431,6 +445,7 @@ impl DaemonConfig {
             "jsonl",
             "record",
             "foxglove",
+            "ros2",
             "queues",
             "state",
             "estimator",
@@ -527,6 +542,18 @@ mode = "paper"
         assert_eq!(c.udp.rate_hz, 100.0);
         assert!(c.estimator.is_some());
         assert!(c.record.is_none());
+        assert!(c.ros2.is_none(), "off unless the table is given");
+        let r = DaemonConfig::from_toml_str("[ros2]\n")
+            .unwrap()
+            .ros2
+            .unwrap();
+        assert_eq!(r, Ros2Config::default());
+        assert_eq!((r.domain_id, r.tf_topic.as_str()), (0, "/tf"));
+        let e = DaemonConfig::from_toml_str("[ros2]\ndomain_id = 300\n").unwrap_err();
+        assert!(e.to_string().contains("[ros2] domain_id 300"), "{e}");
+        let e = DaemonConfig::from_toml_str("[ros2]\nnetworks = [\"::1\"]\n").unwrap_err();
+        assert!(e.to_string().contains("networks"), "{e}");
+        assert!(DaemonConfig::looks_like_daemon("[ros2]\n"));
     }
 
     #[test]

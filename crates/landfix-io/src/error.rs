@@ -21,6 +21,9 @@ pub enum IoError {
     /// An unknown wire format or a bad DBC selection.
     #[error("source {0:?}: {1}")]
     Source(String, String),
+    /// The live ROS 2 topics (DDS participant, node, writers).
+    #[error("ros2 (DDS): {0}")]
+    Dds(String),
     /// Other I/O.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),

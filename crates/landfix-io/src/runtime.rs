@@ -128,7 +128,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     let unix_origin_ns = crate::record::unix_origin_ns(clock.now_ns());
     // Recorder first, so no read is missed.
     let recorder = start_recorder(cfg, &opts, &dbc_files, &names, &formats, unix_origin_ns)?;
-    let foxglove = crate::viz::ws::WsServer::start_configured(cfg.foxglove.as_ref())?;
+    let views = crate::viz::live::LiveViews::start(cfg)?;
     let rec_tx = recorder.as_ref().map(|r| r.tx.clone());
     let mut senders = OutputSenders::open(cfg)?;
 
@@ -164,7 +164,7 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         rec_dropped: 0,
         clock,
         state,
-        foxglove: foxglove.as_ref(),
+        views: &views,
         unix_origin_ns,
     };
     estimator_loop(cfg, &opts, &est_rx, &mut pipe, &mut out, &mut report);
@@ -519,6 +519,7 @@ fn estimator_loop(
         if last_status.elapsed() >= opts.status_every {
             last_status = Instant::now();
             log_status(pipe, out.counters, ns_to_s(clock.now_ns()), report);
+            out.views.log_status();
         }
     }
 }
@@ -558,7 +559,7 @@ struct Outputs<'a> {
     rec_dropped: u64,
     clock: MonoClock,
     state: Option<StateKeeper>,
-    foxglove: Option<&'a crate::viz::ws::WsServer>,
+    views: &'a crate::viz::live::LiveViews,
     unix_origin_ns: u64,
 }
 
@@ -645,10 +646,8 @@ impl Outputs<'_> {
                 jsonl_line(&s, &mut self.text_buf);
                 j.send(&self.text_buf);
             }
-            if let Some(f) = self.foxglove {
-                let epoch = crate::viz::unix_ns_at(self.unix_origin_ns, s.t_s);
-                f.publish(&s, epoch, self.unix_origin_ns.saturating_add(t_ns));
-            }
+            let epoch = crate::viz::unix_ns_at(self.unix_origin_ns, s.t_s);
+            (self.views).publish(&s, epoch, self.unix_origin_ns.saturating_add(t_ns));
             if let Some(tx) = &self.rec_tx
                 && tx
                     .try_send(RecItem::Solution {

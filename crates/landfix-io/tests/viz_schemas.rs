@@ -7,9 +7,11 @@
 use landfix_core::{Solution, Status};
 use landfix_io::record::{McapRecorder, RecItem};
 use landfix_io::viz::{self, CHANNELS, View, ros2_schema};
-use serde::Deserialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
+
+mod ros2_msgs;
+use ros2_msgs::{NavSatFix, Odometry, TfMessage, solution};
 
 const CRATE: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -151,120 +153,6 @@ fn ros2_schema_texts_are_rosbag2_concatenations_of_the_published_msg_files() {
             seen.push(name.to_string());
         }
         assert_eq!(seen, deps, "{root}");
-    }
-}
-
-// --- Serde structs written from the published .msg files (field order = CDR order). ---
-#[derive(Debug, Deserialize)]
-struct Time {
-    sec: i32,
-    nanosec: u32,
-}
-#[derive(Debug, Deserialize)]
-struct Header {
-    stamp: Time,
-    frame_id: String,
-}
-#[derive(Debug, Deserialize)]
-struct Point {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-#[derive(Debug, Deserialize)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-#[derive(Debug, Deserialize)]
-struct Pose {
-    position: Point,
-    orientation: Quaternion,
-}
-/// float64[36] (serde derives arrays up to 32: a 6×6 nest is the same 36 CDR doubles).
-type Cov36 = [[f64; 6]; 6];
-#[derive(Debug, Deserialize)]
-struct PoseWithCovariance {
-    pose: Pose,
-    covariance: Cov36,
-}
-#[derive(Debug, Deserialize)]
-struct Twist {
-    linear: Point,
-    angular: Point,
-}
-#[derive(Debug, Deserialize)]
-struct TwistWithCovariance {
-    twist: Twist,
-    covariance: Cov36,
-}
-#[derive(Debug, Deserialize)]
-struct Odometry {
-    header: Header,
-    child_frame_id: String,
-    pose: PoseWithCovariance,
-    twist: TwistWithCovariance,
-}
-#[derive(Debug, Deserialize)]
-struct NavSatStatus {
-    status: i8,
-    service: u16,
-}
-#[derive(Debug, Deserialize)]
-struct NavSatFix {
-    header: Header,
-    status: NavSatStatus,
-    latitude: f64,
-    longitude: f64,
-    altitude: f64,
-    position_covariance: [f64; 9],
-    position_covariance_type: u8,
-}
-
-#[derive(Debug, Deserialize)]
-struct Transform {
-    translation: Point, // geometry_msgs/Vector3: the same three float64
-    rotation: Quaternion,
-}
-#[derive(Debug, Deserialize)]
-struct TransformStamped {
-    header: Header,
-    child_frame_id: String,
-    transform: Transform,
-}
-#[derive(Debug, Deserialize)]
-struct TfMessage {
-    transforms: Vec<TransformStamped>,
-}
-
-/// A solution with every field distinct, heading north-west-ish.
-fn solution() -> Solution {
-    Solution {
-        t_s: 12.345_678_9,
-        east_m: 10.5,
-        north_m: -3.25,
-        up_m: 1.5,
-        lat_deg: 48.858_37,
-        lon_deg: 2.294_48,
-        height_m: 35.0,
-        speed_mps: 6.0,
-        accel_mps2: 0.1,
-        yaw_rad: 2.0,
-        heading_deg: 90.0 - 2.0f64.to_degrees() + 360.0,
-        yaw_rate_radps: 0.05,
-        sigma_east_m: 0.8,
-        sigma_north_m: 0.6,
-        cov_en_m2: 0.12,
-        sigma_up_m: 1.2,
-        sigma_speed_mps: 0.1,
-        sigma_yaw_rad: 0.02,
-        sigma_yaw_rate_radps: 0.003,
-        status: Status::GpsAided,
-        health_mask: 0x1f,
-        odometer_scale: 1.0,
-        ..Solution::default()
     }
 }
 

@@ -36,6 +36,9 @@
 //! (`t_s`).
 
 pub mod cdr;
+#[cfg(feature = "ros2")]
+pub mod dds;
+pub mod live;
 pub mod ros2_schema;
 pub mod ws;
 

@@ -1,0 +1,216 @@
+//! The `[ros2]` table: live ROS 2 topics over DDS (`crate::viz::dds`, cargo feature `ros2`).
+//!
+//! ```toml
+//! [ros2]                            # optional; absent = no DDS participant at all
+//! domain_id = 0                     # ROS_DOMAIN_ID: 0..=232 (ROS recommends 0..=101)
+//! node = "landfix"                  # node name (`ros2 node list` shows /landfix)
+//! namespace = "/"                   # node namespace; relative topic names resolve under it
+//! odom_topic = "/landfix/odom"      # nav_msgs/msg/Odometry
+//! fix_topic = "/landfix/fix"        # sensor_msgs/msg/NavSatFix
+//! tf_topic = "/tf"                  # tf2_msgs/msg/TFMessage (one map -> base_link transform)
+//! tf = true                         # false: no transform (another node owns map -> base_link)
+//! map_frame = "map"                 # frame of the ENU datum
+//! base_frame = "base_link"          # frame of the vehicle
+//! networks = []                     # IPv4 addresses of the local interfaces DDS discovery may
+//!                                   # use (multicast and advertised locators); [] = all
+//! ```
+//!
+//! Names follow the ROS 2 rules (design article "Topic and Service name mapping to DDS"): a
+//! name is tokens of `[A-Za-z0-9_]` separated by `/`, each token starting with a letter or
+//! `_`, no `__`, no empty token, no trailing `/`; absolute when it starts with `/`. Frame ids
+//! are non-empty, without whitespace and without a leading `/` (tf2 refuses those).
+
+use serde::{Deserialize, Serialize};
+use std::net::Ipv4Addr;
+
+/// Largest DDS domain id whose RTPS ports (7400 + 250·domain + offsets) fit a u16, as ROS 2
+/// documents it for Linux.
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// Live ROS 2 topics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Config {
+    /// DDS domain (`ROS_DOMAIN_ID`).
+    #[serde(default)]
+    pub domain_id: u16,
+    /// ROS node name.
+    #[serde(default = "default_node")]
+    pub node: String,
+    /// ROS node namespace (`/` or `/a/b`).
+    #[serde(default = "default_namespace")]
+    pub namespace: String,
+    /// `nav_msgs/msg/Odometry` topic.
+    #[serde(default = "default_odom_topic")]
+    pub odom_topic: String,
+    /// `sensor_msgs/msg/NavSatFix` topic.
+    #[serde(default = "default_fix_topic")]
+    pub fix_topic: String,
+    /// `tf2_msgs/msg/TFMessage` topic.
+    #[serde(default = "default_tf_topic")]
+    pub tf_topic: String,
+    /// Publish the `map_frame` → `base_frame` transform.
+    #[serde(default = "yes")]
+    pub tf: bool,
+    /// Frame of the ENU datum.
+    #[serde(default = "default_map_frame")]
+    pub map_frame: String,
+    /// Frame of the vehicle.
+    #[serde(default = "default_base_frame")]
+    pub base_frame: String,
+    /// Local interface addresses for discovery; empty = all interfaces.
+    #[serde(default)]
+    pub networks: Vec<Ipv4Addr>,
+}
+
+impl Default for Ros2Config {
+    fn default() -> Self {
+        Self {
+            domain_id: 0,
+            node: default_node(),
+            namespace: default_namespace(),
+            odom_topic: default_odom_topic(),
+            fix_topic: default_fix_topic(),
+            tf_topic: default_tf_topic(),
+            tf: true,
+            map_frame: default_map_frame(),
+            base_frame: default_base_frame(),
+            networks: Vec::new(),
+        }
+    }
+}
+
+fn default_node() -> String {
+    "landfix".into()
+}
+fn default_namespace() -> String {
+    "/".into()
+}
+fn default_odom_topic() -> String {
+    "/landfix/odom".into()
+}
+fn default_fix_topic() -> String {
+    "/landfix/fix".into()
+}
+fn default_tf_topic() -> String {
+    "/tf".into()
+}
+fn default_map_frame() -> String {
+    crate::viz::MAP_FRAME.into()
+}
+fn default_base_frame() -> String {
+    crate::viz::BASE_FRAME.into()
+}
+fn yes() -> bool {
+    true
+}
+
+/// A ROS name token: `[A-Za-z_][A-Za-z0-9_]*` without `__`.
+fn token_ok(t: &str) -> bool {
+    t.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+        && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !t.contains("__")
+}
+
+/// Why `name` is not a ROS 2 topic name (absolute or relative), if it is not.
+pub fn topic_name_problem(name: &str) -> Option<&'static str> {
+    let rel = name.strip_prefix('/').unwrap_or(name);
+    if rel.is_empty() {
+        return Some("empty");
+    }
+    if rel.split('/').any(str::is_empty) {
+        return Some("empty token (`//` or a trailing `/`)");
+    }
+    (!rel.split('/').all(token_ok))
+        .then_some("tokens are [A-Za-z0-9_], start with a letter or `_`, no `__`")
+}
+
+impl Ros2Config {
+    /// Check every key; the message names the key and the value.
+    pub fn validate(&self) -> Result<(), String> {
+        let bad = |key: &str, v: &dyn std::fmt::Debug, why: &str| {
+            Err(format!("[ros2] {key} {v:?}: {why}"))
+        };
+        if self.domain_id > MAX_DOMAIN_ID {
+            return bad("domain_id", &self.domain_id, "not in 0..=232");
+        }
+        if !token_ok(&self.node) {
+            return bad(
+                "node",
+                &self.node,
+                "a node name is [A-Za-z0-9_], starts with a letter or `_`, no `__`",
+            );
+        }
+        if self.namespace != "/"
+            && (!self.namespace.starts_with('/') || topic_name_problem(&self.namespace).is_some())
+        {
+            return bad(
+                "namespace",
+                &self.namespace,
+                "`/` or an absolute name like `/vehicle1`",
+            );
+        }
+        for (key, name) in [
+            ("odom_topic", &self.odom_topic),
+            ("fix_topic", &self.fix_topic),
+            ("tf_topic", &self.tf_topic),
+        ] {
+            if let Some(why) = topic_name_problem(name) {
+                return bad(key, name, why);
+            }
+        }
+        for (key, frame) in [
+            ("map_frame", &self.map_frame),
+            ("base_frame", &self.base_frame),
+        ] {
+            if frame.is_empty()
+                || frame.starts_with('/')
+                || frame.chars().any(|c| c.is_whitespace() || c.is_control())
+            {
+                return bad(key, frame, "non-empty, no whitespace, no leading `/`");
+            }
+        }
+        if self.map_frame == self.base_frame {
+            return bad("base_frame", &self.base_frame, "must differ from map_frame");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type Edit = Box<dyn FnOnce(&mut Ros2Config)>;
+
+    fn with(f: impl FnOnce(&mut Ros2Config)) -> Result<(), String> {
+        let mut c = Ros2Config::default();
+        f(&mut c);
+        c.validate()
+    }
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_name_their_key() {
+        assert_eq!(with(|_| {}), Ok(()));
+        assert_eq!(with(|c| c.odom_topic = "odom".into()), Ok(()));
+        assert_eq!(with(|c| c.namespace = "/car_1".into()), Ok(()));
+        let cases: [(&str, Edit); 9] = [
+            ("domain_id", Box::new(|c| c.domain_id = 233)),
+            ("node", Box::new(|c| c.node = "land fix".into())),
+            ("namespace", Box::new(|c| c.namespace = "car".into())),
+            (
+                "odom_topic",
+                Box::new(|c| c.odom_topic = "/landfix//odom".into()),
+            ),
+            ("fix_topic", Box::new(|c| c.fix_topic = "/1fix".into())),
+            ("tf_topic", Box::new(|c| c.tf_topic = "/tf/".into())),
+            ("map_frame", Box::new(|c| c.map_frame = "/map".into())),
+            ("base_frame", Box::new(|c| c.base_frame = "".into())),
+            ("base_frame", Box::new(|c| c.base_frame = "map".into())),
+        ];
+        for (key, f) in cases {
+            let e = with(f).unwrap_err();
+            assert!(e.starts_with(&format!("[ros2] {key} ")), "{e}");
+        }
+    }
+}

@@ -1,0 +1,301 @@
+//! The live ROS 2 topics over DDS, received by a subscriber of the same DDS stack
+//! (`ros2-client` / RustDDS) in this process: its own participant, discovery over loopback,
+//! RustDDS's CDR decoder into serde structs written from the published `.msg` files
+//! (`ros2_msgs/`). Each message is matched to the known solution by its stamp and checked
+//! field by field (position, orientation, covariance mapping, stamps, frame ids).
+//!
+//! Crosstalk: a domain id from the process id and the clock, and topic names with the process
+//! id, so two runs on one machine (or a ROS system on the network) never mix.
+
+use landfix_core::{Solution, Status};
+use landfix_io::config::Ros2Config;
+use landfix_io::viz::dds::{self, DdsPublisher};
+use ros2_client::dds::rustdds;
+use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, Subscription};
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::{Duration, Instant};
+
+mod ros2_msgs;
+use ros2_msgs::{NavSatFix, Odometry, TfMessage, solution};
+
+/// Whole exchange, discovery included. Discovery here took ≈1–2 s (SPDP announces every
+/// few hundred ms at start, then SEDP); 20 s leaves room for a loaded 2-core machine.
+const DEADLINE: Duration = Duration::from_secs(20);
+/// Epoch of the first solution (Unix ns).
+const ORIGIN_NS: u64 = 1_765_000_000_000_000_000;
+
+fn unique_domain() -> u16 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    // 1..=200: away from the default 0 and inside ROS's 0..=232.
+    1 + ((std::process::id() ^ nanos) % 200) as u16
+}
+
+/// Three solutions, every value distinct, stamped 0.25 s apart.
+fn known_solutions() -> Vec<(Solution, u64)> {
+    (0..3u32)
+        .map(|k| {
+            let mut s = solution();
+            let f = f64::from(k);
+            s.t_s = 100.0 + 0.25 * f;
+            s.east_m += 3.0 * f;
+            s.north_m -= 2.0 * f;
+            s.lat_deg += 1e-5 * f;
+            s.yaw_rad = 0.5 + 0.7 * f;
+            s.sigma_east_m = 0.5 + 0.1 * f;
+            s.cov_en_m2 = 0.01 * (f + 1.0);
+            s.status = [Status::GpsAided, Status::DeadReckoning, Status::GpsAided][k as usize];
+            (s, ORIGIN_NS + 250_000_000 * u64::from(k))
+        })
+        .collect()
+}
+
+fn stamp_ns(h: &ros2_msgs::Header) -> u64 {
+    h.stamp.sec as u64 * 1_000_000_000 + u64::from(h.stamp.nanosec)
+}
+
+/// `(sin, cos)` of yaw back from a rotation about Up (x = y = 0).
+fn yaw_of(q: &ros2_msgs::Quaternion) -> f64 {
+    assert_eq!((q.x, q.y), (0.0, 0.0));
+    2.0 * q.z.atan2(q.w)
+}
+
+struct Sub {
+    _ctx: Context,
+    _node: ros2_client::Node,
+    odom: Subscription<Odometry>,
+    fix: Subscription<NavSatFix>,
+    tf: Subscription<TfMessage>,
+}
+
+fn subscriber(cfg: &Ros2Config) -> Sub {
+    let mut b = rustdds::DomainParticipantBuilder::new(cfg.domain_id);
+    if !cfg.networks.is_empty() {
+        b = b.with_only_networks(cfg.networks.iter().copied());
+    }
+    let dp = b.build().unwrap();
+    let ctx = Context::from_domain_participant(dp).unwrap();
+    let opts = NodeOptions::new()
+        .enable_rosout(false)
+        .start_parameter_services(false);
+    let mut node = ctx
+        .new_node(NodeName::new("/", "landfix_test_sub").unwrap(), opts)
+        .unwrap();
+    let topic = |name: &str, pkg: &str, ty: &str, depth: usize| {
+        let q = dds::qos(depth);
+        let t = node
+            .create_topic(
+                &Name::parse(name).unwrap(),
+                MessageTypeName::new(pkg, ty),
+                &q,
+            )
+            .unwrap();
+        (t, q)
+    };
+    let (ot, oq) = topic(&cfg.odom_topic, "nav_msgs", "Odometry", dds::DEPTH);
+    let (ft, fq) = topic(&cfg.fix_topic, "sensor_msgs", "NavSatFix", dds::DEPTH);
+    let (tt, tq) = topic(&cfg.tf_topic, "tf2_msgs", "TFMessage", dds::TF_DEPTH);
+    let odom = node.create_subscription(&ot, Some(oq)).unwrap();
+    let fix = node.create_subscription(&ft, Some(fq)).unwrap();
+    let tf = node.create_subscription(&tt, Some(tq)).unwrap();
+    Sub {
+        _ctx: ctx,
+        _node: node,
+        odom,
+        fix,
+        tf,
+    }
+}
+
+fn check_odom(o: &Odometry, s: &Solution) {
+    assert_eq!(
+        (o.header.frame_id.as_str(), o.child_frame_id.as_str()),
+        ("odom", "base_footprint")
+    );
+    let p = &o.pose.pose.position;
+    assert_eq!((p.x, p.y, p.z), (s.east_m, s.north_m, s.up_m));
+    assert!((yaw_of(&o.pose.pose.orientation) - s.yaw_rad).abs() < 1e-12);
+    let c = &o.pose.covariance;
+    let ee = s.sigma_east_m * s.sigma_east_m;
+    let nn = s.sigma_north_m * s.sigma_north_m;
+    let uu = s.sigma_up_m * s.sigma_up_m;
+    // x, y, z, rot X, rot Y, rot Z: ENU block with its E–N term, yaw variance at [5][5].
+    assert_eq!(
+        [c[0][0], c[0][1], c[1][0], c[1][1], c[2][2], c[0][2]],
+        [ee, s.cov_en_m2, s.cov_en_m2, nn, uu, 0.0]
+    );
+    assert_eq!(c[5][5], s.sigma_yaw_rad * s.sigma_yaw_rad);
+    assert_eq!(c[3][3], landfix_io::viz::NOT_ESTIMATED_VAR);
+    assert_eq!(o.twist.twist.linear.x, s.speed_mps);
+    assert_eq!(o.twist.twist.angular.z, s.yaw_rate_radps);
+    assert_eq!(
+        o.twist.covariance[0][0],
+        s.sigma_speed_mps * s.sigma_speed_mps
+    );
+}
+
+fn check_fix(f: &NavSatFix, s: &Solution) {
+    assert_eq!(f.header.frame_id, "base_footprint");
+    assert_eq!(
+        (f.latitude, f.longitude, f.altitude),
+        (s.lat_deg, s.lon_deg, s.height_m)
+    );
+    let ee = s.sigma_east_m * s.sigma_east_m;
+    let nn = s.sigma_north_m * s.sigma_north_m;
+    let uu = s.sigma_up_m * s.sigma_up_m;
+    let en = s.cov_en_m2;
+    assert_eq!(
+        f.position_covariance,
+        [ee, en, 0.0, en, nn, 0.0, 0.0, 0.0, uu]
+    );
+    assert_eq!((f.position_covariance_type, f.status.status), (3, 0));
+}
+
+fn check_tf(m: &TfMessage, s: &Solution) {
+    assert_eq!(m.transforms.len(), 1);
+    let t = &m.transforms[0];
+    assert_eq!(
+        (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
+        ("odom", "base_footprint")
+    );
+    let p = &t.transform.translation;
+    assert_eq!((p.x, p.y, p.z), (s.east_m, s.north_m, s.up_m));
+    assert!((yaw_of(&t.transform.rotation) - s.yaw_rad).abs() < 1e-12);
+}
+
+/// Default discovery (every interface): SPDP multicast on the multicast-capable interfaces
+/// (here `eth0`, looped back to this host) and unicast to the same-host ports on 127.0.0.1.
+#[test]
+fn a_subscriber_receives_odometry_navsatfix_and_tf_over_loopback() {
+    exchange(&[]);
+}
+
+/// `networks = ["127.0.0.1"]`: no multicast-capable interface at all (`lo` has no MULTICAST
+/// flag), so discovery rests on RustDDS's same-host unicast SPDP alone — what a machine
+/// without any multicast interface has.
+#[test]
+fn discovery_needs_no_multicast_interface() {
+    exchange(&[std::net::Ipv4Addr::LOCALHOST]);
+}
+
+/// Publish the known solutions until the subscriber had each on every topic; check each.
+fn exchange(networks: &[std::net::Ipv4Addr]) {
+    let pid = std::process::id();
+    let cfg = Ros2Config {
+        domain_id: unique_domain(),
+        node: "landfix_test".into(),
+        odom_topic: format!("/landfix_test_{pid}/odom"),
+        fix_topic: format!("/landfix_test_{pid}/fix"),
+        tf_topic: format!("/landfix_test_{pid}/tf"),
+        map_frame: "odom".into(),
+        base_frame: "base_footprint".into(),
+        networks: networks.to_vec(),
+        ..Ros2Config::default()
+    };
+    cfg.validate().unwrap();
+    let t0 = Instant::now();
+    let publisher = DdsPublisher::start(&cfg).unwrap();
+    let sub = subscriber(&cfg);
+    let known = known_solutions();
+    let by_stamp: BTreeMap<u64, Solution> = known.iter().map(|(s, t)| (*t, *s)).collect();
+    // (topic, stamp) pairs received and checked.
+    let mut got: BTreeSet<(&str, u64)> = BTreeSet::new();
+    let mut first_at = None;
+    let mut k = 0;
+    let mut next_pub = Instant::now();
+    // Volatile durability: what is published before the subscriber is matched is gone, so
+    // the publisher cycles through the known solutions until every topic had each of them.
+    while got.len() < 3 * known.len() {
+        assert!(
+            t0.elapsed() < DEADLINE,
+            "after {DEADLINE:?} got only {got:?} (domain {}): DDS discovery over loopback \
+             did not complete",
+            cfg.domain_id
+        );
+        if Instant::now() >= next_pub {
+            let (s, t) = &known[k % known.len()];
+            publisher.publish(s, *t);
+            k += 1;
+            next_pub += Duration::from_millis(50);
+        }
+        while let Some((o, _)) = sub.odom.take().unwrap() {
+            let t = stamp_ns(&o.header);
+            check_odom(&o, &by_stamp[&t]);
+            got.insert(("odom", t));
+        }
+        while let Some((f, _)) = sub.fix.take().unwrap() {
+            let t = stamp_ns(&f.header);
+            check_fix(&f, &by_stamp[&t]);
+            got.insert(("fix", t));
+        }
+        while let Some((m, _)) = sub.tf.take().unwrap() {
+            let t = stamp_ns(&m.transforms[0].header);
+            check_tf(&m, &by_stamp[&t]);
+            got.insert(("tf", t));
+        }
+        if first_at.is_none() && !got.is_empty() {
+            first_at = Some(t0.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (published, dropped, errors) = publisher.finish();
+    eprintln!(
+        "domain {}: first message after {:?}, all {} after {:?}; {published} solutions \
+         published, {dropped} dropped, {errors} write errors",
+        cfg.domain_id,
+        first_at.unwrap(),
+        got.len(),
+        t0.elapsed()
+    );
+    // 20 Hz into a 100-deep queue drained by a thread: nothing is dropped or refused.
+    assert_eq!((dropped, errors), (0, 0));
+    assert_eq!(published, k as u64);
+}
+
+/// A burst far faster than the writer thread: `publish` returns at once (a blocking hand-over
+/// would wait for room and never drop), drops what the full queue does not take, counts it,
+/// and the queued solutions are still written at `finish`.
+#[test]
+fn publish_never_blocks_and_counts_what_it_drops() {
+    let cfg = Ros2Config {
+        domain_id: unique_domain(),
+        odom_topic: format!("/landfix_test_{}/burst_odom", std::process::id()),
+        tf: false,
+        ..Ros2Config::default()
+    };
+    let publisher = DdsPublisher::start(&cfg).unwrap();
+    let (s, t) = known_solutions()[0];
+    let mut invalid = s;
+    invalid.status = Status::Invalid;
+    // A burst far faster than any estimator: 20 000 offers in one tight loop.
+    let n = 20_000u64;
+    let start = Instant::now();
+    for i in 0..n {
+        publisher.publish(&s, t + i);
+        publisher.publish(&invalid, t + i); // no pose: never queued, never counted
+    }
+    let offer_time = start.elapsed();
+    let (published, dropped, errors) = publisher.finish();
+    eprintln!(
+        "{n} offers in {offer_time:?}: {published} published, {dropped} dropped, {errors} errors"
+    );
+    assert_eq!(errors, 0);
+    assert_eq!(
+        published + dropped,
+        n,
+        "every offer is published or counted"
+    );
+    // Measured: 20 000 offers in ≈1 ms, ≈100–130 written meanwhile and at finish (the queue's
+    // 100 at least), the rest dropped. A write of 2 DDS messages costs microseconds, an offer
+    // tens of ns: the queue must overflow in such a burst.
+    assert!(
+        dropped > 0,
+        "a burst of {n} was not dropped from: publish waited"
+    );
+    assert!(
+        published >= dds::QUEUE as u64,
+        "the full queue is written at finish"
+    );
+}
