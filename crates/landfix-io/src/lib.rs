@@ -21,7 +21,8 @@
 //!    and every solution to MCAP; [`mcap_replay`] reads it back (also when cut off by a
 //!    `kill -9`) and replays it through the same pipeline, bit for bit. Each solution is also
 //!    written as the Foxglove and ROS 2 messages of [`viz`] (and served live by [`viz::ws`]
-//!    with `[foxglove] bind`).
+//!    with `[foxglove] bind`, and published as ROS 2 topics over DDS with `[ros2]`, cargo
+//!    feature `ros2`).
 //!
 //! ## Minimal use
 //!
