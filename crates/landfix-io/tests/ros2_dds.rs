@@ -5,7 +5,8 @@
 //! field by field (position, orientation, covariance mapping, stamps, frame ids).
 //!
 //! Crosstalk: a domain id from the process id and the clock, and topic names with the process
-//! id, so two runs on one machine (or a ROS system on the network) never mix.
+//! id and the test, so two runs or tests on one machine (or a ROS system on the network) never
+//! mix.
 
 use landfix_core::{Solution, Status};
 use landfix_io::config::Ros2Config;
@@ -169,7 +170,7 @@ fn check_tf(m: &TfMessage, s: &Solution) {
 /// (here `eth0`, looped back to this host) and unicast to the same-host ports on 127.0.0.1.
 #[test]
 fn a_subscriber_receives_odometry_navsatfix_and_tf_over_loopback() {
-    exchange(&[]);
+    exchange("all", &[]);
 }
 
 /// `networks = ["127.0.0.1"]`: no multicast-capable interface at all (`lo` has no MULTICAST
@@ -177,18 +178,18 @@ fn a_subscriber_receives_odometry_navsatfix_and_tf_over_loopback() {
 /// without any multicast interface has.
 #[test]
 fn discovery_needs_no_multicast_interface() {
-    exchange(&[std::net::Ipv4Addr::LOCALHOST]);
+    exchange("lo", &[std::net::Ipv4Addr::LOCALHOST]);
 }
 
 /// Publish the known solutions until the subscriber had each on every topic; check each.
-fn exchange(networks: &[std::net::Ipv4Addr]) {
-    let pid = std::process::id();
+fn exchange(tag: &str, networks: &[std::net::Ipv4Addr]) {
+    let ns = format!("/landfix_test_{}_{tag}", std::process::id());
     let cfg = Ros2Config {
         domain_id: unique_domain(),
         node: "landfix_test".into(),
-        odom_topic: format!("/landfix_test_{pid}/odom"),
-        fix_topic: format!("/landfix_test_{pid}/fix"),
-        tf_topic: format!("/landfix_test_{pid}/tf"),
+        odom_topic: format!("{ns}/odom"),
+        fix_topic: format!("{ns}/fix"),
+        tf_topic: format!("{ns}/tf"),
         map_frame: "odom".into(),
         base_frame: "base_footprint".into(),
         networks: networks.to_vec(),
@@ -261,7 +262,8 @@ fn exchange(networks: &[std::net::Ipv4Addr]) {
 fn publish_never_blocks_and_counts_what_it_drops() {
     let cfg = Ros2Config {
         domain_id: unique_domain(),
-        odom_topic: format!("/landfix_test_{}/burst_odom", std::process::id()),
+        odom_topic: format!("/landfix_test_{}_burst/odom", std::process::id()),
+        fix_topic: format!("/landfix_test_{}_burst/fix", std::process::id()),
         tf: false,
         ..Ros2Config::default()
     };
@@ -298,4 +300,93 @@ fn publish_never_blocks_and_counts_what_it_drops() {
         published >= dds::QUEUE as u64,
         "the full queue is written at finish"
     );
+}
+
+/// `[ros2]` in the daemon file: `run` joins the domain with the configured node and topics (a
+/// subscriber's participant discovers them, with ROS 2's DDS names and types), and stops
+/// cleanly. The source is an odometer-only candump log at real time (no position, so no
+/// solution has a pose and nothing is published: the messages themselves are checked above).
+#[test]
+fn the_daemon_announces_its_configured_topics() {
+    use landfix_io::config::DaemonConfig;
+    use landfix_io::runtime::{RunOptions, run};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    const DBC: &str = include_str!("../../landfix-proto/data/landfix-vehicle.dbc");
+    let dir = tempfile::tempdir().unwrap();
+    let mut enc =
+        landfix_proto::can::dbc::SignalEncoder::from_dbc_str(DBC, "VEHICLE_SPEED", "SPEED")
+            .unwrap();
+    let mut text = Vec::new();
+    for k in 0..2000u64 {
+        let f = enc.encode(5.0);
+        let t_ns = 1_700_000_000_000_000_000 + k * 10_000_000;
+        landfix_proto::can::candump::write_line(&f, t_ns, "can0", &mut text);
+    }
+    let log = dir.path().join("odo.log");
+    std::fs::write(&log, &text).unwrap();
+    let dbc = dir.path().join("v.dbc");
+    std::fs::write(&dbc, DBC).unwrap();
+    let udp = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let pid = std::process::id();
+    let domain = unique_domain();
+    let cfg_text = format!(
+        "[[can]]\nname = \"odo\"\nsource = \"candump_log\"\nfile = \"{}\"\nlog_rate = 1.0\n\
+         dbc = \"{}\"\nmessage = \"VEHICLE_SPEED\"\nsignal = \"SPEED\"\n\n\
+         [udp]\ndestinations = [\"{}\"]\n\n\
+         [ros2]\ndomain_id = {domain}\nnamespace = \"/landfix_test_{pid}_daemon\"\n\
+         odom_topic = \"odom\"\nfix_topic = \"fix\"\ntf_topic = \"/landfix_test_{pid}_daemon/tf\"\n",
+        log.display(),
+        dbc.display(),
+        udp.local_addr().unwrap()
+    );
+    let cfg = DaemonConfig::from_toml_str(&cfg_text).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut opts = RunOptions::new(cfg_text, stop.clone());
+    opts.max_duration = Some(DEADLINE);
+    let daemon = std::thread::spawn(move || run(&cfg, opts).unwrap());
+    let sub_cfg = Ros2Config {
+        domain_id: domain,
+        ..Ros2Config::default()
+    };
+    let sub = subscriber(&sub_cfg);
+    // Relative names resolve under the node namespace; the DDS topic is `rt` + the ROS name.
+    let want = [
+        (
+            format!("rt/landfix_test_{pid}_daemon/odom"),
+            "nav_msgs::msg::dds_::Odometry_",
+        ),
+        (
+            format!("rt/landfix_test_{pid}_daemon/fix"),
+            "sensor_msgs::msg::dds_::NavSatFix_",
+        ),
+        (
+            format!("rt/landfix_test_{pid}_daemon/tf"),
+            "tf2_msgs::msg::dds_::TFMessage_",
+        ),
+    ];
+    let t0 = Instant::now();
+    loop {
+        let seen: Vec<(String, String)> = sub
+            ._ctx
+            .discovered_topics()
+            .into_iter()
+            .map(|t| (t.name, t.type_name))
+            .collect();
+        if want
+            .iter()
+            .all(|(n, ty)| seen.iter().any(|(sn, st)| sn == n && st == ty))
+        {
+            break;
+        }
+        assert!(
+            t0.elapsed() < DEADLINE,
+            "after {DEADLINE:?} discovered only {seen:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    eprintln!("daemon's topics discovered after {:?}", t0.elapsed());
+    stop.store(true, Ordering::Relaxed);
+    let report = daemon.join().unwrap();
+    assert!(report.solutions > 0);
 }
