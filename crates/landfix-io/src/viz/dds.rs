@@ -103,15 +103,16 @@ fn ros_name(key: &str, name: &str) -> Result<Name, IoError> {
     Name::parse(name).map_err(|e| dds_err(&format!("[ros2] {key} {name:?}"), e))
 }
 
-/// The participant, node and writers (they live on the publisher thread).
+/// The participant, node and writers (they live on the publisher thread; fields drop in
+/// order: writers, node, participant).
 struct Writers {
-    _context: Context,
-    _node: ros2_client::Node,
     odom: Publisher<CdrBody>,
     fix: Publisher<CdrBody>,
     tf: Option<Publisher<CdrBody>>,
     map_frame: String,
     base_frame: String,
+    _node: ros2_client::Node,
+    _context: Context,
 }
 
 impl Writers {
@@ -160,13 +161,13 @@ impl Writers {
             None
         };
         Ok(Self {
-            _context: context,
-            _node: node,
             odom,
             fix,
             tf,
             map_frame: cfg.map_frame.clone(),
             base_frame: cfg.base_frame.clone(),
+            _node: node,
+            _context: context,
         })
     }
 

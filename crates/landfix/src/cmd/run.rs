@@ -30,10 +30,11 @@ pub struct RunArgs {
     pub wait_for_devices: bool,
 }
 
-/// Install the `tracing` subscriber (stderr, `RUST_LOG` or `info`).
+/// Install the `tracing` subscriber (stderr, `RUST_LOG` or `info`; the DDS stack's own
+/// records, bridged from `log`, at `warn`: at `info` it logs every socket and match).
 pub fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
     use std::io::IsTerminal;
     let colour = std::io::stderr().is_terminal()
         && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
@@ -43,6 +44,9 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .try_init();
 }
+
+/// The log filter without `RUST_LOG`.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
 
 pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
