@@ -72,6 +72,11 @@ fn bad_numbers_name_the_key() {
         ),
         ("[adaptive]\nmax_scale = 0.5\n", "adaptive.max_scale"),
         (
+            "[adaptive]\nmax_accel_scale = 0.0\n",
+            "adaptive.max_accel_scale",
+        ),
+        ("[adaptive]\naccel = 1\n", "accel"),
+        (
             "[adaptive]\ntime_constant_s = nan\n",
             "adaptive.time_constant_s",
         ),
