@@ -173,6 +173,29 @@ impl Ros2Config {
         if self.map_frame == self.base_frame {
             return bad("base_frame", &self.base_frame, "must differ from map_frame");
         }
+        // One DDS topic cannot carry two message types.
+        let resolve = |name: &str| {
+            if name.starts_with('/') {
+                name.to_string()
+            } else {
+                format!("{}/{name}", self.namespace.trim_end_matches('/'))
+            }
+        };
+        let (odom, fix, tf) = (
+            resolve(&self.odom_topic),
+            resolve(&self.fix_topic),
+            resolve(&self.tf_topic),
+        );
+        if fix == odom {
+            return bad("fix_topic", &self.fix_topic, "same topic as odom_topic");
+        }
+        if self.tf && (tf == odom || tf == fix) {
+            return bad(
+                "tf_topic",
+                &self.tf_topic,
+                "same topic as odom_topic or fix_topic",
+            );
+        }
         Ok(())
     }
 }
@@ -194,8 +217,20 @@ mod tests {
         assert_eq!(with(|_| {}), Ok(()));
         assert_eq!(with(|c| c.odom_topic = "odom".into()), Ok(()));
         assert_eq!(with(|c| c.namespace = "/car_1".into()), Ok(()));
-        let cases: [(&str, Edit); 9] = [
+        let cases: [(&str, Edit); 11] = [
             ("domain_id", Box::new(|c| c.domain_id = 233)),
+            (
+                "fix_topic",
+                Box::new(|c| c.fix_topic = c.odom_topic.clone()),
+            ),
+            (
+                "tf_topic",
+                Box::new(|c| {
+                    c.namespace = "/landfix".into();
+                    c.tf_topic = "odom".into();
+                    c.odom_topic = "/landfix/odom".into();
+                }),
+            ),
             ("node", Box::new(|c| c.node = "land fix".into())),
             ("namespace", Box::new(|c| c.namespace = "car".into())),
             (
