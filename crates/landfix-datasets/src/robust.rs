@@ -11,9 +11,21 @@
 //!
 //! ## Thresholds
 //! - Negative side: `k₋ = 1.345`, Huber's classic choice (95 % efficiency under a Gaussian).
-//! - Positive side: Huber's minimax threshold for an ε-contaminated Gaussian (Huber 1964): the
-//!   `k` that solves `2φ(k)/k − 2Φ(−k) = ε/(1 − ε)` ([`minimax_huber_k`]); 1.40 at 5 %, 0.86 at
-//!   20 %, 0.44 at 50 %.
+//! - Positive side, default (`bias_aware`): the k₊ of least asymptotic mean squared error under
+//!   the *one-sided* worst case ([`min_mse_k_pos`]). Huber's minimax threshold (below) minimises
+//!   the variance under symmetric contamination; delays are one-sided, so they bias every
+//!   estimate, and a filter that averages over many epochs shrinks the variance but not the
+//!   bias. For the asymmetric Huber ψ on (−k₋, k₊) and a standard Gaussian core, with b₀ the
+//!   clean shift (E ψ(Z − b₀) = 0; common to all satellites, so the clock takes it):
+//!   V(k₊) = E ψ²(Z − b₀) / (E ψ′(Z − b₀))² the variance per measurement, and a share ε of
+//!   ranges delayed beyond k₊ (the worst case: each contributes ψ = k₊) shifts a satellite by
+//!   B(k₊) = ε·k₊ / ((1 − ε)·E ψ′(Z − b₀)). MSE = V/n + B², n = the number of measurements'
+//!   worth of information the estimate averages, read off the filter itself: 1 + R/(HPHᵀ) of
+//!   each range at the prediction (median over the epoch). Nothing in it is fitted: ε, the scale
+//!   and n are measured online, V and B are the textbook influence-function expressions.
+//! - Positive side, `bias_aware = false`: Huber's minimax threshold for an ε-contaminated
+//!   Gaussian (Huber 1964): the `k` that solves `2φ(k)/k − 2Φ(−k) = ε/(1 − ε)`
+//!   ([`minimax_huber_k`]); 1.40 at 5 %, 0.86 at 20 %, 0.44 at 50 %.
 //!
 //! ## Scale and contamination, measured online ([`Contamination`])
 //! The weight model's σ is a prior, not a measurement (smartLoc's C/N0 inflation alone makes it
@@ -64,6 +76,10 @@ pub enum RobustWeights {
         eps_min: f64,
         /// Upper bound of the contamination.
         eps_max: f64,
+        /// k₊ of least mean squared error under one-sided contamination ([`min_mse_k_pos`]);
+        /// false: Huber's minimax-variance threshold ([`minimax_huber_k`]).
+        #[serde(default)]
+        bias_aware: bool,
     },
 }
 
@@ -76,8 +92,60 @@ impl Default for RobustWeights {
             eps_initial: 0.05,
             eps_min: 0.01,
             eps_max: 0.9,
+            bias_aware: true,
         }
     }
+}
+
+/// Moments of the asymmetric Huber ψ on (−k₋, k₊) for Y = Z − b, Z standard normal:
+/// (E ψ(Y), E ψ²(Y), E ψ′(Y)).
+fn huber_moments(k_neg: f64, k_pos: f64, b: f64) -> (f64, f64, f64) {
+    let (a, c) = (-k_neg, k_pos);
+    // Y ≤ y ⇔ Z ≤ y + b.
+    let (lo, hi) = (a + b, c + b);
+    let (p_lo, p_hi) = (big_phi(lo), big_phi(hi));
+    let mid = p_hi - p_lo;
+    // ∫ over the middle of (z − b) φ(z) dz and (z − b)² φ(z) dz, z from lo to hi.
+    let m1 = (phi(lo) - phi(hi)) - b * mid;
+    let m2_z = mid + lo * phi(lo) - hi * phi(hi);
+    let m2 = m2_z - 2.0 * b * (phi(lo) - phi(hi)) + b * b * mid;
+    let e_psi = a * p_lo + c * (1.0 - p_hi) + m1;
+    let e_psi2 = a * a * p_lo + c * c * (1.0 - p_hi) + m2;
+    (e_psi, e_psi2, mid)
+}
+
+/// The clean shift b₀ with E ψ(Z − b₀) = 0 (E ψ falls monotonically in b), by bisection.
+fn clean_shift(k_neg: f64, k_pos: f64) -> f64 {
+    let (mut lo, mut hi) = (-k_neg - 5.0, k_pos + 5.0);
+    for _ in 0..60 {
+        let m = 0.5 * (lo + hi);
+        if huber_moments(k_neg, k_pos, m).0 > 0.0 {
+            lo = m
+        } else {
+            hi = m
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Asymptotic mean squared error (core σ = 1) of the asymmetric Huber estimate averaged over
+/// `n` measurements when a share `eps` is delayed beyond k₊: V/n + B² (module doc).
+pub fn one_sided_mse(eps: f64, k_neg: f64, k_pos: f64, n: f64) -> f64 {
+    let b0 = clean_shift(k_neg, k_pos);
+    let (_, e2, d) = huber_moments(k_neg, k_pos, b0);
+    let d = d.max(1e-9);
+    let v = e2 / (d * d);
+    let bias = eps * k_pos / ((1.0 - eps).max(1e-6) * d);
+    v / n.max(1.0) + bias * bias
+}
+
+/// The k₊ (core σ units) of least [`one_sided_mse`] on a grid 0.02 … 3 (step 0.02).
+pub fn min_mse_k_pos(eps: f64, k_neg: f64, n: f64) -> f64 {
+    (1..=150)
+        .map(|i| f64::from(i) * 0.02)
+        .map(|k| (k, one_sided_mse(eps, k_neg, k, n)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(HUBER_K_GAUSSIAN, |(k, _)| k)
 }
 
 /// Huber's minimax threshold for an ε-contaminated standard Gaussian: the root of
@@ -127,6 +195,8 @@ pub struct Contamination {
     cfg: RobustWeights,
     eps: f64,
     scale: f64,
+    /// Measurements' worth of information in the prediction (1 + R/HPHᵀ), smoothed.
+    n_info: f64,
     last_t_s: Option<f64>,
 }
 
@@ -141,6 +211,7 @@ impl Contamination {
             cfg,
             eps,
             scale: 1.0,
+            n_info: 1.0,
             last_t_s: None,
         }
     }
@@ -159,14 +230,27 @@ impl Contamination {
     pub fn thresholds(&self) -> (f64, f64) {
         match self.cfg {
             RobustWeights::Fixed { k_neg, k_pos } => (k_neg, k_pos),
-            RobustWeights::Adaptive { k_neg, .. } => {
-                (k_neg * self.scale, minimax_huber_k(self.eps) * self.scale)
+            RobustWeights::Adaptive {
+                k_neg, bias_aware, ..
+            } => {
+                let k_pos = if bias_aware {
+                    min_mse_k_pos(self.eps, k_neg, self.n_info)
+                } else {
+                    minimax_huber_k(self.eps)
+                };
+                (k_neg * self.scale, k_pos * self.scale)
             }
         }
     }
 
-    /// Fold in one epoch's normalised innovations (at the predicted state) at time `t_s`.
-    pub fn observe(&mut self, t_s: f64, normalised: &[f64]) {
+    /// The measurements' worth of information the estimate averages (1 with fixed thresholds).
+    pub fn information(&self) -> f64 {
+        self.n_info
+    }
+
+    /// Fold in one epoch's normalised innovations (at the predicted state) at time `t_s`, and
+    /// `info`: the median over its ranges of 1 + R/HPHᵀ at the prediction.
+    pub fn observe(&mut self, t_s: f64, normalised: &[f64], info: f64) {
         let RobustWeights::Adaptive {
             exceed_sigma,
             tau_s,
@@ -200,6 +284,10 @@ impl Contamination {
             };
             let sample = (med / 0.674_489_75).clamp(0.01, 10.0);
             self.scale = (self.scale + a * (sample - self.scale)).clamp(0.01, 10.0);
+        }
+        if info.is_finite() {
+            let info = info.clamp(1.0, 1e4);
+            self.n_info = (self.n_info + a * (info - self.n_info)).clamp(1.0, 1e4);
         }
         let c = exceed_sigma * self.scale;
         let pos = z.iter().filter(|&&v| v > c).count() as f64;
@@ -236,7 +324,7 @@ mod tests {
         let sym = [-0.3, 0.3, -0.1349, 0.1349, -0.05, 0.05];
         // 400 s = 13 time constants from the initial scale 1.
         for i in 0..2000 {
-            c.observe(i as f64 * 0.2, &sym);
+            c.observe(i as f64 * 0.2, &sym, 1.0);
         }
         assert!(c.eps() < 0.02, "{}", c.eps());
         assert!(
@@ -248,11 +336,42 @@ mod tests {
         // (negative side) is unchanged.
         let late = [1.0, 1.2, -0.1349, 0.1349, -0.1349, 0.0];
         for i in 2000..4000 {
-            c.observe(i as f64 * 0.2, &late);
+            c.observe(i as f64 * 0.2, &late, 1.0);
         }
         assert!((c.eps() - 2.0 / 6.0).abs() < 0.01, "{}", c.eps());
         let (kn, kp) = c.thresholds();
         assert!((kn - HUBER_K_GAUSSIAN * c.scale()).abs() < 1e-12);
-        assert!((kp - minimax_huber_k(c.eps()) * c.scale()).abs() < 1e-12);
+        let k = min_mse_k_pos(c.eps(), HUBER_K_GAUSSIAN, c.information());
+        assert!((kp - k * c.scale()).abs() < 1e-12);
+    }
+
+    /// The moments against numerical integration, the symmetric case against Huber's closed
+    /// form (k = 1.345: asymptotic variance 1.0526, the 95 % efficiency), and the bias-aware
+    /// threshold's behaviour: no contamination → the largest k (no bias to trade); more
+    /// information averaged (n) or more contamination → a smaller k₊.
+    #[test]
+    fn one_sided_mse_threshold() {
+        let (kn, kp, b) = (1.345, 0.4, -0.3);
+        let (mut e1, mut e2, mut d) = (0.0, 0.0, 0.0);
+        let h = 1e-4;
+        let mut z = -10.0;
+        while z < 10.0 {
+            let y = z - b;
+            let w = phi(z) * h;
+            e1 += y.clamp(-kn, kp) * w;
+            e2 += y.clamp(-kn, kp).powi(2) * w;
+            if y > -kn && y < kp {
+                d += w;
+            }
+            z += h;
+        }
+        let (m1, m2, md) = huber_moments(kn, kp, b);
+        assert!((m1 - e1).abs() < 1e-5 && (m2 - e2).abs() < 1e-5 && (md - d).abs() < 1e-4);
+        let v = one_sided_mse(0.0, 1.345, 1.345, 1.0);
+        assert!((v - 1.0526).abs() < 1e-3, "{v}");
+        assert!((min_mse_k_pos(0.0, 1.345, 10.0) - 3.0).abs() < 1e-9);
+        let k = |eps, n| min_mse_k_pos(eps, 1.345, n);
+        assert!(k(0.1, 100.0) < k(0.1, 10.0) && k(0.1, 10.0) < k(0.1, 1.0));
+        assert!(k(0.2, 10.0) < k(0.05, 10.0));
     }
 }

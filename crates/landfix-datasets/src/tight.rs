@@ -307,7 +307,12 @@ impl TightFilter {
                 // Innovations at the predicted state, normalised by √S: the contamination
                 // estimate's input (before any robust weight, so it cannot feed back on itself).
                 let z: Vec<f64> = (0..n).map(|i| y[i] / s[(i, i)].sqrt()).collect();
-                self.contamination.observe(self.t_s, &z);
+                // How many measurements' worth the prediction holds, per range: 1 + R/HPHᵀ.
+                let mut info: Vec<f64> = (0..n)
+                    .map(|i| 1.0 + r[i] / (s[(i, i)] - r[i]).max(1e-12))
+                    .collect();
+                info.sort_by(f64::total_cmp);
+                self.contamination.observe(self.t_s, &z, info[n / 2]);
                 (k_neg, k_pos) = self.contamination.thresholds();
             }
             let Some(s_inv) = s.try_inverse() else { break };

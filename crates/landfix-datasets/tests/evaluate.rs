@@ -103,11 +103,12 @@ fn smartloc_report_has_librsf_rmse_for_every_run_kind() {
     ] {
         assert!(rmse(name).is_some(), "{name}");
     }
-    // A priori (thresholds from the contamination measured online): measured 27.0 m without
-    // and 26.4 m with outages — the ≤ 25 m target is missed by 2 m (docs/datasets.md); the
-    // claim here is ≤ 28 m. In-sample (k₊ = 0.1σ from the sweep on this file): 13.1 m.
-    assert!(rmse("tight/a_priori").unwrap() <= 28.0);
-    assert!(rmse("tight_outages/a_priori").unwrap() <= 28.0);
+    // A priori (k₊ of least one-sided MSE from the contamination, scale and information
+    // measured online, crate::robust): measured 17.3 m without and 20.1 m with outages; the
+    // claim is the target, ≤ 25 m (libRSF's batch optimisers: 22 m EM, 19 m VBI).
+    // In-sample (k₊ = 0.1σ from the sweep on this file): 13.1 m.
+    assert!(rmse("tight/a_priori").unwrap() <= 25.0);
+    assert!(rmse("tight_outages/a_priori").unwrap() <= 25.0);
     assert!(rmse("tight/in_sample").unwrap() <= 19.0);
     // The sensitivity table: smaller fixed k₊, smaller error on this file (in-sample).
     let s = &ev.report.tight_sensitivity_in_sample;
