@@ -13,12 +13,15 @@ use landfix_proto::can::dbc::{SignalDecoder, SignalEncoder};
 use landfix_proto::detect::{detect_among, evidence};
 use landfix_proto::xsens::LegacyConfig;
 use landfix_proto::{DecoderOptions, Format, FormatChoice, Message, StreamDecoder};
+use landfix_ros::msgs::{MsgType, decode};
+use landfix_ros::wire::Encoding;
+use landfix_ros::{RosConfig, read_bag_bytes};
 
 /// One fuzz target's body.
 pub type Body = fn(&[u8]);
 
 /// Every target, by name (the folder names under corpus/, seeds/, regressions/).
-pub const TARGETS: [(&str, Body); 14] = [
+pub const TARGETS: [(&str, Body); 18] = [
     ("novatel", novatel),
     ("nmea", nmea),
     ("ubx", ubx),
@@ -33,6 +36,10 @@ pub const TARGETS: [(&str, Body); 14] = [
     ("dbc", dbc),
     ("detect", detect),
     ("mcap_replay", mcap_replay),
+    ("ros1_bag", ros1_bag),
+    ("ros2_mcap_bag", ros2_mcap_bag),
+    ("ros2_sqlite_bag", ros2_sqlite_bag),
+    ("ros_msgs", ros_msgs),
 ];
 
 /// Byte-stream framers: decode the input whole and in chunks chosen by the input itself, and
@@ -255,5 +262,92 @@ pub fn detect(data: &[u8]) {
 pub fn mcap_replay(data: &[u8]) {
     if let Ok(rec) = landfix_io::mcap_replay::read_recording_bytes(data) {
         let _ = landfix_io::mcap_replay::replay_recording(&rec);
+    }
+}
+
+/// A ROS bag from bytes (`landfix_ros::read_bag_bytes`, the readers `landfix replay BAG` uses)
+/// and, when it reads, its samples as `replay` makes them (default `[ros]` table) and the
+/// estimator configuration for them. No panic; every error is a typed `RosError` with a message;
+/// the bag's bookkeeping is consistent and the samples come sorted by arrival.
+fn ros_bag(data: &[u8], name: &str) {
+    let bag = match read_bag_bytes(name, data) {
+        Ok(b) => b,
+        Err(e) => {
+            assert!(!e.to_string().is_empty());
+            return;
+        }
+    };
+    let counted: u64 = bag.topics.iter().map(|t| t.count).sum();
+    assert!(bag.messages.len() as u64 + bag.undecodable <= counted);
+    assert_eq!(bag.undecodable > 0, bag.first_undecodable.is_some());
+    for m in &bag.messages {
+        let t = &bag.topics[m.topic];
+        assert!(t.msg_type.is_some(), "decoded a message of {}", t.type_name);
+    }
+    let _ = bag.topic_list();
+    let Ok(rs) = landfix_ros::to_samples(&bag, &RosConfig::default()) else {
+        return;
+    };
+    assert!(
+        rs.samples
+            .windows(2)
+            .all(|w| { w[0].t_arrival_s.total_cmp(&w[1].t_arrival_s).is_le() }),
+        "samples not sorted by arrival"
+    );
+    assert!(rs.samples.len() <= 2 * bag.messages.len());
+    let cfg = landfix_ros::engine_config(&landfix_core::config::Config::default(), &rs);
+    // A datum from a garbage fix is refused by validation, not used.
+    let _ = landfix_core::engine::Engine::new(&cfg);
+}
+
+/// Fuzz the ROS 1 bag reader (`landfix-ros/src/ros1.rs`) from bytes to samples.
+pub fn ros1_bag(data: &[u8]) {
+    ros_bag(data, "fuzz.bag");
+}
+
+/// Fuzz the rosbag2 MCAP reader (`landfix-ros/src/ros2_mcap.rs`) from bytes to samples.
+pub fn ros2_mcap_bag(data: &[u8]) {
+    ros_bag(data, "fuzz.mcap");
+}
+
+/// Fuzz the rosbag2 sqlite reader (`landfix-ros/src/ros2_sqlite.rs`, the database image
+/// deserialised in memory) from bytes to samples.
+pub fn ros2_sqlite_bag(data: &[u8]) {
+    ros_bag(data, "fuzz.db3");
+}
+
+/// Fuzz the ROS message decoders (`landfix-ros/src/msgs.rs` over `wire.rs`): the first byte
+/// picks the type (6) and the serialisation (ROS 1 or CDR), the rest is the message. No panic,
+/// an error is a typed `RosError::Message`, and a message that decodes decodes the same with
+/// bytes appended (trailing bytes are not read).
+pub fn ros_msgs(data: &[u8]) {
+    const TYPES: [MsgType; 6] = [
+        MsgType::Imu,
+        MsgType::NavSatFix,
+        MsgType::Odometry,
+        MsgType::TwistStamped,
+        MsgType::TwistWithCovarianceStamped,
+        MsgType::TfMessage,
+    ];
+    let Some((&sel, msg)) = data.split_first() else {
+        return;
+    };
+    let ty = TYPES[usize::from(sel % 6)];
+    let enc = if sel % 12 < 6 {
+        Encoding::Ros1
+    } else {
+        Encoding::Cdr
+    };
+    match decode(ty, msg, enc) {
+        Ok(m) => {
+            let longer = [msg, &[0xA5; 8][..]].concat();
+            let again = decode(ty, &longer, enc).expect("appended bytes broke a message");
+            // Compared as text: a message may carry NaN.
+            assert_eq!(format!("{m:?}"), format!("{again:?}"));
+        }
+        Err(e) => assert!(
+            matches!(e, landfix_ros::RosError::Message(_)),
+            "not a message error: {e:?}"
+        ),
     }
 }

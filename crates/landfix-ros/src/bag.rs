@@ -185,16 +185,24 @@ pub fn detect(path: &Path) -> Result<Option<BagFormat>, RosError> {
     let mut head = [0u8; 16];
     let mut f = std::fs::File::open(path).map_err(io)?;
     let n = read_up_to(&mut f, &mut head).map_err(io)?;
-    let head = &head[..n];
-    Ok(if head.starts_with(b"#ROSBAG V2.0\n") {
+    Ok(match by_magic(&head[..n]) {
+        Some(BagFormat::Ros2Mcap) if !ros2_mcap::is_ros2(path)? => None,
+        f => f,
+    })
+}
+
+/// The container a file's first bytes announce (an MCAP is not yet told apart from landfix's
+/// own recordings).
+fn by_magic(head: &[u8]) -> Option<BagFormat> {
+    if head.starts_with(b"#ROSBAG V2.0\n") {
         Some(BagFormat::Ros1)
     } else if head.starts_with(b"SQLite format 3\0") {
         Some(BagFormat::Ros2Sqlite)
-    } else if head.starts_with(b"\x89MCAP0\r\n") && ros2_mcap::is_ros2(path)? {
+    } else if head.starts_with(b"\x89MCAP0\r\n") {
         Some(BagFormat::Ros2Mcap)
     } else {
         None
-    })
+    }
 }
 
 fn read_up_to(f: &mut std::fs::File, buf: &mut [u8]) -> std::io::Result<usize> {
@@ -304,4 +312,30 @@ pub fn read_bag(path: &Path) -> Result<Bag, RosError> {
     }
     c.path = path.display().to_string();
     Ok(c.finish(path, files[0].1))
+}
+
+/// Read a single-file bag (ROS 1 `.bag`, ROS 2 MCAP or `.db3`) from bytes in memory; `name`
+/// stands for the path in [`Bag::path`] and in errors. The same readers as [`read_bag`], over
+/// the bytes instead of a file (what the fuzz targets `ros1_bag`, `ros2_mcap_bag` and
+/// `ros2_sqlite_bag` drive).
+pub fn read_bag_bytes(name: &str, data: &[u8]) -> Result<Bag, RosError> {
+    let fmt = match by_magic(data) {
+        Some(BagFormat::Ros2Mcap) if !ros2_mcap::is_ros2_from(name, data) => None,
+        f => f,
+    };
+    let Some(fmt) = fmt else {
+        return Err(RosError::Format(format!(
+            "{name}: not a ROS bag (no `#ROSBAG V2.0`, SQLite or ROS 2 MCAP header)"
+        )));
+    };
+    let path = Path::new(name);
+    let mut c = Collector::new(path);
+    match fmt {
+        BagFormat::Ros1 => {
+            ros1::read_from(&mut std::io::Cursor::new(data), data.len() as u64, &mut c)?;
+        }
+        BagFormat::Ros2Mcap => ros2_mcap::read_from(data, &mut c)?,
+        BagFormat::Ros2Sqlite => ros2_sqlite::read_bytes(data, &mut c)?,
+    }
+    Ok(c.finish(path, fmt))
 }

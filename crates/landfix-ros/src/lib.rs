@@ -20,7 +20,7 @@ pub mod wire;
 
 mod bag;
 
-pub use bag::{Bag, BagFormat, Message, Topic, detect, read_bag};
+pub use bag::{Bag, BagFormat, Message, Topic, detect, read_bag, read_bag_bytes};
 pub use to_samples::{RosSamples, engine_config, to_samples};
 pub use topics::{RosConfig, split_ros_table};
 

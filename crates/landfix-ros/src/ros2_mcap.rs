@@ -1,5 +1,5 @@
 //! ROS 2 bags in MCAP storage, through the `mcap` crate's sans-IO [`LinearReader`] (the
-//! Foxglove reference implementation): streamed from the file, every record and chunk (also
+//! Foxglove reference implementation): streamed from the file (or bytes: [`read_from`]), every record and chunk (also
 //! decompressed: lz4 or zstd, as rosbag2 writes) bounded by [`MAX_CHUNK_BYTES`] and chunk CRCs
 //! checked before their messages are used. Channels with `cdr` message encoding and a schema
 //! name (the ROS type, `ros2msg`/`ros2idl` schema text not needed) are read.
@@ -21,27 +21,27 @@ fn reader() -> LinearReader {
     )
 }
 
-/// Feed the file's records to `f` until it returns `false` or the file ends.
+/// Feed the records read from `src` (named `name` in errors) to `f` until it returns `false`
+/// or the source ends.
 fn each_record(
-    path: &Path,
+    name: &str,
+    mut src: impl Read,
     mut f: impl FnMut(Record<'_>) -> Result<bool, RosError>,
 ) -> Result<(), RosError> {
-    let name = path.display().to_string();
     let io = |source| RosError::Io {
-        path: name.clone(),
+        path: name.to_string(),
         source,
     };
     let corrupt = |what: String| RosError::Corrupt {
-        path: name.clone(),
+        path: name.to_string(),
         what,
     };
-    let mut file = std::fs::File::open(path).map_err(io)?;
     let mut rd = reader();
     let mut records = 0u64;
     while let Some(ev) = rd.next_event() {
         match ev.map_err(|e| corrupt(format!("after record {records}: {e}")))? {
             LinearReadEvent::ReadRequest(need) => {
-                let n = file.read(rd.insert(need)).map_err(io)?;
+                let n = src.read(rd.insert(need)).map_err(io)?;
                 rd.notify_read(n);
             }
             LinearReadEvent::Record { opcode, data } => {
@@ -57,11 +57,26 @@ fn each_record(
     Ok(())
 }
 
+fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, RosError> {
+    let f = std::fs::File::open(path).map_err(|source| RosError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(std::io::BufReader::new(f))
+}
+
 /// True when the MCAP file is a ROS 2 bag: profile `ros2`, or (no profile) its first channel
 /// carries `cdr`. landfix's own recordings have profile `landfix`.
 pub fn is_ros2(path: &Path) -> Result<bool, RosError> {
+    Ok(is_ros2_from(&path.display().to_string(), open(path)?))
+}
+
+/// [`is_ros2`] of MCAP bytes from `src`.
+pub(crate) fn is_ros2_from(name: &str, src: impl Read) -> bool {
     let mut verdict = None;
-    let r = each_record(path, |rec| {
+    // A damaged file before any verdict is not claimed here; the MCAP recording reader
+    // reports its damage.
+    let _ = each_record(name, src, |rec| {
         match rec {
             Record::Header(h) if !h.profile.is_empty() => verdict = Some(h.profile == "ros2"),
             Record::Channel(ch) => verdict = Some(ch.message_encoding == "cdr"),
@@ -69,19 +84,20 @@ pub fn is_ros2(path: &Path) -> Result<bool, RosError> {
         }
         Ok(verdict.is_none())
     });
-    match (r, verdict) {
-        (_, Some(v)) => Ok(v),
-        // A damaged file before any verdict is not claimed here; the MCAP recording reader
-        // reports its damage.
-        (Err(_), None) | (Ok(()), None) => Ok(false),
-    }
+    verdict.unwrap_or(false)
 }
 
-/// Read every `cdr` message of a known type into `c`.
+/// Read every `cdr` message of a known type of the MCAP file at `path` into `c`.
 pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
+    read_from(open(path)?, c)
+}
+
+/// Read every `cdr` message of a known type from MCAP bytes in `src` into `c`.
+pub(crate) fn read_from(src: impl Read, c: &mut Collector) -> Result<(), RosError> {
+    let name = c.path().to_string();
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Option<usize>> = HashMap::new();
-    each_record(path, |rec| {
+    each_record(&name, src, |rec| {
         match rec {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);

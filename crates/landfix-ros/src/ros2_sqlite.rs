@@ -10,14 +10,29 @@ use rusqlite::{Connection, OpenFlags};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// Read the `cdr` messages of every topic into `c`, in storage-time order.
+/// Read the `cdr` messages of every topic of the `.db3` file at `path` into `c`, in
+/// storage-time order.
 pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
-    let db = |e: rusqlite::Error| c.corrupt(format!("sqlite: {e}"));
     let conn = Connection::open_with_flags(
         path,
         OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
     )
-    .map_err(db)?;
+    .map_err(|e| c.corrupt(format!("sqlite: {e}")))?;
+    read_conn(&conn, c)
+}
+
+/// [`read`] of a database image in memory (SQLite's `sqlite3_deserialize`, read-only: the
+/// bytes are copied once into SQLite's own buffer; nothing touches the file system).
+pub(crate) fn read_bytes(data: &[u8], c: &mut Collector) -> Result<(), RosError> {
+    let db = |e: rusqlite::Error| c.corrupt(format!("sqlite: {e}"));
+    let mut conn = Connection::open_in_memory().map_err(db)?;
+    conn.deserialize_read_exact(rusqlite::MAIN_DB, data, data.len(), true)
+        .map_err(db)?;
+    read_conn(&conn, c)
+}
+
+fn read_conn(conn: &Connection, c: &mut Collector) -> Result<(), RosError> {
+    let db = |e: rusqlite::Error| c.corrupt(format!("sqlite: {e}"));
     let mut topics: Vec<(i64, String, String, String)> = Vec::new();
     {
         let mut st = conn

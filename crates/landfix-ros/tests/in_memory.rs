@@ -1,0 +1,517 @@
+//! Bags written here (a minimal ROS 1 bag writer, `mcap`'s writer, SQLite through `rusqlite`,
+//! ROS 1 and CDR message encoders) read from memory with `read_bag_bytes`, equal to the file
+//! readers; the length-field and decompression-bomb cases of the ROS 1 reader; and the fuzz
+//! seeds (`fuzz/seeds/{ros1_bag,ros2_mcap_bag,ros2_sqlite_bag,ros_msgs}/`), which are these
+//! bags: `LANDFIX_WRITE_FUZZ_SEEDS=1 cargo test --release -p landfix-ros --test in_memory`
+//! rewrites them, every run checks the committed ones still decode to what is written here.
+
+use landfix_ros::msgs::{Msg, MsgType, decode};
+use landfix_ros::wire::Encoding;
+use landfix_ros::{Bag, BagFormat, RosConfig, read_bag, read_bag_bytes, to_samples};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A message serialiser: ROS 1 (packed, little-endian) or CDR (little-endian, aligned from
+/// the end of the 4-byte encapsulation header, strings with their NUL).
+struct W {
+    b: Vec<u8>,
+    cdr: bool,
+}
+
+impl W {
+    fn new(cdr: bool) -> Self {
+        Self {
+            b: if cdr { vec![0, 1, 0, 0] } else { Vec::new() },
+            cdr,
+        }
+    }
+    fn align(&mut self, n: usize) {
+        if self.cdr {
+            while !(self.b.len() - 4).is_multiple_of(n) {
+                self.b.push(0);
+            }
+        }
+    }
+    fn u8(&mut self, v: u8) -> &mut Self {
+        self.b.push(v);
+        self
+    }
+    fn u16(&mut self, v: u16) -> &mut Self {
+        self.align(2);
+        self.b.extend(v.to_le_bytes());
+        self
+    }
+    fn u32(&mut self, v: u32) -> &mut Self {
+        self.align(4);
+        self.b.extend(v.to_le_bytes());
+        self
+    }
+    fn f64s(&mut self, v: &[f64]) -> &mut Self {
+        for x in v {
+            self.align(8);
+            self.b.extend(x.to_le_bytes());
+        }
+        self
+    }
+    fn string(&mut self, s: &str) -> &mut Self {
+        if self.cdr {
+            self.u32(s.len() as u32 + 1);
+            self.b.extend(s.as_bytes());
+            self.b.push(0);
+        } else {
+            self.u32(s.len() as u32);
+            self.b.extend(s.as_bytes());
+        }
+        self
+    }
+    fn header(&mut self, stamp_ns: i64, frame: &str) -> &mut Self {
+        if !self.cdr {
+            self.u32(7); // seq
+        }
+        self.u32((stamp_ns / 1_000_000_000) as u32)
+            .u32((stamp_ns % 1_000_000_000) as u32)
+            .string(frame)
+    }
+}
+
+const T0_NS: i64 = 1_766_000_000_000_000_000;
+
+/// One message of type `ty` at `stamp_ns`, `k` varying its values.
+fn encode(ty: MsgType, stamp_ns: i64, k: f64, cdr: bool) -> Vec<u8> {
+    let mut w = W::new(cdr);
+    let cov9 = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.04];
+    match ty {
+        MsgType::Imu => {
+            w.header(stamp_ns, "imu_link")
+                .f64s(&[0.0, 0.0, (0.1 * k).sin(), (0.1 * k).cos()])
+                .f64s(&cov9)
+                .f64s(&[0.001, -0.002, 0.05 + 0.01 * k])
+                .f64s(&cov9)
+                .f64s(&[0.2, 0.01, 9.81])
+                .f64s(&cov9);
+        }
+        MsgType::NavSatFix => {
+            w.header(stamp_ns, "gps")
+                .u8(0) // status: fix
+                .u16(1) // service: GPS
+                .f64s(&[48.137 + 1e-6 * k, 11.575, 520.0])
+                .f64s(&cov9)
+                .u8(2);
+        }
+        MsgType::Odometry => {
+            w.header(stamp_ns, "odom")
+                .string("base_link")
+                .f64s(&[k, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+                .f64s(&[0.0; 36])
+                .f64s(&[1.5 + 0.1 * k, 0.0, 0.0, 0.0, 0.0, 0.05])
+                .f64s(&[0.0; 36]);
+        }
+        MsgType::TwistStamped | MsgType::TwistWithCovarianceStamped => {
+            w.header(stamp_ns, "base_link")
+                .f64s(&[1.5, 0.0, 0.0, 0.0, 0.0, 0.05]);
+            if ty == MsgType::TwistWithCovarianceStamped {
+                w.f64s(&[0.0; 36]);
+            }
+        }
+        MsgType::TfMessage => {
+            w.u32(1)
+                .header(stamp_ns, "base_link")
+                .string("imu_link")
+                .f64s(&[0.1, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0]);
+        }
+    }
+    w.b
+}
+
+/// The topics of the written bags: (name, ROS 1 type, type, count).
+const TOPICS: [(&str, &str, MsgType, usize); 4] = [
+    ("/tf_static", "tf2_msgs/TFMessage", MsgType::TfMessage, 1),
+    ("/imu/data", "sensor_msgs/Imu", MsgType::Imu, 6),
+    ("/odom", "nav_msgs/Odometry", MsgType::Odometry, 3),
+    ("/fix", "sensor_msgs/NavSatFix", MsgType::NavSatFix, 2),
+];
+
+/// Every message of the written bags, in record order: (topic index, record time, payload).
+fn messages(cdr: bool) -> Vec<(usize, i64, Vec<u8>)> {
+    let mut out = Vec::new();
+    for (i, (_, _, ty, n)) in TOPICS.iter().enumerate() {
+        for k in 0..*n {
+            let stamp = T0_NS + (k as i64) * 100_000_000 + (i as i64) * 1_000_000;
+            out.push((i, stamp + 2_000_000, encode(*ty, stamp, k as f64, cdr)));
+        }
+    }
+    out.sort_by_key(|m| m.1);
+    out
+}
+
+/// A ROS 1 record: header fields and data, both length-prefixed.
+fn record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
+    let mut h = Vec::new();
+    for (k, v) in fields {
+        h.extend((k.len() as u32 + 1 + v.len() as u32).to_le_bytes());
+        h.extend(k.as_bytes());
+        h.push(b'=');
+        h.extend(*v);
+    }
+    let mut r = (h.len() as u32).to_le_bytes().to_vec();
+    r.extend(h);
+    r.extend((data.len() as u32).to_le_bytes());
+    r.extend(data);
+    r
+}
+
+fn connection(id: u32, topic: &str, ty: &str) -> Vec<u8> {
+    let conn = record(
+        &[
+            ("topic", topic.as_bytes()),
+            ("type", ty.as_bytes()),
+            ("md5sum", &[b'0'; 32]),
+            ("message_definition", b"# see the .msg"),
+        ],
+        &[],
+    );
+    // The connection header is the record's data: drop the empty data's length prefix and
+    // the header's own, keep the fields.
+    let fields = conn[4..conn.len() - 4].to_vec();
+    record(
+        &[
+            ("op", &[0x07]),
+            ("conn", &id.to_le_bytes()),
+            ("topic", topic.as_bytes()),
+        ],
+        &fields,
+    )
+}
+
+fn compress(compression: &str, raw: &[u8]) -> Vec<u8> {
+    match compression {
+        "bz2" => {
+            let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::best());
+            e.write_all(raw).unwrap();
+            e.finish().unwrap()
+        }
+        "lz4" => {
+            let mut e = lz4::EncoderBuilder::new().build(Vec::new()).unwrap();
+            e.write_all(raw).unwrap();
+            let (v, r) = e.finish();
+            r.unwrap();
+            v
+        }
+        _ => raw.to_vec(),
+    }
+}
+
+/// A ROS 1 bag v2.0 of one chunk with `chunk` as its (uncompressed) records, compressed with
+/// `compression` and claiming uncompressed `size` (the true size when `None`).
+fn ros1_bag_of(compression: &str, chunk: &[u8], size: Option<u32>) -> Vec<u8> {
+    let data = compress(compression, chunk);
+    let size = size.unwrap_or(chunk.len() as u32);
+    let chunk_rec = record(
+        &[
+            ("op", &[0x05]),
+            ("compression", compression.as_bytes()),
+            ("size", &size.to_le_bytes()),
+        ],
+        &data,
+    );
+    let head_len = |ip: u64| {
+        record(
+            &[
+                ("op", &[0x03]),
+                ("index_pos", &ip.to_le_bytes()),
+                ("conn_count", &4u32.to_le_bytes()),
+                ("chunk_count", &1u32.to_le_bytes()),
+            ],
+            &[],
+        )
+    };
+    let magic = b"#ROSBAG V2.0\n";
+    let ip = (magic.len() + head_len(0).len() + chunk_rec.len()) as u64;
+    let mut b = magic.to_vec();
+    b.extend(head_len(ip));
+    b.extend(chunk_rec);
+    // Index section: the connections again (what rosbag tools read; landfix does not need it).
+    for (i, (t, ty, _, _)) in TOPICS.iter().enumerate() {
+        b.extend(connection(i as u32, t, ty));
+    }
+    b
+}
+
+/// The chunk records of the written ROS 1 bag: connections, then messages in record order.
+fn ros1_chunk() -> Vec<u8> {
+    let mut c = Vec::new();
+    for (i, (t, ty, _, _)) in TOPICS.iter().enumerate() {
+        c.extend(connection(i as u32, t, ty));
+    }
+    for (i, t_ns, data) in messages(false) {
+        let time = [
+            ((t_ns / 1_000_000_000) as u32).to_le_bytes(),
+            ((t_ns % 1_000_000_000) as u32).to_le_bytes(),
+        ]
+        .concat();
+        c.extend(record(
+            &[
+                ("op", &[0x02]),
+                ("conn", &(i as u32).to_le_bytes()),
+                ("time", &time),
+            ],
+            &data,
+        ));
+    }
+    c
+}
+
+fn ros1_bag(compression: &str) -> Vec<u8> {
+    ros1_bag_of(compression, &ros1_chunk(), None)
+}
+
+/// A ROS 2 MCAP (profile `ros2`, `cdr`), unchunked: every message visible to a fuzzer.
+fn ros2_mcap() -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .library("landfix-ros tests")
+        .compression(None)
+        .use_chunks(false)
+        .create(&mut out)
+        .unwrap();
+    let mut ch = Vec::new();
+    for (t, ty, _, _) in TOPICS {
+        let ros2 = ty.replacen('/', "/msg/", 1);
+        let s = w.add_schema(&ros2, "ros2msg", b"").unwrap();
+        ch.push(w.add_channel(s, t, "cdr", &BTreeMap::new()).unwrap());
+    }
+    for (seq, (i, t_ns, data)) in messages(true).into_iter().enumerate() {
+        let h = mcap::records::MessageHeader {
+            channel_id: ch[i],
+            sequence: seq as u32,
+            log_time: t_ns as u64,
+            publish_time: t_ns as u64,
+        };
+        w.write_to_known_channel(&h, &data).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    out.into_inner()
+}
+
+/// A ROS 2 sqlite3 bag (rosbag2's two tables), 512-byte pages to keep it small.
+fn ros2_db3() -> Vec<u8> {
+    let p = temp("db3");
+    let db = rusqlite::Connection::open(&p).unwrap();
+    db.execute_batch(
+        "PRAGMA page_size = 512;
+         CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
+           serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+         CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
+           timestamp INTEGER NOT NULL, data BLOB NOT NULL);",
+    )
+    .unwrap();
+    for (i, (t, ty, _, _)) in TOPICS.iter().enumerate() {
+        db.execute(
+            "INSERT INTO topics VALUES (?1, ?2, ?3, 'cdr', '')",
+            rusqlite::params![i as i64 + 1, t, ty.replacen('/', "/msg/", 1)],
+        )
+        .unwrap();
+    }
+    for (i, t_ns, data) in messages(true) {
+        db.execute(
+            "INSERT INTO messages(topic_id, timestamp, data) VALUES (?1, ?2, ?3)",
+            rusqlite::params![i as i64 + 1, t_ns, data],
+        )
+        .unwrap();
+    }
+    drop(db);
+    let b = std::fs::read(&p).unwrap();
+    let _ = std::fs::remove_file(&p);
+    b
+}
+
+fn temp(ext: &str) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    std::env::temp_dir().join(format!(
+        "landfix-ros-in-memory-{}-{}.{ext}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ))
+}
+
+/// What a bag must hold: every written message, decoded, on its topic.
+fn check_bag(bag: &Bag, format: BagFormat, cdr: bool) {
+    assert_eq!(bag.format, format);
+    assert_eq!(bag.undecodable, 0, "{:?}", bag.first_undecodable);
+    let want = messages(cdr);
+    assert_eq!(bag.messages.len(), want.len());
+    for (m, (i, t_ns, data)) in bag.messages.iter().zip(&want) {
+        let topic = &bag.topics[m.topic];
+        assert_eq!(topic.name, TOPICS[*i].0);
+        assert_eq!(m.t_record_ns, *t_ns);
+        let enc = if cdr { Encoding::Cdr } else { Encoding::Ros1 };
+        assert_eq!(m.msg, decode(TOPICS[*i].2, data, enc).unwrap());
+    }
+    let rs = to_samples(bag, &RosConfig::default()).unwrap();
+    // 6 IMU (+6 headings from the orientation), 3 odometer, 2 GNSS.
+    assert_eq!(rs.samples.len(), 6 * 2 + 3 + 2, "{:?}", rs.notes);
+}
+
+fn read_file(bytes: &[u8], ext: &str) -> Bag {
+    let p = temp(ext);
+    std::fs::write(&p, bytes).unwrap();
+    let b = read_bag(&p);
+    let _ = std::fs::remove_file(&p);
+    b.unwrap()
+}
+
+#[test]
+fn ros1_bags_read_from_memory_equal_the_file_reader_for_every_compression() {
+    for comp in ["none", "bz2", "lz4"] {
+        let b = ros1_bag(comp);
+        let mem = read_bag_bytes("mem.bag", &b).unwrap();
+        check_bag(&mem, BagFormat::Ros1, false);
+        let file = read_file(&b, "bag");
+        assert_eq!(file.messages, mem.messages, "{comp}");
+        assert_eq!(file.topics, mem.topics, "{comp}");
+    }
+}
+
+#[test]
+fn ros2_mcap_and_db3_read_from_memory_equal_the_file_readers() {
+    for (b, ext, fmt) in [
+        (ros2_mcap(), "mcap", BagFormat::Ros2Mcap),
+        (ros2_db3(), "db3", BagFormat::Ros2Sqlite),
+    ] {
+        let mem = read_bag_bytes("mem", &b).unwrap();
+        check_bag(&mem, fmt, true);
+        let file = read_file(&b, ext);
+        assert_eq!(file.messages, mem.messages, "{ext}");
+    }
+}
+
+fn ros1_err(b: &[u8]) -> String {
+    read_bag_bytes("mem.bag", b).unwrap_err().to_string()
+}
+
+/// The `rosbag` crate (used until 2026-12-18) inflated an lz4 chunk to whatever it held and
+/// only then compared the length with the chunk's `size`: a small hostile bag could allocate
+/// ~250× its own size. Decompression now stops one byte past the claimed size.
+#[test]
+fn bug_compression_bomb_beyond_the_chunk_size_is_refused() {
+    let big = vec![0u8; 4 << 20]; // 4 MiB of zeros: a few KiB compressed
+    for comp in ["lz4", "bz2"] {
+        let b = ros1_bag_of(comp, &big, Some(100));
+        assert!(b.len() < 64 << 10, "{comp}: {} bytes", b.len());
+        let e = ros1_err(&b);
+        assert!(
+            e.contains("decompresses to 101+ bytes, its header says 100"),
+            "{e}"
+        );
+    }
+}
+
+/// Length fields of 4 GB are refused by the bytes actually there, not allocated.
+#[test]
+fn huge_length_fields_are_refused_not_allocated() {
+    let good = ros1_bag("none");
+    // A chunk claiming 4 GiB uncompressed.
+    let e = ros1_err(&ros1_bag_of("none", &ros1_chunk(), Some(u32::MAX)));
+    assert!(e.contains("chunk size Some(4294967295)"), "{e}");
+    // The bag header record's header length (right after the 13-byte version line).
+    let mut b = good.clone();
+    b[13..17].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = ros1_err(&b);
+    assert!(e.contains("header of 4294967295 bytes"), "{e}");
+    // The chunk record's data length.
+    let hlen = u32::from_le_bytes(good[13..17].try_into().unwrap()) as usize;
+    let chunk_at = 13 + 4 + hlen + 4;
+    let chunk_hlen = u32::from_le_bytes(good[chunk_at..chunk_at + 4].try_into().unwrap()) as usize;
+    let dlen_at = chunk_at + 4 + chunk_hlen;
+    let mut b = good.clone();
+    b[dlen_at..dlen_at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = ros1_err(&b);
+    assert!(e.contains("data of 4294967295 bytes"), "{e}");
+    // A record inside the chunk claiming 4 GiB of data.
+    let mut b = good;
+    let first = dlen_at + 4;
+    let h = u32::from_le_bytes(b[first..first + 4].try_into().unwrap()) as usize;
+    b[first + 4 + h..first + 8 + h].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = ros1_err(&b);
+    assert!(e.contains("chunk 0") && e.contains("cut off"), "{e}");
+}
+
+const MSG_TYPES: [MsgType; 6] = [
+    MsgType::Imu,
+    MsgType::NavSatFix,
+    MsgType::Odometry,
+    MsgType::TwistStamped,
+    MsgType::TwistWithCovarianceStamped,
+    MsgType::TfMessage,
+];
+
+/// The fuzz seeds of the four targets, by (target, file name).
+fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {
+    let mut v = vec![
+        ("ros1_bag", "none.bag".to_string(), ros1_bag("none")),
+        ("ros1_bag", "bz2.bag".to_string(), ros1_bag("bz2")),
+        ("ros1_bag", "lz4.bag".to_string(), ros1_bag("lz4")),
+        ("ros2_mcap_bag", "unchunked.mcap".to_string(), ros2_mcap()),
+        ("ros2_sqlite_bag", "small.db3".to_string(), ros2_db3()),
+    ];
+    // ros_msgs: selector byte (type index, +6 for CDR) and the message.
+    for (k, ty) in MSG_TYPES.iter().enumerate() {
+        for cdr in [false, true] {
+            let sel = k as u8 + if cdr { 6 } else { 0 };
+            let mut b = vec![sel];
+            b.extend(encode(*ty, T0_NS, 1.0, cdr));
+            let name = format!("{ty:?}-{}", if cdr { "cdr" } else { "ros1" });
+            v.push(("ros_msgs", name, b));
+        }
+    }
+    v
+}
+
+fn seed_dir(target: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/seeds")
+        .join(target)
+}
+
+/// The committed seeds are these bags and messages (compared decoded: compressed bytes may
+/// differ between compression library versions).
+#[test]
+fn committed_fuzz_seeds_decode_to_the_written_bags() {
+    let write = std::env::var_os("LANDFIX_WRITE_FUZZ_SEEDS").is_some();
+    for (target, name, bytes) in seeds() {
+        let p = seed_dir(target).join(&name);
+        if write {
+            std::fs::create_dir_all(seed_dir(target)).unwrap();
+            std::fs::write(&p, &bytes).unwrap();
+        }
+        let committed = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        if target == "ros_msgs" {
+            assert_eq!(committed, bytes, "{name}");
+            let k = usize::from(bytes[0] % 6);
+            let enc = if bytes[0] < 6 {
+                Encoding::Ros1
+            } else {
+                Encoding::Cdr
+            };
+            assert!(decode(MSG_TYPES[k], &bytes[1..], enc).is_ok(), "{name}");
+        } else {
+            let a = read_bag_bytes(&name, &committed).unwrap();
+            let b = read_bag_bytes(&name, &bytes).unwrap();
+            assert_eq!(a.messages, b.messages, "{}", p.display());
+            assert!(!a.messages.is_empty());
+            assert!(
+                committed.len() < 16 << 10,
+                "{name}: {} bytes",
+                committed.len()
+            );
+        }
+    }
+    // The seed from `landfix replay --ros2-mcap` (lz4 chunks, the schema texts) reads too.
+    let r = std::fs::read(seed_dir("ros2_mcap_bag").join("replay-ros2-mcap.mcap")).unwrap();
+    let bag = read_bag_bytes("replay", &r).unwrap();
+    assert!(bag.messages.iter().any(|m| matches!(m.msg, Msg::Twist(_))));
+}
