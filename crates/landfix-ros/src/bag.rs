@@ -320,7 +320,9 @@ pub fn read_bag(path: &Path) -> Result<Bag, RosError> {
 /// `ros2_sqlite_bag` drive).
 pub fn read_bag_bytes(name: &str, data: &[u8]) -> Result<Bag, RosError> {
     let fmt = match by_magic(data) {
-        Some(BagFormat::Ros2Mcap) if !ros2_mcap::is_ros2_from(name, data) => None,
+        Some(BagFormat::Ros2Mcap) if !ros2_mcap::is_ros2_from(name, (data, data.len() as u64)) => {
+            None
+        }
         f => f,
     };
     let Some(fmt) = fmt else {
@@ -334,7 +336,7 @@ pub fn read_bag_bytes(name: &str, data: &[u8]) -> Result<Bag, RosError> {
         BagFormat::Ros1 => {
             ros1::read_from(&mut std::io::Cursor::new(data), data.len() as u64, &mut c)?;
         }
-        BagFormat::Ros2Mcap => ros2_mcap::read_from(data, &mut c)?,
+        BagFormat::Ros2Mcap => ros2_mcap::read_from((data, data.len() as u64), &mut c)?,
         BagFormat::Ros2Sqlite => ros2_sqlite::read_bytes(data, &mut c)?,
     }
     Ok(c.finish(path, fmt))

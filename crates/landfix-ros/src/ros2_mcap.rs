@@ -1,7 +1,7 @@
 //! ROS 2 bags in MCAP storage, through the `mcap` crate's sans-IO [`LinearReader`] (the
-//! Foxglove reference implementation): streamed from the file (or bytes: [`read_from`]), every record and chunk (also
-//! decompressed: lz4 or zstd, as rosbag2 writes) bounded by [`MAX_CHUNK_BYTES`] and chunk CRCs
-//! checked before their messages are used. Channels with `cdr` message encoding and a schema
+//! Foxglove reference implementation): streamed from the file (or bytes: [`read_from`]), every
+//! record and chunk (also decompressed: lz4 or zstd, as rosbag2 writes) bounded by
+//! [`record_limit`] and chunk CRCs checked before their messages are used. Channels with `cdr` message encoding and a schema
 //! name (the ROS type, `ros2msg`/`ros2idl` schema text not needed) are read.
 
 use crate::bag::Collector;
@@ -13,19 +13,28 @@ use std::collections::HashMap;
 use std::io::Read;
 use std::path::Path;
 
-fn reader() -> LinearReader {
+/// Largest record, and decompressed chunk, accepted from a source of `len` bytes:
+/// [`MAX_CHUNK_BYTES`], and at most 255 × `len` (lz4's largest ratio; a zstd chunk of ROS
+/// messages inflating more is refused). The `mcap` reader allocates a record's or chunk's
+/// claimed length before reading it, so without the second bound a 100-byte file claiming a
+/// 256 MiB chunk would allocate 256 MiB.
+pub fn record_limit(len: u64) -> usize {
+    MAX_CHUNK_BYTES.min(len.saturating_mul(255)) as usize
+}
+
+fn reader(len: u64) -> LinearReader {
     LinearReader::new_with_options(
         LinearReaderOptions::default()
-            .with_record_length_limit(MAX_CHUNK_BYTES as usize)
+            .with_record_length_limit(record_limit(len))
             .with_prevalidate_chunk_crcs(true),
     )
 }
 
-/// Feed the records read from `src` (named `name` in errors) to `f` until it returns `false`
-/// or the source ends.
+/// Feed the records read from `src` (`len` bytes, named `name` in errors) to `f` until it
+/// returns `false` or the source ends.
 fn each_record(
     name: &str,
-    mut src: impl Read,
+    (mut src, len): (impl Read, u64),
     mut f: impl FnMut(Record<'_>) -> Result<bool, RosError>,
 ) -> Result<(), RosError> {
     let io = |source| RosError::Io {
@@ -36,7 +45,7 @@ fn each_record(
         path: name.to_string(),
         what,
     };
-    let mut rd = reader();
+    let mut rd = reader(len);
     let mut records = 0u64;
     while let Some(ev) = rd.next_event() {
         match ev.map_err(|e| corrupt(format!("after record {records}: {e}")))? {
@@ -57,12 +66,15 @@ fn each_record(
     Ok(())
 }
 
-fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, RosError> {
-    let f = std::fs::File::open(path).map_err(|source| RosError::Io {
+/// The file and its length.
+fn open(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, u64), RosError> {
+    let io = |source| RosError::Io {
         path: path.display().to_string(),
         source,
-    })?;
-    Ok(std::io::BufReader::new(f))
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    Ok((std::io::BufReader::new(f), len))
 }
 
 /// True when the MCAP file is a ROS 2 bag: profile `ros2`, or (no profile) its first channel
@@ -71,8 +83,8 @@ pub fn is_ros2(path: &Path) -> Result<bool, RosError> {
     Ok(is_ros2_from(&path.display().to_string(), open(path)?))
 }
 
-/// [`is_ros2`] of MCAP bytes from `src`.
-pub(crate) fn is_ros2_from(name: &str, src: impl Read) -> bool {
+/// [`is_ros2`] of MCAP bytes from `src` (`len` bytes).
+pub(crate) fn is_ros2_from(name: &str, src: (impl Read, u64)) -> bool {
     let mut verdict = None;
     // A damaged file before any verdict is not claimed here; the MCAP recording reader
     // reports its damage.
@@ -92,8 +104,8 @@ pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
     read_from(open(path)?, c)
 }
 
-/// Read every `cdr` message of a known type from MCAP bytes in `src` into `c`.
-pub(crate) fn read_from(src: impl Read, c: &mut Collector) -> Result<(), RosError> {
+/// Read every `cdr` message of a known type from MCAP bytes in `src` (`len` bytes) into `c`.
+pub(crate) fn read_from(src: (impl Read, u64), c: &mut Collector) -> Result<(), RosError> {
     let name = c.path().to_string();
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Option<usize>> = HashMap::new();

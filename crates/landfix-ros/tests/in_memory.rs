@@ -515,3 +515,29 @@ fn committed_fuzz_seeds_decode_to_the_written_bags() {
     let bag = read_bag_bytes("replay", &r).unwrap();
     assert!(bag.messages.iter().any(|m| matches!(m.msg, Msg::Twist(_))));
 }
+
+/// The `mcap` reader allocates a record's claimed length before reading it; the limit was
+/// 256 MiB whatever the input (a 60-byte file claiming a 200 MB record allocated 200 MB, seen as
+/// a 178 MB RSS in the first seconds of fuzzing ros2_mcap_bag). It is now also 255 × the input
+/// length (`ros2_mcap::record_limit`).
+#[test]
+fn bug_mcap_record_length_is_bounded_by_the_input_size() {
+    assert_eq!(landfix_ros::ros2_mcap::record_limit(60), 60 * 255);
+    assert_eq!(
+        landfix_ros::ros2_mcap::record_limit(u64::MAX),
+        landfix_ros::MAX_CHUNK_BYTES as usize
+    );
+    // Header record (op 0x01) with profile "ros2", then a message record claiming 200 MB.
+    let mut b = b"\x89MCAP0\r\n\x01\x0c\0\0\0\0\0\0\0\x04\0\0\0ros2\0\0\0\0".to_vec();
+    b.push(0x05);
+    b.extend(200_000_000u64.to_le_bytes());
+    b.extend([0u8; 24]);
+    let e = read_bag_bytes("tiny.mcap", &b).unwrap_err().to_string();
+    assert!(e.contains("length exceeds limit: `200000000`"), "{e}");
+    // The same through the file reader.
+    let p = temp("mcap");
+    std::fs::write(&p, &b).unwrap();
+    let e = read_bag(&p).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&p);
+    assert!(e.contains("length exceeds limit: `200000000`"), "{e}");
+}
