@@ -10,6 +10,7 @@
 //! acceleration, under the accelerometer noise).
 
 use crate::msgs::Transform;
+use std::collections::HashMap;
 
 /// A 3×3 rotation, rows.
 pub type Mat3 = [[f64; 3]; 3];
@@ -122,12 +123,18 @@ impl Mount {
         let mut t = [0.0; 3];
         let mut frame = imu_frame.to_string();
         let mut path = vec![frame.clone()];
+        // The first transform of each child frame (a lookup per step: a long hostile
+        // /tf_static costs linear, not quadratic, time).
+        let mut by_child: HashMap<&str, &Transform> = HashMap::with_capacity(tf.len());
+        for x in tf {
+            by_child.entry(x.child.trim_start_matches('/')).or_insert(x);
+        }
         // A chain longer than the number of transforms has a loop.
         for _ in 0..=tf.len() {
             if base_frame.is_some_and(|b| frame_eq(b, &frame)) {
                 break;
             }
-            let Some(x) = tf.iter().find(|x| frame_eq(&x.child, &frame)) else {
+            let Some(x) = by_child.get(frame.trim_start_matches('/')) else {
                 break;
             };
             let q = x.rotation_xyzw;

@@ -541,3 +541,35 @@ fn bug_mcap_record_length_is_bounded_by_the_input_size() {
     let _ = std::fs::remove_file(&p);
     assert!(e.contains("length exceeds limit: `200000000`"), "{e}");
 }
+
+/// `/tf_static` chains are followed by a lookup per step (was a linear search per step:
+/// quadratic in a long hostile `/tf_static`). A chain of 50,000 unit translations, listed root
+/// first so a search would scan the whole list per step, ends at the root 50,000 m away; the
+/// first transform of a child frame wins, with or without a leading `/`.
+#[test]
+fn long_tf_static_chain_reaches_its_root() {
+    use landfix_ros::mount::Mount;
+    use landfix_ros::msgs::Transform;
+    let n = 50_000;
+    let mut tf: Vec<Transform> = (0..n)
+        .map(|i| Transform {
+            parent: format!("f{i}"),
+            child: format!("/f{}", i + 1),
+            translation_m: [1.0, 0.0, 0.0],
+            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+        })
+        .collect();
+    // A later transform of the same child is ignored.
+    tf.push(Transform {
+        parent: "elsewhere".into(),
+        child: format!("f{n}"),
+        translation_m: [0.0, 5.0, 0.0],
+        rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+    });
+    let (m, root) = Mount::from_tf(&tf, &format!("f{n}"), None).unwrap();
+    assert_eq!(root, "f0");
+    assert_eq!(m.lever_arm_m, [n as f64, 0.0, 0.0]);
+    let (m, reached) = Mount::from_tf(&tf, &format!("f{n}"), Some("/f10")).unwrap();
+    assert_eq!(reached, "f10");
+    assert_eq!(m.lever_arm_m, [(n - 10) as f64, 0.0, 0.0]);
+}
