@@ -55,6 +55,12 @@ fn each_record(
             }
             LinearReadEvent::Record { opcode, data } => {
                 records += 1;
+                if opcode == mcap::records::op::ATTACHMENT {
+                    // Not part of a bag's messages, and mcap 0.26's attachment parser panics
+                    // on a record shorter than its header + CRC (found by fuzzing
+                    // ros2_mcap_bag; the same in landfix-io's mcap_replay): skipped unparsed.
+                    continue;
+                }
                 let rec = mcap::parse_record(opcode, data)
                     .map_err(|e| corrupt(format!("record {records} (op 0x{opcode:02x}): {e}")))?;
                 if !f(rec)? {

@@ -573,3 +573,36 @@ fn long_tf_static_chain_reaches_its_root() {
     assert_eq!(reached, "f10");
     assert_eq!(m.lever_arm_m, [(n - 10) as f64, 0.0, 0.0]);
 }
+
+/// Found by fuzzing `ros2_mcap_bag` (2026-12-18, after 32,338 executions;
+/// `fuzz/regressions/ros2_mcap_bag/attachment-shorter-than-its-crc`): `mcap` 0.26's attachment
+/// parser slices past a record shorter than its header + CRC and panics. Attachments are now
+/// skipped unparsed (a bag's messages never need them).
+#[test]
+fn bug_short_attachment_record_is_skipped_not_parsed() {
+    let mut b = b"\x89MCAP0\r\n\x01\x0c\0\0\0\0\0\0\0\x04\0\0\0ros2\0\0\0\0".to_vec();
+    // Attachment (op 0x09) of 32 bytes: log and create time, empty name and media type, data
+    // length 0, and no room left for the CRC (the parser sliced body[32..28]).
+    b.push(0x09);
+    b.extend(32u64.to_le_bytes());
+    b.extend([0u8; 32]);
+    // Data end (op 0x0f, CRC 0 = not checked), footer (op 0x02, no summary), magic.
+    b.push(0x0f);
+    b.extend(4u64.to_le_bytes());
+    b.extend([0u8; 4]);
+    b.push(0x02);
+    b.extend(20u64.to_le_bytes());
+    b.extend([0u8; 20]);
+    b.extend(b"\x89MCAP0\r\n");
+    let bag = read_bag_bytes("attachment.mcap", &b).unwrap();
+    assert!(bag.topics.is_empty() && bag.messages.is_empty());
+    // The fuzzer's own input reads without a panic too (Ok or a typed error).
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fuzz/regressions/ros2_mcap_bag/attachment-shorter-than-its-crc"),
+    )
+    .unwrap();
+    if let Err(e) = read_bag_bytes("found.mcap", &found) {
+        assert!(!e.to_string().is_empty());
+    }
+}
