@@ -268,12 +268,17 @@ fn ros1_bag(compression: &str) -> Vec<u8> {
 
 /// A ROS 2 MCAP (profile `ros2`, `cdr`), unchunked: every message visible to a fuzzer.
 fn ros2_mcap() -> Vec<u8> {
+    ros2_mcap_with(None, false)
+}
+
+/// A ROS 2 MCAP written with `compression`, in chunks or not.
+fn ros2_mcap_with(compression: Option<mcap::Compression>, chunks: bool) -> Vec<u8> {
     let mut out = std::io::Cursor::new(Vec::new());
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
         .library("landfix-ros tests")
-        .compression(None)
-        .use_chunks(false)
+        .compression(compression)
+        .use_chunks(chunks)
         .create(&mut out)
         .unwrap();
     let mut ch = Vec::new();
@@ -378,8 +383,20 @@ fn ros1_bags_read_from_memory_equal_the_file_reader_for_every_compression() {
 
 #[test]
 fn ros2_mcap_and_db3_read_from_memory_equal_the_file_readers() {
+    let chunked = |c| ros2_mcap_with(c, true);
     for (b, ext, fmt) in [
         (ros2_mcap(), "mcap", BagFormat::Ros2Mcap),
+        (chunked(None), "mcap", BagFormat::Ros2Mcap),
+        (
+            chunked(Some(mcap::Compression::Lz4)),
+            "mcap",
+            BagFormat::Ros2Mcap,
+        ),
+        (
+            chunked(Some(mcap::Compression::Zstd)),
+            "mcap",
+            BagFormat::Ros2Mcap,
+        ),
         (ros2_db3(), "db3", BagFormat::Ros2Sqlite),
     ] {
         let mem = read_bag_bytes("mem", &b).unwrap();
@@ -600,6 +617,38 @@ fn bug_short_attachment_record_is_skipped_not_parsed() {
     let found = std::fs::read(
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../fuzz/regressions/ros2_mcap_bag/attachment-shorter-than-its-crc"),
+    )
+    .unwrap();
+    if let Err(e) = read_bag_bytes("found.mcap", &found) {
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+/// Found by fuzzing `ros2_mcap_bag` (2026-12-18, after 399,248 executions;
+/// `fuzz/regressions/ros2_mcap_bag/chunk-record-longer-than-its-chunk`): in an uncompressed
+/// chunk, `mcap` 0.26 subtracted a record's claimed length from the chunk's bytes left without
+/// a check (overflow panic in debug builds, a walk past the chunk in release). Chunks are now
+/// taken apart by `ros2_mcap::chunk_records` and walked with every length checked.
+#[test]
+fn bug_record_longer_than_its_uncompressed_chunk_is_refused() {
+    let good = ros2_mcap_with(None, true);
+    // The first chunk (op 0x06) after the magic and the header record.
+    let hdr_len = u64::from_le_bytes(good[9..17].try_into().unwrap()) as usize;
+    let chunk_at = 8 + 9 + hdr_len;
+    assert_eq!(good[chunk_at], 0x06);
+    // Chunk body: start, end time, uncompressed size, CRC, compression "" (u32 0), records
+    // length, then the records; the first inner record's length is 9 bytes into them.
+    let body = chunk_at + 9;
+    let records = body + 8 + 8 + 8 + 4 + 4 + 8;
+    let mut b = good.clone();
+    b[records + 1..records + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    // The CRC would catch it first: 0 = not checked, as the fuzzer's input has it.
+    b[body + 24..body + 28].fill(0);
+    let e = read_bag_bytes("chunk.mcap", &b).unwrap_err().to_string();
+    assert!(e.contains("runs past the chunk"), "{e}");
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fuzz/regressions/ros2_mcap_bag/chunk-record-longer-than-its-chunk"),
     )
     .unwrap();
     if let Err(e) = read_bag_bytes("found.mcap", &found) {
