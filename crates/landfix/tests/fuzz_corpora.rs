@@ -14,6 +14,7 @@ fn every_committed_fuzz_input_passes_its_target() {
     let mut failures = Vec::new();
     let mut total = 0usize;
     for (target, body) in harness::TARGETS {
+        let started = std::time::Instant::now();
         let mut n = 0usize;
         for kind in ["corpus", "seeds", "regressions"] {
             let Ok(dir) = std::fs::read_dir(root.join(kind).join(target)) else {
@@ -31,6 +32,10 @@ fn every_committed_fuzz_input_passes_its_target() {
         }
         // Each target has a committed corpus from its campaign (`.ci/fuzz-campaign`).
         assert!(n > 0, "no committed inputs for fuzz target {target}");
+        eprintln!(
+            "{target}: {n} inputs, {:.0} ms",
+            started.elapsed().as_secs_f64() * 1e3
+        );
         total += n;
     }
     assert!(
