@@ -321,14 +321,7 @@ pub fn ros2_sqlite_bag(data: &[u8]) {
 /// an error is a typed `RosError::Message`, and a message that decodes decodes the same with
 /// bytes appended (trailing bytes are not read).
 pub fn ros_msgs(data: &[u8]) {
-    const TYPES: [MsgType; 6] = [
-        MsgType::Imu,
-        MsgType::NavSatFix,
-        MsgType::Odometry,
-        MsgType::TwistStamped,
-        MsgType::TwistWithCovarianceStamped,
-        MsgType::TfMessage,
-    ];
+    const TYPES: [MsgType; 6] = MsgType::ALL;
     let Some((&sel, msg)) = data.split_first() else {
         return;
     };

@@ -178,6 +178,20 @@ impl std::fmt::Display for NoiseScales {
     }
 }
 
+impl NoiseScales {
+    /// The factors in CSV column order (`adapt_*`).
+    pub fn as_array(&self) -> [f64; 6] {
+        [
+            self.gnss_white,
+            self.gnss_corr,
+            self.gyro_arw,
+            self.gyro_bias,
+            self.odometer,
+            self.accel,
+        ]
+    }
+}
+
 /// One odometer sample as the accelerometer estimator sees it.
 #[derive(Debug, Clone, Copy)]
 pub struct OdometerSample {

@@ -221,13 +221,8 @@ impl Solution {
                 self.last_reset_m,
                 self.gyro_bias_radps,
                 self.odometer_scale,
-                self.adapted.gnss_white,
-                self.adapted.gnss_corr,
-                self.adapted.gyro_arw,
-                self.adapted.gyro_bias,
-                self.adapted.odometer,
-                self.adapted.accel,
             ])
+            .chain(&self.adapted.as_array())
             .all(|v| v.is_finite())
     }
 
@@ -244,7 +239,7 @@ impl Solution {
         }
         let _ = write!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             status_name(self.status),
             self.outage_s,
             self.health_mask,
@@ -258,13 +253,10 @@ impl Solution {
             self.last_reset_m,
             self.gyro_bias_radps,
             self.odometer_scale,
-            self.adapted.gnss_white,
-            self.adapted.gnss_corr,
-            self.adapted.gyro_arw,
-            self.adapted.gyro_bias,
-            self.adapted.odometer,
-            self.adapted.accel,
         );
+        for v in self.adapted.as_array() {
+            let _ = write!(out, ",{v}");
+        }
     }
 }
 

@@ -24,6 +24,16 @@ pub enum MsgType {
 }
 
 impl MsgType {
+    /// Every type landfix reads.
+    pub const ALL: [MsgType; 6] = [
+        MsgType::Imu,
+        MsgType::NavSatFix,
+        MsgType::Odometry,
+        MsgType::TwistStamped,
+        MsgType::TwistWithCovarianceStamped,
+        MsgType::TfMessage,
+    ];
+
     /// From a (normalised) type name; `None` for types landfix does not read.
     pub fn from_name(name: &str) -> Option<Self> {
         Some(match normalise_type(name).as_str() {

@@ -140,14 +140,7 @@ proptest! {
         ty in 0usize..6,
         cdr in any::<bool>(),
     ) {
-        let t = [
-            MsgType::Imu,
-            MsgType::NavSatFix,
-            MsgType::Odometry,
-            MsgType::TwistStamped,
-            MsgType::TwistWithCovarianceStamped,
-            MsgType::TfMessage,
-        ][ty];
+        let t = MsgType::ALL[ty];
         let enc = if cdr { Encoding::Cdr } else { Encoding::Ros1 };
         let _ = decode(t, &bytes, enc);
     }

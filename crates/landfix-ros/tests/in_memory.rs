@@ -457,14 +457,7 @@ fn huge_length_fields_are_refused_not_allocated() {
     assert!(e.contains("chunk 0") && e.contains("cut off"), "{e}");
 }
 
-const MSG_TYPES: [MsgType; 6] = [
-    MsgType::Imu,
-    MsgType::NavSatFix,
-    MsgType::Odometry,
-    MsgType::TwistStamped,
-    MsgType::TwistWithCovarianceStamped,
-    MsgType::TfMessage,
-];
+const MSG_TYPES: [MsgType; 6] = MsgType::ALL;
 
 /// The fuzz seeds of the four targets, by (target, file name).
 fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {

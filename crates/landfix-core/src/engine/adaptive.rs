@@ -151,10 +151,11 @@ impl Engine {
         dt_s: f64,
         usable: bool,
     ) {
-        let r = self.speed.kf().configured_measurement_noise(v_mps);
-        let Some(a) = self.adapt.as_mut().filter(|a| a.accel) else {
+        if !self.adapt.as_ref().is_some_and(|a| a.accel) {
             return;
-        };
+        }
+        let r = self.speed.kf().configured_measurement_noise(v_mps);
+        let Some(a) = self.adapt.as_mut() else { return };
         a.est.on_odometer(OdometerSample {
             t_s: t,
             v_mps,
