@@ -85,9 +85,6 @@ const INNOVATION_RING: usize = 64;
 /// the derivative's own noise (2·R_vv/D², 0.03 (m/s)² for the paper's odometer) stays below a
 /// good accelerometer's, short enough to follow a vehicle's acceleration changes.
 pub const ACCEL_HALF_SPAN_S: f64 = 0.25;
-/// Comparisons before the accelerometer estimate is applied (10 s of a 10 Hz odometer: the
-/// variance is then known to ≈ 15 %).
-const ACCEL_MIN_SAMPLES: f64 = 20.0;
 /// Odometer samples kept for the derivative (a 200 Hz odometer over 2·[`ACCEL_HALF_SPAN_S`] + slack).
 const ODOMETER_RING: usize = 256;
 
@@ -446,15 +443,14 @@ impl AdaptiveNoise {
         self.scale_of(&self.odo_var)
     }
 
-    /// σ factor of the accelerometer noise (1 until [`ACCEL_MIN_SAMPLES`] comparisons).
+    /// σ factor of the accelerometer noise (1 until [`MIN_SAMPLES`] comparisons), bounded by
+    /// its own `max_accel_scale`.
     fn accel_scale(&self) -> f64 {
-        match self.accel_var.mean_any() {
-            Some(v) if self.accel_var.n >= ACCEL_MIN_SAMPLES => v
-                .max(0.0)
+        self.accel_var.mean().map_or(1.0, |v| {
+            v.max(0.0)
                 .sqrt()
-                .clamp(self.lim.min_scale, self.lim.max_accel_scale),
-            _ => 1.0,
-        }
+                .clamp(self.lim.min_scale, self.lim.max_accel_scale)
+        })
     }
 
     /// An odometer sample: compares every earlier interval whose derivative span it completes.
