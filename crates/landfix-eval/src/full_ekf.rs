@@ -8,7 +8,7 @@
 //!
 //! - **prediction** on a 100 Hz grid driven by the FOG's angle increments (`ψ̇ = ω_FOG − b`),
 //!   `ẋ_e = v cos ψ`, `ẋ_n = v sin ψ`, `v̇ = a`, constant `a` (jerk noise), random-walk `b`, `k`;
-//!   the 7×7 covariance is propagated at every step — that is the cost the paper avoids;
+//!   the 9×9 covariance is propagated at every step — that is the cost the paper avoids;
 //! - **IMU** (50 Hz): `z = f_fwd − g sin θ_IMU = a` (gravity removed with the IMU's pitch);
 //! - **odometer** (10 Hz): `z = k·v`;
 //! - **GNSS error model** (as the cascade's position filter): the fix error is white plus a
@@ -37,8 +37,8 @@ use nalgebra::{SMatrix, SVector};
 
 /// Number of states.
 const NX: usize = 9;
-type V7 = SVector<f64, NX>;
-type M7 = SMatrix<f64, NX, NX>;
+type VecX = SVector<f64, NX>;
+type MatX = SMatrix<f64, NX, NX>;
 
 const E: usize = 0;
 const N: usize = 1;
@@ -156,8 +156,8 @@ impl Default for FullEkfConfig {
 #[derive(Debug, Clone)]
 pub struct FullEkf {
     c: FullEkfConfig,
-    x: V7,
-    p: M7,
+    x: VecX,
+    p: MatX,
     datum: Option<Datum>,
     /// State epoch, s.
     t_s: f64,
@@ -198,13 +198,13 @@ pub struct FullEkf {
 impl FullEkf {
     /// A filter with this tuning.
     pub fn new(c: FullEkfConfig) -> Self {
-        let mut x = V7::zeros();
+        let mut x = VecX::zeros();
         x[K] = c.initial_scale;
         x[BG] = c.initial_bias_radps;
         Self {
             c,
             x,
-            p: M7::identity(),
+            p: MatX::identity(),
             datum: None,
             t_s: f64::NAN,
             heading_ok: false,
@@ -365,7 +365,7 @@ impl FullEkf {
         xn[V] = (v + x[A] * dt).max(-1.0);
         self.x = xn;
         self.yaw_rate_radps = dtheta / dt - x[BG];
-        let mut f = M7::identity();
+        let mut f = MatX::identity();
         f[(E, PSI)] = -v * sp * dt;
         f[(E, V)] = cp * dt;
         f[(N, PSI)] = v * cp * dt;
@@ -374,7 +374,7 @@ impl FullEkf {
         f[(V, A)] = dt;
         f[(BE, BE)] = phi;
         f[(BN, BN)] = phi;
-        let mut q = M7::zeros();
+        let mut q = MatX::zeros();
         q[(BE, BE)] = self.corr_var_m2 * (1.0 - phi * phi);
         q[(BN, BN)] = self.corr_var_m2 * (1.0 - phi * phi);
         q[(E, E)] = c.q_pos_m2ps * dt;
@@ -410,7 +410,7 @@ impl FullEkf {
         let k = ph / s;
         self.x += k * y;
         self.x[PSI] = wrap_pi(self.x[PSI]);
-        let ikh = M7::identity() - k * h;
+        let ikh = MatX::identity() - k * h;
         self.p = ikh * self.p * ikh.transpose() + k * k.transpose() * r;
         true
     }
@@ -441,7 +441,7 @@ impl FullEkf {
             self.datum = Some(d);
             self.x[E] = 0.0;
             self.x[N] = 0.0;
-            self.p = M7::zeros();
+            self.p = MatX::zeros();
             self.p[(E, E)] = se * se;
             self.p[(N, N)] = sn * sn;
             self.p[(PSI, PSI)] = 1.0;
@@ -566,7 +566,7 @@ impl FullEkf {
                 if nis <= c.gate_2dof || !self.heading_ok {
                     let k = self.p * h.transpose() * si;
                     self.x += k * y;
-                    let ikh = M7::identity() - k * h;
+                    let ikh = MatX::identity() - k * h;
                     self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
                     if self.heading_ok
                         && let Some(a) = self.adapt.as_mut().filter(|_| c.adaptive_gnss)

@@ -1,7 +1,9 @@
-//! Every committed fuzz input — the grown corpora (`fuzz/corpus/<target>/`), the seeds and the
-//! inputs a fuzzer once failed on (`fuzz/regressions/<target>/`) — replayed through the fuzz
-//! targets' own bodies (`fuzz/fuzz_targets/harness.rs`, the same file the fuzz binaries include).
-//! This is how CI keeps the campaigns' findings fixed without building the instrumented binaries.
+//! Every committed fuzz input — the seeds (`fuzz/seeds/<target>/`, hand-made inputs and a small
+//! sample of a minimised campaign corpus, `cmin-*`) and the inputs a fuzzer once failed on
+//! (`fuzz/regressions/<target>/`) — replayed through the fuzz targets' own bodies
+//! (`fuzz/fuzz_targets/harness.rs`, the same file the fuzz binaries include). This is how CI keeps
+//! the campaigns' findings fixed without building the instrumented binaries. The campaign corpora
+//! themselves (`fuzz/corpus/`, git-ignored, grown by `.ci/fuzz-campaign`) are not replayed here.
 
 #[path = "../../../fuzz/fuzz_targets/harness.rs"]
 mod harness;
@@ -16,7 +18,7 @@ fn every_committed_fuzz_input_passes_its_target() {
     for (target, body) in harness::TARGETS {
         let started = std::time::Instant::now();
         let mut n = 0usize;
-        for kind in ["corpus", "seeds", "regressions"] {
+        for kind in ["seeds", "regressions"] {
             let Ok(dir) = std::fs::read_dir(root.join(kind).join(target)) else {
                 continue;
             };
@@ -30,7 +32,7 @@ fn every_committed_fuzz_input_passes_its_target() {
                 n += 1;
             }
         }
-        // Each target has a committed corpus from its campaign (`.ci/fuzz-campaign`).
+        // Each target has committed seeds (`fuzz/seeds/<target>/`).
         assert!(n > 0, "no committed inputs for fuzz target {target}");
         eprintln!(
             "{target}: {n} inputs, {:.0} ms",
