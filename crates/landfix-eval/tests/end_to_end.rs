@@ -3,8 +3,8 @@
 //!
 //! - The targets themselves are asserted where the issue states them: the default scenario with
 //!   the default seed (`default_seed_meets_the_issue_targets`, extended mode, the product; the
-//!   paper mode's figures are in docs/notes/eval.md). The CPU target is a criterion bench
-//!   (`benches/cascade_vs_ekf.rs`), not a timed test.
+//!   paper mode's figures are in docs/evaluation.md, "Measured (simulated)"). The CPU target is a
+//!   criterion bench (`benches/cascade_vs_ekf.rs`), not a timed test.
 //! - The other tests use the short scenario (every feature of the drive in ≈ 5 min, three times
 //!   the multipath and drop-outs, a shorter calibration stretch). The NEES and accuracy tests
 //!   assert on seeds 1, 2 and 3 (`SEEDS`; seeds 2 and 3 without the 1 kHz EKF, ≈ 4 s each in
@@ -101,7 +101,7 @@ fn default_run(name: &str) -> &'static RunMetrics {
 /// Measured: speed 0.156 × odometer (≤ 0.6), heading 0.030° (≤ 0.2°), garage outage 160.6 s /
 /// 437 m with end error 0.30 % (≤ 1 %) and no output gap (0.010 s = one 100 Hz period), NEES in
 /// band 0.986 (≥ 0.9). Seeds 2, 3 (`examples/seeds.rs`): NEES 0.993, 0.904; garage 0.05 %,
-/// 0.06 %. Earlier figures: docs/notes/datasets.md.
+/// 0.06 %. Earlier figures: docs/decisions.md, "What each extension bought".
 #[test]
 fn default_seed_meets_the_issue_targets() {
     let r = default_run("extended");
@@ -243,7 +243,7 @@ fn garage_outage_end_error_within_target_and_no_gap() {
 }
 
 /// The speed target on the short scenario too, seeds 1–3. Measured: extended 0.152 ×, 0.156 ×,
-/// 0.225 × (earlier figures: docs/notes/datasets.md).
+/// 0.225 × (earlier figures: docs/decisions.md, "What each extension bought").
 #[test]
 fn fused_speed_beats_odometer_by_target_ratio() {
     for (seed, r) in run_all_seeds("extended") {

@@ -12,7 +12,8 @@
 //! ours frames and checksums NMEA with the shared framer (longer NovAtel-style sentences, the
 //! same messages however the bytes are chunked); it can build ESF-MEAS but not NAV-PVT, NAV-DOP or
 //! ESF-STATUS, which the simulator and tests encode; and it would add chrono, bitflags,
-//! num-traits and a proc-macro crate for four fixed layouts. Re-evaluated in docs/notes/proto.md.
+//! num-traits and a proc-macro crate for four fixed layouts. Re-evaluated in docs/decisions.md,
+//! "ublox 0.10 re-evaluated".
 //!
 //! Time: `gps_tow_ms` (iTOW) is GPS time of week in ms; NAV-PVT's `year..second + nano_ns` is UTC.
 //! ESF-MEAS `time_tag_ms` is the receiver's *sensor* time tag (ms, its own epoch), not GPS time.
