@@ -2,7 +2,9 @@
 //!
 //! TOML, `deny_unknown_fields` everywhere so a typo is an error, and [`Config::validate`] checks
 //! every number (positive rates, thresholds in range, covariances symmetric positive definite) and
-//! names the offending key. `landfix config print-default` prints [`DEFAULT_CONFIG_TOML`], the
+//! names the offending key. Every key is declared once in [`CORE_PARAMS`] (default, range, unit,
+//! modes, doc; [`params`]): the validation's ranges, `docs/config.md` and the check of the default
+//! file come from it, and [`Config::ignored_keys`] names the keys the chosen mode does not read. `landfix config print-default` prints [`DEFAULT_CONFIG_TOML`], the
 //! documented default file; it parses to exactly `Config::default()` (tested).
 
 use serde::{Deserialize, Serialize};
@@ -485,7 +487,10 @@ impl Config {
     }
 }
 
+pub mod params;
+mod table;
 mod validate;
+pub use table::CORE_PARAMS;
 pub use validate::check_spd;
 
 #[cfg(test)]
