@@ -47,7 +47,9 @@
 //! participant listens on the RTPS UDP ports of its domain on every interface (off unless the
 //! table is given).
 
+mod params;
 mod ros2;
+pub use params::{DAEMON_PARAMS, MAX_QUEUE, REGENERATE, ROS2_PARAMS, config_doc};
 pub use ros2::{MAX_DOMAIN_ID, Ros2Config, topic_name_problem};
 
 use serde::{Deserialize, Serialize};
@@ -314,11 +316,6 @@ impl Default for QueueConfig {
     }
 }
 
-/// True for a finite number > 0 (false for NaN).
-fn positive(x: f64) -> bool {
-    x.is_finite() && x > 0.0
-}
-
 fn default_baud() -> u32 {
     115_200
 }
@@ -374,7 +371,8 @@ impl DaemonConfig {
         Ok(c)
     }
 
-    /// Check what serde cannot: unique names, required fields per CAN source, positive rates.
+    /// Check what serde cannot: unique names, required fields per CAN source, and every number
+    /// against its declared range ([`DAEMON_PARAMS`]).
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: String| Err(ConfigError::Invalid(m));
         let mut names = std::collections::BTreeSet::new();
@@ -395,35 +393,19 @@ impl DaemonConfig {
                     d.name
                 ));
             }
-            let ok = d.baud != 0
-                && positive(d.timeout_s)
-                && d.latency_s.is_finite()
-                && (0.0..=0.1).contains(&d.batch_s);
-            if !ok {
-                return bad(format!(
-                    "serial {:?}: baud > 0, timeout_s > 0, latency_s finite, batch_s in [0, 0.1]",
-                    d.name
-                ));
-            }
         }
         for d in &self.can {
             let ok = match d.source {
                 CanSource::Socketcan => d.interface.is_some(),
                 CanSource::Slcan => d.path.is_some(),
-                CanSource::CandumpLog => d.file.is_some() && d.log_rate >= 0.0,
+                CanSource::CandumpLog => d.file.is_some(),
             };
-            if !ok || !positive(d.timeout_s) || !d.latency_s.is_finite() {
+            if !ok {
                 return bad(format!(
-                    "can {:?}: source {:?} needs interface/path/file; timeout_s > 0",
+                    "can {:?}: source {:?} needs interface/path/file",
                     d.name, d.source
                 ));
             }
-        }
-        if !(self.udp.rate_hz > 0.0 && self.udp.rate_hz <= 1000.0) {
-            return bad(format!("udp.rate_hz {} not in (0, 1000]", self.udp.rate_hz));
-        }
-        if self.queues.estimator == 0 || self.queues.recorder == 0 {
-            return bad("queue sizes must be > 0".into());
         }
         if let Some(s) = &self.state {
             s.validate().map_err(ConfigError::Invalid)?;
@@ -431,7 +413,52 @@ impl DaemonConfig {
         if let Some(r) = &self.ros2 {
             r.validate().map_err(ConfigError::Invalid)?;
         }
+        self.check_ranges()
+    }
+
+    /// Every number against its declaration in [`DAEMON_PARAMS`] (`[ros2]`: [`Ros2Config::validate`],
+    /// `[estimator]`: the core's validation); the message names the table, the device and the key.
+    fn check_ranges(&self) -> Result<(), ConfigError> {
+        let table = toml::Table::try_from(self).map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        for (name, v) in &table {
+            let items: Vec<&toml::Table> = match v {
+                toml::Value::Table(t) if name != "estimator" && name != "ros2" => vec![t],
+                toml::Value::Array(a) => a.iter().filter_map(toml::Value::as_table).collect(),
+                _ => continue,
+            };
+            for t in items {
+                params::check_table(DAEMON_PARAMS, name, t).map_err(|(key, why)| {
+                    let device = t.get("name").and_then(toml::Value::as_str);
+                    ConfigError::Invalid(match device {
+                        Some(d) => format!("{name} {d:?} {key}: {why}"),
+                        None => format!("{name}.{key}: {why}"),
+                    })
+                })?;
+            }
+        }
         Ok(())
+    }
+
+    /// One warning per key of the `[estimator]` table that the mode it chooses does not read
+    /// (`landfix_core::config::Config::ignored_keys`), naming it as `estimator.KEY`.
+    pub fn ignored_key_warnings(&self) -> Vec<String> {
+        let Some(t) = &self.estimator else {
+            return Vec::new();
+        };
+        let mode = t
+            .get("mode")
+            .and_then(toml::Value::as_str)
+            .unwrap_or("extended");
+        let text = toml::to_string(t).unwrap_or_default();
+        landfix_core::config::Config::ignored_keys(&text)
+            .into_iter()
+            .map(|k| {
+                format!(
+                    "config key `estimator.{k}` is set but {mode} mode ignores it: remove it or \
+                     change `estimator.mode`"
+                )
+            })
+            .collect()
     }
 
     /// True when a TOML text is a daemon file (it has one of the daemon's own tables) rather than
@@ -554,6 +581,19 @@ mode = "paper"
         let e = DaemonConfig::from_toml_str("[ros2]\nnetworks = [\"::1\"]\n").unwrap_err();
         assert!(e.to_string().contains("networks"), "{e}");
         assert!(DaemonConfig::looks_like_daemon("[ros2]\n"));
+    }
+
+    #[test]
+    fn estimator_keys_the_mode_ignores_are_named() {
+        let text = "[estimator]\nmode = \"paper\"\n[estimator.adaptive]\nenabled = false\n";
+        let w = DaemonConfig::from_toml_str(text)
+            .unwrap()
+            .ignored_key_warnings();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("`estimator.adaptive.enabled`") && w[0].contains("paper mode"));
+        let c = DaemonConfig::from_toml_str("[estimator.adaptive]\nenabled = false\n").unwrap();
+        assert!(c.ignored_key_warnings().is_empty());
+        assert!(DaemonConfig::default().ignored_key_warnings().is_empty());
     }
 
     #[test]

@@ -131,8 +131,11 @@ impl Ros2Config {
         let bad = |key: &str, v: &dyn std::fmt::Debug, why: &str| {
             Err(format!("[ros2] {key} {v:?}: {why}"))
         };
-        if self.domain_id > MAX_DOMAIN_ID {
-            return bad("domain_id", &self.domain_id, "not in 0..=232");
+        // The numbers, from their declarations (`super::params::ROS2_PARAMS`).
+        let table = toml::Table::try_from(self).map_err(|e| format!("[ros2] {e}"))?;
+        if let Err((key, why)) = super::params::check_table(super::ROS2_PARAMS, "ros2", &table) {
+            let v = table.get(&key).map(ToString::to_string).unwrap_or_default();
+            return Err(format!("[ros2] {key} {v}: {why}"));
         }
         if !token_ok(&self.node) {
             return bad(
