@@ -45,6 +45,13 @@ pub fn load(path: &std::path::Path) -> Result<Config> {
     Ok(super::replay_ros::load_config(Some(path))?.0)
 }
 
+/// Print (stderr) a warning for every key of a configuration text that its mode ignores.
+pub fn warn_ignored(path: &std::path::Path, text: &str) {
+    for w in Config::ignored_key_warnings(text) {
+        eprintln!("warning: {}: {w}", path.display());
+    }
+}
+
 /// The configuration from an optional file, else the default.
 pub fn load_or_default(path: Option<&std::path::Path>) -> Result<Config> {
     path.map_or_else(|| Ok(Config::default()), load)
@@ -56,6 +63,9 @@ fn check_daemon(file: &std::path::Path, text: &str) -> Result<()> {
     let in_file = || format!("in {}", file.display());
     let d = landfix_io::config::DaemonConfig::from_toml_str(text).with_context(in_file)?;
     landfix_io::pipeline::estimator_config(&d).with_context(in_file)?;
+    d.ignored_key_warnings()
+        .iter()
+        .for_each(|w| eprintln!("warning: {}: {w}", file.display()));
     let problems = d.source_problems();
     if !problems.is_empty() {
         anyhow::bail!("{}: {}", file.display(), problems.join("; "));

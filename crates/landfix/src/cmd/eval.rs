@@ -67,6 +67,7 @@ pub fn load_config(path: Option<&Path>) -> Result<Config> {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            super::config::warn_ignored(p, &text);
             Config::from_toml_str(&text).with_context(|| format!("in {}", p.display()))
         }
         None => Ok(Config::default()),

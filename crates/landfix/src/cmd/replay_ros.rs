@@ -28,6 +28,7 @@ pub fn load_config(path: Option<&Path>) -> Result<(Config, RosConfig)> {
         return Ok((Config::default(), RosConfig::default()));
     };
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    super::config::warn_ignored(p, &text);
     let (core, ros) =
         landfix_ros::split_ros_table(&text).with_context(|| format!("in {}", p.display()))?;
     let cfg = Config::from_toml_str(&core).with_context(|| format!("in {}", p.display()))?;

@@ -71,7 +71,11 @@ pub fn run(a: RunArgs) -> Result<()> {
         super::atomic::refuse_same_file(&st.file, &inputs)
             .with_context(|| format!("[state] file in {}", a.config.display()))?;
     }
-    for p in cfg.source_problems() {
+    for p in cfg
+        .source_problems()
+        .into_iter()
+        .chain(cfg.ignored_key_warnings())
+    {
         tracing::warn!("{p}");
     }
     if cfg.no_source_present() && !a.wait_for_devices {
