@@ -11,6 +11,7 @@
 
 pub mod mount;
 pub mod msgs;
+pub mod params;
 pub mod ros1;
 pub mod ros2_mcap;
 pub mod ros2_sqlite;

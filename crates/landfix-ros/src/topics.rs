@@ -4,10 +4,10 @@
 
 use crate::msgs::MsgType;
 use crate::{Bag, RosError};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
-/// The `[ros]` table.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// The `[ros]` table (keys declared in [`crate::params::ROS_PARAMS`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RosConfig {
     /// `sensor_msgs/Imu` topic (default: the only one).
@@ -43,7 +43,7 @@ impl Default for RosConfig {
 }
 
 /// `[ros.imu_mount]`: base_link → imu frame as `static_transform_publisher` takes it.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MountConfig {
     pub roll_rad: f64,
@@ -72,8 +72,8 @@ fn key_err(key: &str, what: impl Into<String>) -> RosError {
 }
 
 impl RosConfig {
-    /// Every key in range: angles finite within ±2π, lever arm finite within ±100 m, topic and
-    /// frame names non-empty.
+    /// Every key in range (`crate::params::ROS_PARAMS`): angles finite within ±2π, lever arm
+    /// finite within ±100 m, topic and frame names non-empty.
     pub fn validate(&self) -> Result<(), RosError> {
         for (k, v) in [
             ("imu_topic", &self.imu_topic),
@@ -86,22 +86,26 @@ impl RosConfig {
             }
         }
         if let Some(m) = &self.imu_mount {
-            let two_pi = std::f64::consts::TAU;
+            let within = |key: &str, v: f64| {
+                let (lo, hi) = crate::params::bounds(&format!("ros.{key}"));
+                v.is_finite() && (lo..=hi).contains(&v)
+            };
             for (k, v) in [
                 ("imu_mount.roll_rad", m.roll_rad),
                 ("imu_mount.pitch_rad", m.pitch_rad),
                 ("imu_mount.yaw_rad", m.yaw_rad),
             ] {
-                if !v.is_finite() || v.abs() > two_pi {
+                if !within(k, v) {
                     return Err(key_err(
                         k,
                         format!("{v} is not a finite angle within ±2π rad"),
                     ));
                 }
             }
-            if m.lever_arm_m
+            if !m
+                .lever_arm_m
                 .iter()
-                .any(|v| !v.is_finite() || v.abs() > 100.0)
+                .all(|&v| within("imu_mount.lever_arm_m", v))
             {
                 return Err(key_err(
                     "imu_mount.lever_arm_m",

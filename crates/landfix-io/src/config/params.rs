@@ -148,6 +148,10 @@ pub fn config_doc() -> String {
     s.push_str(&markdown_table(DAEMON_PARAMS));
     s.push_str("\n## `[ros2]` (daemon, live ROS 2 topics)\n\n");
     s.push_str(&markdown_table(ROS2_PARAMS));
+    s.push_str(
+        "\nThe `[ros]` table of a ROS bag replay's `--config` file: docs/config-ros.md \
+         (`landfix_ros::params::ROS_PARAMS`).\n",
+    );
     s
 }
 
