@@ -81,9 +81,8 @@ fn check(mode: &str, unread: Modes) {
         n += 1;
     }
     assert!(n > 0);
-    // The drives are sensitive: most keys read in both modes do change the run.
+    // The drives are sensitive: many keys read in both modes do change the run.
     let mut changed = Vec::new();
-    let mut unchanged = Vec::new();
     for p in CORE_PARAMS.iter().filter(|p| p.modes == Modes::Both) {
         if matches!(
             p.default,
@@ -97,13 +96,10 @@ fn check(mode: &str, unread: Modes) {
             .iter()
             .zip(&reference)
             .all(|(d, r)| &format!("{:?}", run(&c, d.clone()).unwrap()) == r);
-        if same {
-            unchanged.push(p.key);
-        } else {
+        if !same {
             changed.push(p.key);
         }
     }
-    eprintln!("{mode}: unchanged by {unchanged:?}");
     assert!(
         changed.len() >= 15,
         "{mode}: only {changed:?} change the run"
