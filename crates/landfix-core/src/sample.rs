@@ -371,6 +371,76 @@ pub struct HeadingSample {
     pub sigma_rad: Option<f64>,
 }
 
+/// What one line of a JSON Lines sample log holds ([`SampleLineParser::parse`]).
+#[derive(Debug)]
+pub enum SampleLine {
+    /// Blank or a `#` comment.
+    Skip,
+    /// A sample.
+    Sample(Box<Sample>),
+    /// Not a sample: why.
+    Bad(String),
+}
+
+/// The one parser of JSON Lines sample logs (sans-IO: one line of bytes in, a [`SampleLine`]
+/// out): blank lines and `#` comments skipped, bytes that are not UTF-8 a bad line (not a fatal
+/// error), unknown fields reported once per field name. Callers own the reading and the
+/// numbering of lines.
+#[derive(Debug, Default)]
+pub struct SampleLineParser {
+    /// (sensor, field) pairs known to be part of the format.
+    known: std::collections::HashSet<(String, String)>,
+    /// Unknown field names already reported.
+    reported: std::collections::HashSet<String>,
+}
+
+impl SampleLineParser {
+    /// Parse one line (with or without its `\n`). `unknown(field, sensor)` is called the first
+    /// time a field name the format does not know is met.
+    pub fn parse(&mut self, bytes: &[u8], unknown: impl FnMut(&str, &str)) -> SampleLine {
+        let text = match std::str::from_utf8(bytes) {
+            Ok(t) => t.trim(),
+            Err(e) => return SampleLine::Bad(format!("not valid UTF-8 ({e})")),
+        };
+        if text.is_empty() || text.starts_with('#') {
+            return SampleLine::Skip;
+        }
+        let s: Sample = match serde_json::from_str(text) {
+            Ok(s) => s,
+            Err(e) => return SampleLine::Bad(e.to_string()),
+        };
+        self.check_fields(text, &s, unknown);
+        SampleLine::Sample(Box::new(s))
+    }
+
+    fn check_fields(&mut self, text: &str, s: &Sample, mut unknown: impl FnMut(&str, &str)) {
+        use std::collections::BTreeMap;
+        let Ok(keys) = serde_json::from_str::<BTreeMap<String, serde_json::Value>>(text) else {
+            return;
+        };
+        let sensor = keys
+            .get("sensor")
+            .and_then(|v| v.as_str())
+            .unwrap_or("")
+            .to_string();
+        let mut own: Option<serde_json::Map<String, serde_json::Value>> = None;
+        for (k, v) in &keys {
+            if v.is_null() || self.known.contains(&(sensor.clone(), k.clone())) {
+                continue;
+            }
+            let own = own.get_or_insert_with(|| match serde_json::to_value(s) {
+                Ok(serde_json::Value::Object(m)) => m,
+                _ => serde_json::Map::new(),
+            });
+            if own.contains_key(k) {
+                self.known.insert((sensor.clone(), k.clone()));
+            } else if self.reported.insert(k.clone()) {
+                unknown(k, &sensor);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,6 +463,23 @@ mod tests {
             SensorData::Gnss(g) => assert_eq!(g.pdop, Some(1.8)),
             _ => panic!("wrong variant"),
         }
+    }
+
+    #[test]
+    fn sample_lines_skip_comments_flag_bad_bytes_and_report_unknown_fields_once() {
+        let mut p = SampleLineParser::default();
+        let mut seen = Vec::new();
+        let mut note = |f: &str, s: &str| seen.push(format!("{s}.{f}"));
+        assert!(matches!(p.parse(b"  \n", &mut note), SampleLine::Skip));
+        assert!(matches!(p.parse(b"# c\n", &mut note), SampleLine::Skip));
+        assert!(matches!(
+            p.parse(b"\xff\xfe\n", &mut note),
+            SampleLine::Bad(_)
+        ));
+        let l = br#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":0.1,"x":1}"#;
+        assert!(matches!(p.parse(l, &mut note), SampleLine::Sample(_)));
+        assert!(matches!(p.parse(l, &mut note), SampleLine::Sample(_)));
+        assert_eq!(seen, ["fog.x"]);
     }
 
     #[test]

@@ -29,6 +29,7 @@ pub mod calibration;
 pub mod cpu;
 mod csv_header;
 pub mod full_ekf;
+pub mod log_eval;
 pub mod metrics;
 pub mod mismatch;
 pub mod outage;

@@ -56,6 +56,7 @@ pub mod error;
 pub mod health;
 pub mod listen;
 pub mod mcap_replay;
+pub mod outfile;
 pub mod output;
 pub mod pipeline;
 pub mod pose_packet;

@@ -30,16 +30,20 @@ pub fn write_samples_jsonl<W: io::Write>(samples: &[Sample], mut w: W) -> io::Re
     Ok(())
 }
 
-/// Read samples from JSON Lines (blank lines skipped); the error names the line.
+/// Read samples from JSON Lines through the one sample line parser
+/// ([`landfix_core::SampleLineParser`]: blank lines and `#` comments skipped, unknown fields
+/// ignored); the error names the line.
 pub fn read_samples_jsonl(text: &str) -> Result<Vec<Sample>, crate::SimError> {
+    let mut parser = landfix_core::SampleLineParser::default();
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
+        match parser.parse(line.as_bytes(), |_, _| {}) {
+            landfix_core::SampleLine::Skip => {}
+            landfix_core::SampleLine::Sample(s) => out.push(*s),
+            landfix_core::SampleLine::Bad(e) => {
+                return Err(crate::SimError::Samples(format!("line {}: {e}", i + 1)));
+            }
         }
-        let s: Sample = serde_json::from_str(line)
-            .map_err(|e| crate::SimError::Samples(format!("line {}: {e}", i + 1)))?;
-        out.push(s);
     }
     Ok(out)
 }

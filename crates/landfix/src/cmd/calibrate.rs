@@ -78,7 +78,11 @@ pub struct NoiseArgs {
 }
 
 fn read_samples(p: &std::path::Path) -> Result<Vec<Sample>> {
-    let mut out = super::samples::read_file(p, true)?;
+    let mut out = landfix_io::pipeline::jsonl::JsonlSource::read_all(
+        p,
+        true,
+        Box::new(|w| eprintln!("{w}")),
+    )?;
     out.sort_by(|a: &Sample, b: &Sample| a.t_meas_s.total_cmp(&b.t_meas_s));
     Ok(out)
 }

@@ -3,6 +3,8 @@
 use anyhow::{Context, Result};
 use clap::Subcommand;
 use landfix_core::config::{Config, DEFAULT_CONFIG_TOML};
+use landfix_ros::RosConfig;
+use std::path::Path;
 
 #[derive(Subcommand)]
 pub enum ConfigCmd {
@@ -42,7 +44,19 @@ pub fn run(c: ConfigCmd) -> Result<()> {
 /// Read and validate a configuration file (its `[ros]` table, for ROS bag replays, is validated
 /// too and otherwise ignored).
 pub fn load(path: &std::path::Path) -> Result<Config> {
-    Ok(super::replay_ros::load_config(Some(path))?.0)
+    Ok(load_with_ros(Some(path))?.0)
+}
+
+/// The estimator configuration and the `[ros]` table of a `--config` file.
+pub fn load_with_ros(path: Option<&Path>) -> Result<(Config, RosConfig)> {
+    let Some(p) = path else {
+        return Ok((Config::default(), RosConfig::default()));
+    };
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    let (core, ros) =
+        landfix_ros::split_ros_table(&text).with_context(|| format!("in {}", p.display()))?;
+    let cfg = Config::from_toml_str(&core).with_context(|| format!("in {}", p.display()))?;
+    Ok((cfg, ros.unwrap_or_default()))
 }
 
 /// The configuration from an optional file, else the default.

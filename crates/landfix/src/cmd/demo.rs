@@ -28,7 +28,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let t0 = Instant::now();
     let sc = super::sim::load_scenario(a.scenario.as_deref())?;
     let sim = landfix_sim::simulate(&sc, a.seed)?;
-    let cfg = super::eval::load_config(a.config.as_deref())?;
+    let cfg = super::eval_out::load_config(a.config.as_deref())?;
     let notes = vec![
         format!(
             "scenario `{}`, seed {}: {:.1} s, {:.0} m, {} GNSS fixes, {} outages (longest {:.1} s)",
@@ -42,14 +42,17 @@ pub fn run(a: DemoArgs) -> Result<()> {
         ),
         format!("command: landfix demo --seed {}", a.seed),
     ];
-    let (report, out, reference) = super::eval::evaluate_sim(&sim, cfg, notes, a.write_data)?;
+    let (report, out, reference) =
+        landfix_eval::log_eval::evaluate_sim(&sim, cfg, notes, a.write_data)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if a.write_data {
-        super::atomic::staged(&a.out, |d| Ok(landfix_sim::output::write_all(&sim, d)?))?;
+        landfix_io::outfile::staged::<_, anyhow::Error>(&a.out, |d| {
+            Ok(landfix_sim::output::write_all(&sim, d)?)
+        })?;
     }
     let outages = landfix_eval::simulated::outages_of(&sim);
     let plots = out.plots.as_ref().map(|d| (d, &reference, &outages[..]));
-    let files = super::eval::write_outputs(&report, plots, &out.runs, &a.out, a.write_data)?;
+    let files = super::eval_out::write_outputs(&report, plots, &out.runs, &a.out, a.write_data)?;
     print!("{}", report.table());
     // Issue 14's protocol for the simulated drive: the calibration uses only the open stretch
     // before the first outage (the paper's separate DGPS drive), so every outage figure is

@@ -99,15 +99,15 @@ pub fn run(a: EvalDatasetArgs) -> Result<()> {
 fn write<R: serde::Serialize>(a: &EvalDatasetArgs, ev: DatasetEvaluation<R>) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let p = a.out.join("report.json");
-    super::atomic::write(&p, ev.report_json()?)?;
+    landfix_io::outfile::write(&p, ev.report_json()?)?;
     let q = a.out.join("report.md");
-    super::atomic::write(&q, &ev.markdown)?;
+    landfix_io::outfile::write(&q, &ev.markdown)?;
     let mut files = vec![p, q.clone()];
     if let Some(plots) = &ev.plots
         && !a.no_plots
     {
         // Plots are staged and moved into place together: a failed run leaves the old ones.
-        let stage = super::atomic::StagingDir::create(&a.out)?;
+        let stage = landfix_io::outfile::StagingDir::create(&a.out)?;
         for f in write_plots(plots, stage.path())? {
             files.push(match f.strip_prefix(stage.path()) {
                 Ok(rel) => a.out.join(rel),
@@ -149,7 +149,7 @@ fn export(dir: &Path, e: &Exports, kind: DatasetKind) -> Result<()> {
     for (name, s) in &e.runs {
         tracks.push(Track::from_solutions(name.clone(), s, 10.0));
     }
-    super::atomic::write_export(dir, &e.stem, &tracks, &export_time(kind, e.t0_unix_s))
+    super::export::write_export(dir, &e.stem, &tracks, &export_time(kind, e.t0_unix_s))
 }
 
 /// What each dataset's time axis is, and how it maps to UTC.

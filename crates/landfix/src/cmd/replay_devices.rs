@@ -5,16 +5,16 @@
 //! `source = "candump_log"` + `file` (CAN); relative paths are taken from the TOML's folder.
 //! Time: arrival sidecars when every capture has one, else each device's own time.
 
-use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use landfix_core::Solution;
 use landfix_io::capture::{CaptureOptions, CaptureReport, TimeSource, replay_captures};
 use landfix_io::config::DaemonConfig;
+use landfix_io::outfile::refuse_same_file;
+use landfix_io::pipeline::{self, Sink};
 
-use super::atomic::{Output, refuse_same_file};
-use super::replay::{OutFormat, ReplayArgs};
+use super::replay_args::{ReplayArgs, open_mcap, solutions_writer};
 
 pub fn run(a: &ReplayArgs) -> Result<()> {
     if a.config.is_some() || a.export.is_some() {
@@ -42,34 +42,22 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     for m in a.mcap.iter().chain(&a.ros2_mcap) {
         refuse_same_file(m, &[toml_path.as_path()])?;
     }
-    let mut mcap = super::replay::open_mcap(a)?;
-    let mut out = Output::open(a.output.as_deref())?;
-    if a.format == OutFormat::Csv {
-        writeln!(out, "{}", Solution::CSV_HEADER)?;
+    // The device source (raw captures → decoders → converters → engine) drives the sinks.
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(m) = open_mcap(a)? {
+        sinks.push(Box::new(m));
     }
-    let mut row = String::with_capacity(512);
-    let format = a.format;
+    sinks.push(Box::new(solutions_writer(a)?));
     let mut emit = |s: &Solution| -> std::io::Result<()> {
-        row.clear();
-        match format {
-            OutFormat::Csv => s.write_csv_row(&mut row),
-            OutFormat::Jsonl => {
-                row.push_str(&serde_json::to_string(s).map_err(std::io::Error::other)?)
-            }
-        }
-        row.push('\n');
-        if let Some(m) = mcap.as_mut() {
-            m.solutions(std::slice::from_ref(s))
+        for sink in sinks.iter_mut() {
+            sink.write(std::slice::from_ref(s))
                 .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
         }
-        out.write_all(row.as_bytes())
+        Ok(())
     };
     let report = replay_captures(&cfg, base, &CaptureOptions::default(), &mut emit)
         .with_context(|| format!("replaying the captures of {}", toml_path.display()))?;
-    if let Some(m) = mcap {
-        m.finish()?;
-    }
-    out.finish()?;
+    pipeline::finish_all(sinks)?;
     print_summary(&report);
     if report.samples == 0 {
         bail!("the captures gave no sample (wrong `format`?); only a header was written");

@@ -6,13 +6,12 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use landfix_core::Solution;
-use landfix_core::config::Config;
 use landfix_core::engine::Engine;
-use landfix_ros::{RosConfig, RosSamples};
+use landfix_datasets::export::TrackTime;
+use landfix_io::pipeline::{self, Batched, Sink, SliceSource};
 
-use super::atomic::Output;
-use super::replay::{OutFormat, ReplayArgs, check_outputs, collect_export, write_solutions};
+use super::export::ExportSink;
+use super::replay_args::{ReplayArgs, check_outputs, open_mcap_at, solutions_writer};
 
 /// True when `input` is a ROS bag (a directory, or a file whose first bytes say ROS 1, SQLite or
 /// a ROS 2 MCAP).
@@ -22,25 +21,13 @@ pub fn is_ros_bag(input: &Path) -> Result<bool> {
         .is_some())
 }
 
-/// The estimator configuration and the `[ros]` table of a `--config` file.
-pub fn load_config(path: Option<&Path>) -> Result<(Config, RosConfig)> {
-    let Some(p) = path else {
-        return Ok((Config::default(), RosConfig::default()));
-    };
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    let (core, ros) =
-        landfix_ros::split_ros_table(&text).with_context(|| format!("in {}", p.display()))?;
-    let cfg = Config::from_toml_str(&core).with_context(|| format!("in {}", p.display()))?;
-    Ok((cfg, ros.unwrap_or_default()))
-}
-
 /// Replay a bag.
 pub fn run(a: &ReplayArgs) -> Result<()> {
     check_outputs(a)?;
     if a.t0_unix_s.is_some() {
         bail!("a ROS bag carries its own time; drop --t0-unix-s");
     }
-    let (cfg, ros) = load_config(a.config.as_deref())?;
+    let (cfg, ros) = super::config::load_with_ros(a.config.as_deref())?;
     let bag = landfix_ros::read_bag(&a.input)?;
     if let Some(e) = &bag.first_undecodable {
         if a.strict {
@@ -57,53 +44,37 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         eprintln!("{n}");
     }
     let cfg = landfix_ros::engine_config(&cfg, &rs);
-    let (sols, rejected) = fuse(&cfg, &rs)?;
-    let mut out = Output::open(a.output.as_deref())?;
-    let mut row = String::with_capacity(512);
-    if a.format == OutFormat::Csv {
-        use std::io::Write;
-        writeln!(out, "{}", Solution::CSV_HEADER)?;
+    let mut engine = Engine::new(&cfg)?;
+    // All solutions reach the sinks in one batch (the export thins the whole track at once).
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    let origin = landfix_io::pipeline::mcap_sink::unix_s_to_ns(rs.t0_unix_s as f64);
+    if let Some(m) = open_mcap_at(a, origin)? {
+        sinks.push(Box::new(m));
     }
-    let n = sols.len();
-    let mut track = landfix_datasets::export::Track {
-        name: "landfix replay".into(),
-        points: Vec::new(),
-    };
-    collect_export(&mut track, &sols, a.export.is_some());
-    let origin = super::mcap_out::unix_s_to_ns(rs.t0_unix_s as f64);
-    let mcap = super::mcap_out::McapOut::open(a.mcap.as_deref(), a.ros2_mcap.as_deref(), origin);
-    if let Some(mut m) = mcap? {
-        m.solutions(&sols)?;
-        m.finish()?;
-    }
-    let mut sols = sols;
-    write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     if let Some(dir) = &a.export {
-        let time = landfix_datasets::export::TrackTime::utc(
+        let time = TrackTime::utc(
             rs.t0_unix_s as f64,
             format!(
                 "ROS header stamps; UTC = {} s (Unix) + t (bag stamps are Unix time, or simulated time if the bag was recorded with use_sim_time)",
                 rs.t0_unix_s
             ),
         );
-        super::atomic::write_export(dir, "replay", &[track], &time)?;
+        sinks.push(Box::new(ExportSink::new(dir, time)));
     }
-    out.finish()?;
+    sinks.push(Box::new(solutions_writer(a)?));
+    let mut batched: Vec<Box<dyn Sink>> = vec![Box::new(Batched::new(sinks))];
+    let counts = pipeline::run(
+        &mut SliceSource::new(&rs.samples),
+        &mut engine,
+        &mut batched,
+    )?;
+    pipeline::finish_all(batched)?;
     eprintln!(
-        "replay: {} messages decoded, {} samples, {n} solutions, rejected: {rejected}",
+        "replay: {} messages decoded, {} samples, {} solutions, rejected: {}",
         bag.messages.len(),
-        rs.samples.len()
+        rs.samples.len(),
+        counts.solutions,
+        engine.rejected()
     );
     Ok(())
-}
-
-/// Run the engine over the samples.
-fn fuse(cfg: &Config, rs: &RosSamples) -> Result<(Vec<Solution>, String)> {
-    let mut engine = Engine::new(cfg)?;
-    let mut sols = Vec::new();
-    for s in &rs.samples {
-        engine.push_ref(s, &mut sols);
-    }
-    engine.finish(&mut sols);
-    Ok((sols, engine.rejected().to_string()))
 }

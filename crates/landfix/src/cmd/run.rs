@@ -68,7 +68,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             inputs.extend(c.path.as_deref().into_iter().chain(c.file.as_deref()));
             inputs.push(&c.dbc);
         }
-        super::atomic::refuse_same_file(&st.file, &inputs)
+        landfix_io::outfile::refuse_same_file(&st.file, &inputs)
             .with_context(|| format!("[state] file in {}", a.config.display()))?;
     }
     for p in cfg.source_problems() {

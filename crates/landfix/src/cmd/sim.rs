@@ -47,7 +47,9 @@ pub fn run(a: SimArgs) -> Result<()> {
     let seed = a.seed.unwrap_or(sc.seed);
     let out = landfix_sim::simulate(&sc, seed)?;
     // Staged: a failed write leaves an earlier simulation's files as they were.
-    super::atomic::staged(&a.out, |d| Ok(landfix_sim::output::write_all(&out, d)?))?;
+    landfix_io::outfile::staged::<_, anyhow::Error>(&a.out, |d| {
+        Ok(landfix_sim::output::write_all(&out, d)?)
+    })?;
     let s = &out.stats;
     println!(
         "scenario `{}` seed {seed}: {:.1} s, {:.0} m, max {:.1} m/s, {} GNSS fixes, {} outages (longest {:.1} s), {} multipath bursts, {} drop-outs",
@@ -68,7 +70,7 @@ pub fn run(a: SimArgs) -> Result<()> {
     if let Some(dir) = &a.wire {
         // Staged like every output folder: daemon.toml names the streams relative to itself, so
         // the folder is complete and consistent only once it is moved into place.
-        let files = super::atomic::staged(dir, |d| {
+        let files = landfix_io::outfile::staged::<_, anyhow::Error>(dir, |d| {
             Ok(landfix_sim::wire::write_wire(
                 &out.samples,
                 &out.scenario,

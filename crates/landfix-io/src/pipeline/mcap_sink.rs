@@ -1,6 +1,6 @@
-//! `landfix replay INPUT --mcap OUT.mcap`: the fused solutions as an MCAP file that Foxglove and
-//! ROS 2 tools open (the channels of `landfix_io::viz`), written through [`AtomicFile`] (a failed
-//! replay leaves no half file).
+//! The MCAP sink (`landfix replay INPUT --mcap OUT.mcap`): the fused solutions as an MCAP file
+//! that Foxglove and ROS 2 tools open (the channels of [`crate::viz`]), written through
+//! [`OutFile`] (a failed replay leaves no half file).
 //!
 //! For an MCAP recording in, OUT is again a complete recording (config, raw reads, consumption
 //! order in the current layout) that `landfix replay OUT.mcap` replays bit for bit; for the other
@@ -13,11 +13,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use landfix_core::Solution;
-use landfix_io::record::{Chunk, McapRecorder, RecItem, RecordingHeader};
 
-use super::atomic::AtomicFile;
+use super::{PipelineError, Sink};
+use crate::IoError;
+use crate::outfile::OutFile;
+use crate::record::{Chunk, McapRecorder, RecItem, RecordingHeader};
+
+type Result<T> = std::result::Result<T, PipelineError>;
 
 /// Largest number of read counters per order message when a recording is rewritten.
 const ORDER_BATCH: usize = 1024;
@@ -25,21 +28,22 @@ const ORDER_BATCH: usize = 1024;
 /// The MCAP outputs being written: `--mcap` (Foxglove + ROS 2 channels, or a recording) and
 /// `--ros2-mcap` (a pure ROS 2 bag), either or both.
 pub struct McapOut {
-    outs: Vec<(McapRecorder<AtomicFile>, std::path::PathBuf)>,
+    outs: Vec<(McapRecorder<OutFile>, std::path::PathBuf)>,
 }
 
-fn ctx(path: &Path) -> String {
-    format!("writing {}", path.display())
+/// The error of writing `path`.
+fn ctx(path: &Path) -> impl FnOnce(IoError) -> PipelineError + '_ {
+    move |e| PipelineError::Input(format!("writing {}: {e}", path.display()))
 }
 
 /// Unix ns of `s` seconds (rounded; clamped to ≥ 0).
 pub fn unix_s_to_ns(s: f64) -> u64 {
-    landfix_io::viz::unix_ns_at(0, s)
+    crate::viz::unix_ns_at(0, s)
 }
 
-fn ros2(path: &Path, origin_unix_ns: u64) -> Result<(McapRecorder<AtomicFile>, PathBuf)> {
-    let f = AtomicFile::create(path)?;
-    let rec = McapRecorder::ros2_only(f, origin_unix_ns).with_context(|| ctx(path))?;
+fn ros2(path: &Path, origin_unix_ns: u64) -> Result<(McapRecorder<OutFile>, PathBuf)> {
+    let f = OutFile::create(path)?;
+    let rec = McapRecorder::ros2_only(f, origin_unix_ns).map_err(ctx(path))?;
     Ok((rec, path.to_path_buf()))
 }
 
@@ -53,9 +57,8 @@ impl McapOut {
     ) -> Result<Option<Self>> {
         let mut outs = Vec::new();
         if let Some(p) = mcap {
-            let f = AtomicFile::create(p)?;
-            let rec =
-                McapRecorder::with_writer(f, None, &[], origin_unix_ns).with_context(|| ctx(p))?;
+            let f = OutFile::create(p)?;
+            let rec = McapRecorder::with_writer(f, None, &[], origin_unix_ns).map_err(ctx(p))?;
             outs.push((rec, p.to_path_buf()));
         }
         if let Some(p) = ros2_mcap {
@@ -67,7 +70,7 @@ impl McapOut {
     /// Write solutions, each at its own epoch.
     pub fn solutions(&mut self, sols: &[Solution]) -> Result<()> {
         for s in sols {
-            let t_ns = landfix_io::viz::unix_ns_at(0, s.t_s);
+            let t_ns = crate::viz::unix_ns_at(0, s.t_s);
             self.solution_at(t_ns, s)?;
         }
         Ok(())
@@ -79,7 +82,7 @@ impl McapOut {
             solution: Box::new(*s),
         };
         for (rec, path) in &mut self.outs {
-            rec.write(&item).with_context(|| ctx(path))?;
+            rec.write(&item).map_err(ctx(path))?;
         }
         Ok(())
     }
@@ -91,8 +94,8 @@ impl McapOut {
         mcap: Option<&Path>,
         ros2_mcap: Option<&Path>,
         header: &RecordingHeader,
-        rec: &landfix_io::mcap_replay::Recording,
-        replay: &landfix_io::mcap_replay::ReplayOutcome,
+        rec: &crate::mcap_replay::Recording,
+        replay: &crate::mcap_replay::ReplayOutcome,
     ) -> Result<Option<Self>> {
         let mut outs = Vec::new();
         if let Some(path) = mcap {
@@ -114,10 +117,20 @@ impl McapOut {
     /// Write the summaries and move the files into place.
     pub fn finish(self) -> Result<()> {
         for (rec, path) in self.outs {
-            let (f, _) = rec.finish_into_inner().with_context(|| ctx(&path))?;
+            let (f, _) = rec.finish_into_inner().map_err(ctx(&path))?;
             f.commit()?;
         }
         Ok(())
+    }
+}
+
+impl Sink for McapOut {
+    fn write(&mut self, sols: &[Solution]) -> Result<()> {
+        self.solutions(sols)
+    }
+
+    fn finish(self: Box<Self>) -> Result<()> {
+        McapOut::finish(*self)
     }
 }
 
@@ -125,15 +138,15 @@ impl McapOut {
 fn recording(
     path: &Path,
     header: &RecordingHeader,
-    rec: &landfix_io::mcap_replay::Recording,
-) -> Result<McapRecorder<AtomicFile>> {
+    rec: &crate::mcap_replay::Recording,
+) -> Result<McapRecorder<OutFile>> {
     let n_sources = header.sources.len() as u16;
     let formats: Vec<String> = (0..n_sources)
         .map(|i| rec.source_formats.get(&i).cloned().unwrap_or_default())
         .collect();
-    let f = AtomicFile::create(path)?;
+    let f = OutFile::create(path)?;
     let mut w = McapRecorder::with_writer(f, Some(header), &formats, header.wall_start_unix_ns)
-        .with_context(|| ctx(path))?;
+        .map_err(ctx(path))?;
     for seq in &rec.read_order_in_file {
         if let Some(r) = rec.reads.get(seq) {
             let item = RecItem::Raw(Chunk {
@@ -142,7 +155,7 @@ fn recording(
                 t_arrival_ns: r.t_arrival_ns,
                 bytes: r.bytes.as_slice().into(),
             });
-            w.write(&item).with_context(|| ctx(path))?;
+            w.write(&item).map_err(ctx(path))?;
         }
     }
     for batch in rec.consumed.chunks(ORDER_BATCH) {
@@ -154,7 +167,7 @@ fn recording(
             t_ns,
             seqs: batch.to_vec(),
         };
-        w.write(&item).with_context(|| ctx(path))?;
+        w.write(&item).map_err(ctx(path))?;
     }
     Ok(w)
 }

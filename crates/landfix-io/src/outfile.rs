@@ -1,57 +1,108 @@
-//! Output files are never clobbered by a failed run: [`AtomicFile`] writes to a temporary file
-//! beside the target and renames it over the target only on [`AtomicFile::commit`]; dropped
-//! without commit (an error, bad input), the temporary file is removed and the target is untouched.
-//! [`refuse_same_file`] stops an output from overwriting an input.
+//! The output-file policy of every command that writes files: an output is **staged** (written
+//! to a temporary file or folder beside its target, through `tempfile`) and **committed** (renamed
+//! into place) only when the whole run succeeded; a run that fails drops the stage, which
+//! removes it, so nothing is left behind and no existing output is replaced. An output is never
+//! an input: [`refuse_same_file`] (same path or same inode) and [`refuse_inputs_in`] (an input
+//! inside the output folder under a name the command writes) refuse before anything is written.
+//!
+//! - [`OutFile`]: one file (seekable, so an MCAP writer can patch its header).
+//! - [`Output`]: standard output or an [`OutFile`].
+//! - [`StagingDir`] / [`staged`]: a folder of outputs written by a library.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-
-/// A file being written; becomes `target` on [`AtomicFile::commit`].
-pub struct AtomicFile {
-    target: PathBuf,
-    tmp: PathBuf,
-    file: Option<BufWriter<File>>,
+/// Why an output could not be written, or was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum OutFileError {
+    /// A file system operation on `path` failed.
+    #[error("{what} {}: {source}", path.display())]
+    Io {
+        /// What was being done ("creating", "writing", …).
+        what: &'static str,
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The output is not writable as asked (a directory, an input, …).
+    #[error("{0}")]
+    Refused(String),
 }
 
-impl AtomicFile {
+fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> OutFileError + 'a {
+    move |source| OutFileError::Io {
+        what,
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The folder a target lives in (`.` for a bare file name).
+fn parent_of(target: &Path) -> &Path {
+    target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// A file being written; becomes `target` on [`OutFile::commit`], vanishes when dropped before.
+pub struct OutFile {
+    target: PathBuf,
+    file: Option<BufWriter<tempfile::NamedTempFile>>,
+}
+
+impl OutFile {
     /// Start writing `target` (through a temporary file in the same directory).
-    pub fn create(target: &Path) -> Result<Self> {
+    pub fn create(target: &Path) -> Result<Self, OutFileError> {
         if target.is_dir() {
-            bail!("writing {}: is a directory", target.display());
+            return Err(OutFileError::Refused(format!(
+                "writing {}: is a directory",
+                target.display()
+            )));
         }
-        let name = target
-            .file_name()
-            .with_context(|| format!("writing {}: not a file name", target.display()))?;
-        let mut tmp_name = std::ffi::OsString::from(".");
-        tmp_name.push(name);
-        tmp_name.push(format!(".tmp-{}", std::process::id()));
-        let tmp = target.with_file_name(tmp_name);
-        let f = File::create(&tmp).with_context(|| format!("creating {}", target.display()))?;
+        if target.file_name().is_none() {
+            return Err(OutFileError::Refused(format!(
+                "writing {}: not a file name",
+                target.display()
+            )));
+        }
+        let tmp = tempfile::Builder::new()
+            .prefix(".landfix-")
+            .tempfile_in(parent_of(target))
+            .map_err(io("creating", target))?;
         Ok(Self {
             target: target.to_path_buf(),
-            tmp,
-            file: Some(BufWriter::new(f)),
+            file: Some(BufWriter::new(tmp)),
         })
     }
 
+    /// The file this becomes.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
     /// Flush, sync and rename over the target.
-    pub fn commit(mut self) -> Result<()> {
-        let ctx = || format!("writing {}", self.target.display());
-        if let Some(f) = self.file.take() {
-            let f = f
-                .into_inner()
-                .map_err(|e| e.into_error())
-                .with_context(ctx)?;
-            f.sync_all().with_context(ctx)?;
-        }
-        std::fs::rename(&self.tmp, &self.target).with_context(ctx)
+    pub fn commit(mut self) -> Result<(), OutFileError> {
+        let Some(f) = self.file.take() else {
+            return Ok(());
+        };
+        let tmp = f
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .map_err(io("writing", &self.target))?;
+        tmp.as_file()
+            .sync_all()
+            .map_err(io("writing", &self.target))?;
+        tmp.persist(&self.target)
+            .map_err(|e| e.error)
+            .map_err(io("writing", &self.target))?;
+        Ok(())
     }
 }
 
-impl Write for AtomicFile {
+impl Write for OutFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         match &mut self.file {
             Some(f) => f.write(buf),
@@ -68,7 +119,7 @@ impl Write for AtomicFile {
 }
 
 /// Seekable, so an MCAP writer can patch its header (`replay --mcap`).
-impl std::io::Seek for AtomicFile {
+impl std::io::Seek for OutFile {
     fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
         match &mut self.file {
             Some(f) => f.seek(pos),
@@ -77,25 +128,16 @@ impl std::io::Seek for AtomicFile {
     }
 }
 
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if self.file.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
-}
-
-/// Write `bytes` to `path` atomically.
-pub fn write(path: &Path, bytes: impl AsRef<[u8]>) -> Result<()> {
-    let mut f = AtomicFile::create(path)?;
-    f.write_all(bytes.as_ref())
-        .with_context(|| format!("writing {}", path.display()))?;
+/// Write `bytes` to `path`, staged.
+pub fn write(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), OutFileError> {
+    let mut f = OutFile::create(path)?;
+    f.write_all(bytes.as_ref()).map_err(io("writing", path))?;
     f.commit()
 }
 
 /// Error when `output` names the same file as any of `inputs` (same canonical path or, for hard
 /// links, the same device and inode).
-pub fn refuse_same_file(output: &Path, inputs: &[&Path]) -> Result<()> {
+pub fn refuse_same_file(output: &Path, inputs: &[&Path]) -> Result<(), OutFileError> {
     let Ok(out_meta) = std::fs::metadata(output) else {
         return Ok(()); // does not exist yet: cannot be an input
     };
@@ -108,19 +150,23 @@ pub fn refuse_same_file(output: &Path, inputs: &[&Path]) -> Result<()> {
             (Ok(a), Ok(b)) if a == b
         );
         if same_path || same_inode(&out_meta, &in_meta) {
-            bail!(
+            return Err(OutFileError::Refused(format!(
                 "output {} is the input {}: refusing to overwrite it",
                 output.display(),
                 input.display()
-            );
+            )));
         }
     }
     Ok(())
 }
 
 /// Error when an input lies in the output folder `dir` under a name the command writes there
-/// (`writes(file_name)`): the atomic rename at the end would replace it.
-pub fn refuse_inputs_in(dir: &Path, writes: impl Fn(&str) -> bool, inputs: &[&Path]) -> Result<()> {
+/// (`writes(file_name)`): the rename at commit would replace it.
+pub fn refuse_inputs_in(
+    dir: &Path,
+    writes: impl Fn(&str) -> bool,
+    inputs: &[&Path],
+) -> Result<(), OutFileError> {
     let Ok(dir) = dir.canonicalize() else {
         return Ok(()); // not there yet: holds no input
     };
@@ -129,11 +175,11 @@ pub fn refuse_inputs_in(dir: &Path, writes: impl Fn(&str) -> bool, inputs: &[&Pa
             continue;
         };
         if c.parent() == Some(dir.as_path()) && writes(&name.to_string_lossy()) {
-            bail!(
+            return Err(OutFileError::Refused(format!(
                 "input {} would be overwritten by this command's output in {}: choose another --out",
                 input.display(),
                 dir.display()
-            );
+            )));
         }
     }
     Ok(())
@@ -150,27 +196,29 @@ fn same_inode(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
     false
 }
 
-/// Standard output, or a file written atomically.
+/// Standard output, or a file written staged.
 pub enum Output {
     /// Standard output.
     Stdout(BufWriter<std::io::Stdout>),
     /// A file, renamed into place by [`Output::finish`].
-    File(AtomicFile),
+    File(OutFile),
 }
 
 impl Output {
     /// `path`, or standard output when `None`.
-    pub fn open(path: Option<&Path>) -> Result<Self> {
+    pub fn open(path: Option<&Path>) -> Result<Self, OutFileError> {
         Ok(match path {
-            Some(p) => Self::File(AtomicFile::create(p)?),
+            Some(p) => Self::File(OutFile::create(p)?),
             None => Self::Stdout(BufWriter::new(std::io::stdout())),
         })
     }
 
     /// Flush (and for a file, rename into place).
-    pub fn finish(self) -> Result<()> {
+    pub fn finish(self) -> Result<(), OutFileError> {
         match self {
-            Self::Stdout(mut s) => s.flush().context("writing standard output"),
+            Self::Stdout(mut s) => s
+                .flush()
+                .map_err(io("writing", Path::new("standard output"))),
             Self::File(f) => f.commit(),
         }
     }
@@ -199,122 +247,71 @@ impl Write for Output {
 /// it is ever half-written. Files of the target that the run did not write are left alone.
 pub struct StagingDir {
     target: PathBuf,
-    tmp: PathBuf,
-    committed: bool,
+    tmp: tempfile::TempDir,
 }
 
 impl StagingDir {
     /// Stage outputs for the folder `target` (created at commit if missing).
-    pub fn create(target: &Path) -> Result<Self> {
+    pub fn create(target: &Path) -> Result<Self, OutFileError> {
         if target.exists() && !target.is_dir() {
-            bail!(
+            return Err(OutFileError::Refused(format!(
                 "writing {}: exists and is not a directory",
                 target.display()
-            );
+            )));
         }
-        let name = target
-            .file_name()
-            .map(|n| n.to_os_string())
-            .unwrap_or_else(|| "out".into());
-        let mut tmp_name = std::ffi::OsString::from(".");
-        tmp_name.push(name);
-        tmp_name.push(format!(".tmp-{}", std::process::id()));
-        let parent = target
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))?;
-        let tmp = parent.join(tmp_name);
-        let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let parent = parent_of(target);
+        std::fs::create_dir_all(parent).map_err(io("creating", parent))?;
+        let tmp = tempfile::Builder::new()
+            .prefix(".landfix-")
+            .tempdir_in(parent)
+            .map_err(io("creating", parent))?;
         Ok(Self {
             target: target.to_path_buf(),
             tmp,
-            committed: false,
         })
     }
 
     /// Where the library writes.
     pub fn path(&self) -> &Path {
-        &self.tmp
+        self.tmp.path()
     }
 
     /// Move every staged file (recursively) over its namesake in the target folder.
-    pub fn commit(mut self) -> Result<()> {
-        std::fs::create_dir_all(&self.target)
-            .with_context(|| format!("creating {}", self.target.display()))?;
-        move_tree(&self.tmp, &self.target)?;
-        self.committed = true;
-        let _ = std::fs::remove_dir_all(&self.tmp);
-        Ok(())
+    pub fn commit(self) -> Result<(), OutFileError> {
+        std::fs::create_dir_all(&self.target).map_err(io("creating", &self.target))?;
+        move_tree(self.tmp.path(), &self.target)
+        // `self.tmp` (now empty folders) is removed on drop.
     }
 }
 
 /// Run `write` on a staging folder for `dir`, then move what it wrote into `dir`
 /// ([`StagingDir`]); on error nothing in `dir` changes. Returns `write`'s result.
-pub fn staged<T>(dir: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+pub fn staged<T, E: From<OutFileError>>(
+    dir: &Path,
+    write: impl FnOnce(&Path) -> Result<T, E>,
+) -> Result<T, E> {
     let stage = StagingDir::create(dir)?;
     let t = write(stage.path())?;
     stage.commit()?;
     Ok(t)
 }
 
-/// Write the `--export` files (`STEM.geojson`, `.kml`, `.gpx`) of `tracks` into `dir`, staged;
-/// say on stderr which tracks were left out (fewer than 2 valid points), what the time axis is,
-/// and which files were written.
-pub fn write_export(
-    dir: &Path,
-    stem: &str,
-    tracks: &[landfix_datasets::export::Track],
-    time: &landfix_datasets::export::TrackTime,
-) -> Result<()> {
-    let written = staged(dir, |d| {
-        landfix_datasets::export::write_all(d, stem, tracks, time)
-            .with_context(|| format!("exporting to {}", dir.display()))
-    })?;
-    for name in &written.omitted {
-        eprintln!("export: track `{name}` left out: fewer than 2 valid positions");
-    }
-    if written.omitted.len() == tracks.len() {
-        eprintln!("export: no track has valid positions; the files hold no track");
-    }
-    eprintln!("export times: {}", time.note);
-    for f in written.files {
-        eprintln!(
-            "wrote {}",
-            dir.join(f.file_name().unwrap_or_default()).display()
-        );
-    }
-    Ok(())
-}
-
-fn move_tree(from: &Path, to: &Path) -> Result<()> {
-    let entries = std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))?;
+fn move_tree(from: &Path, to: &Path) -> Result<(), OutFileError> {
+    let entries = std::fs::read_dir(from).map_err(io("reading", from))?;
     for e in entries {
-        let e = e.with_context(|| format!("reading {}", from.display()))?;
+        let e = e.map_err(io("reading", from))?;
         let dest = to.join(e.file_name());
         if e.file_type().is_ok_and(|t| t.is_dir()) {
-            std::fs::create_dir_all(&dest)
-                .with_context(|| format!("creating {}", dest.display()))?;
+            std::fs::create_dir_all(&dest).map_err(io("creating", &dest))?;
             move_tree(&e.path(), &dest)?;
         } else {
             if let Ok(f) = File::open(e.path()) {
                 let _ = f.sync_all();
             }
-            std::fs::rename(e.path(), &dest)
-                .with_context(|| format!("writing {}", dest.display()))?;
+            std::fs::rename(e.path(), &dest).map_err(io("writing", &dest))?;
         }
     }
     Ok(())
-}
-
-impl Drop for StagingDir {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.tmp);
-        }
-    }
 }
 
 #[cfg(test)]
@@ -356,5 +353,21 @@ mod tests {
         assert!(target.join("plots").join("p.png").exists());
         assert!(!tmp.exists(), "staging folder removed");
         let _ = std::fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn a_file_appears_only_on_commit_and_nothing_is_left_on_drop() {
+        let base = tempfile::tempdir().unwrap();
+        let target = base.path().join("a.csv");
+        std::fs::write(&target, "old").unwrap();
+        {
+            let mut f = OutFile::create(&target).unwrap();
+            f.write_all(b"half").unwrap();
+        }
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "old");
+        assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 1);
+        write(&target, "new").unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 1);
     }
 }

@@ -1,0 +1,206 @@
+//! The JSON Lines sample source: a file read line by line (memory stays flat whatever its
+//! length) through the one line parser, [`landfix_core::SampleLineParser`]. Lines are numbered
+//! from 1; a bad line is an error naming it (`strict`) or skipped and reported (the first five).
+//! Warnings (skipped lines, unknown fields) go to the caller's `warn` hook.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+
+use landfix_core::{Sample, SampleLine, SampleLineParser};
+
+use super::{PipelineError, Source};
+
+/// How many bad lines are reported one by one.
+const REPORTED_BAD_LINES: u64 = 5;
+
+/// Where warnings go (one line each, without a trailing newline).
+pub type Warn = Box<dyn FnMut(&str)>;
+
+/// A JSON Lines sample log, read as a [`Source`].
+pub struct JsonlSource {
+    path: PathBuf,
+    reader: BufReader<std::fs::File>,
+    parser: SampleLineParser,
+    strict: bool,
+    warn: Warn,
+    progress: Option<Box<dyn FnMut(u64)>>,
+    line: Vec<u8>,
+    lines: u64,
+    bad: u64,
+    bytes: u64,
+}
+
+fn open(path: &Path) -> Result<std::fs::File, PipelineError> {
+    if path.is_dir() {
+        return Err(PipelineError::Input(format!(
+            "reading {}: is a directory, not a file",
+            path.display()
+        )));
+    }
+    std::fs::File::open(path)
+        .map_err(|e| PipelineError::Input(format!("opening {}: {e}", path.display())))
+}
+
+impl JsonlSource {
+    /// Open `path` (a directory or a missing file is an error naming it).
+    pub fn open(path: &Path, strict: bool, warn: Warn) -> Result<Self, PipelineError> {
+        let file = open(path)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            reader: BufReader::with_capacity(1 << 16, file),
+            parser: SampleLineParser::default(),
+            strict,
+            warn,
+            progress: None,
+            line: Vec::new(),
+            lines: 0,
+            bad: 0,
+            bytes: 0,
+        })
+    }
+
+    /// Call `f(bytes read so far)` every 4096 lines.
+    pub fn with_progress(mut self, f: Box<dyn FnMut(u64)>) -> Self {
+        self.progress = Some(f);
+        self
+    }
+
+    /// Size of the file, bytes (0 when unknown).
+    pub fn len_bytes(&self) -> u64 {
+        self.reader
+            .get_ref()
+            .metadata()
+            .map(|m| m.len())
+            .unwrap_or(0)
+    }
+
+    /// Lines read so far.
+    pub fn lines(&self) -> u64 {
+        self.lines
+    }
+
+    /// Lines that were not samples (skipped; 0 when strict).
+    pub fn bad_lines(&self) -> u64 {
+        self.bad
+    }
+
+    /// Every sample of the file, in file order.
+    pub fn read_all(path: &Path, strict: bool, warn: Warn) -> Result<Vec<Sample>, PipelineError> {
+        let mut src = Self::open(path, strict, warn)?;
+        let mut out = Vec::new();
+        while let Some(s) = src.next_sample()? {
+            out.push(s);
+        }
+        Ok(out)
+    }
+}
+
+impl Source for JsonlSource {
+    fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
+        loop {
+            self.line.clear();
+            let n = self.reader.read_until(b'\n', &mut self.line).map_err(|e| {
+                PipelineError::Input(format!("reading {}: {e}", self.path.display()))
+            })?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.lines += 1;
+            self.bytes += n as u64;
+            if self.lines.is_multiple_of(4096)
+                && let Some(p) = self.progress.as_mut()
+            {
+                p(self.bytes);
+            }
+            let (path, line_no, warn) = (&self.path, self.lines, &mut self.warn);
+            let parsed = self.parser.parse(&self.line, |k, sensor| {
+                warn(&format!(
+                    "warning: {}:{line_no}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
+                    path.display()
+                ))
+            });
+            match parsed {
+                SampleLine::Skip => {}
+                SampleLine::Sample(s) => return Ok(Some(*s)),
+                SampleLine::Bad(e) if self.strict => {
+                    return Err(PipelineError::Input(format!(
+                        "{}:{line_no}: {e}",
+                        path.display()
+                    )));
+                }
+                SampleLine::Bad(e) => {
+                    self.bad += 1;
+                    if self.bad <= REPORTED_BAD_LINES {
+                        warn(&format!("{}:{line_no}: skipped: {e}", path.display()));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A JSON Lines sample log read in passes (a first pass to scan it, more to run it): each pass
+/// opens the file again; the unknown-field memory is kept across passes, so each unknown field
+/// is reported once. Bad lines are errors naming them.
+pub struct JsonlPasses {
+    path: PathBuf,
+    parser: SampleLineParser,
+    warn: Warn,
+}
+
+impl JsonlPasses {
+    /// A log at `path` (checked to be no directory).
+    pub fn new(path: &Path, warn: Warn) -> Result<Self, PipelineError> {
+        if path.is_dir() {
+            return Err(PipelineError::Input(format!(
+                "reading {}: is a directory, not a file",
+                path.display()
+            )));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            parser: SampleLineParser::default(),
+            warn,
+        })
+    }
+
+    /// The log's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// One pass: `f` on every sample in file order; the first error (of the file or of `f`)
+    /// stops it.
+    pub fn pass<E: From<PipelineError>>(
+        &mut self,
+        mut f: impl FnMut(&Sample) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let path = &self.path;
+        let mut r = BufReader::with_capacity(1 << 16, open(path)?);
+        let (mut buf, mut n) = (Vec::new(), 0u64);
+        loop {
+            buf.clear();
+            let read = r
+                .read_until(b'\n', &mut buf)
+                .map_err(|e| PipelineError::Input(format!("reading {}: {e}", path.display())))?;
+            if read == 0 {
+                return Ok(());
+            }
+            n += 1;
+            let warn = &mut self.warn;
+            let parsed = self.parser.parse(&buf, |k, sensor| {
+                warn(&format!(
+                    "warning: {}:{n}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
+                    path.display()
+                ))
+            });
+            match parsed {
+                SampleLine::Skip => {}
+                SampleLine::Sample(s) => f(&s)?,
+                SampleLine::Bad(e) => {
+                    return Err(PipelineError::Input(format!("{}:{n}: {e}", path.display())).into());
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! The one pipeline every entry point runs: a **source** yields timestamped samples in arrival
+//! order, the core `Engine` in the middle turns them into solutions, **sinks** consume the
+//! solutions (the split of copper-rs's source / task / sink).
+//!
+//! ```text
+//!   Source ──Sample──▶ Engine::push ──[Solution]──▶ Sink, Sink, …  ──▶ Sink::finish (commit)
+//! ```
+//!
+//! - Sources: [`jsonl::JsonlSource`] (a JSON Lines sample log), [`SliceSource`] (samples in
+//!   memory: a decoded ROS bag, a simulation), and the device path: [`Pipeline`] (raw device
+//!   bytes → landfix-proto decoders → converters → engine), which the live daemon
+//!   ([`crate::runtime`]), raw capture replay ([`crate::capture`]) and MCAP recording replay
+//!   ([`crate::mcap_replay`]) drive with reads instead of samples.
+//! - Sinks: [`sinks::SolutionsWriter`] (solutions CSV / JSON Lines), [`mcap_sink::McapOut`]
+//!   (Foxglove / ROS 2 MCAP, or a recording again), and any [`Sink`] a caller adds (exports,
+//!   the evaluation scorer); the live outputs (UDP, NMEA, JSONL, DDS, Foxglove view, recorder)
+//!   are fed by the runtime's estimator thread.
+//!
+//! [`run`] is the driver loop (read → push → write to every sink → finish the engine); it is
+//! written once. Live and offline differ only in the source's clock and the sinks chosen. Sinks
+//! that write files stage them ([`crate::outfile`]) and commit in [`Sink::finish`], which the
+//! caller calls only when the whole run succeeded ([`finish_all`]).
+
+mod device;
+pub mod jsonl;
+pub mod mcap_sink;
+pub mod sinks;
+
+pub use device::{Pipeline, estimator_config, load_dbc_files};
+
+use landfix_core::engine::Engine;
+use landfix_core::{Sample, Solution};
+
+/// A boxed error of a source or sink defined outside this crate.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Why a pipeline run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The input could not be read or (strict) held a bad record: the message names it.
+    #[error("{0}")]
+    Input(String),
+    /// An output file could not be written.
+    #[error(transparent)]
+    Out(#[from] crate::outfile::OutFileError),
+    /// A sink or source of another crate failed.
+    #[error(transparent)]
+    Other(BoxError),
+}
+
+/// Yields timestamped samples in arrival order.
+pub trait Source {
+    /// The next sample; `None` at the end of the input.
+    fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError>;
+}
+
+/// Consumes solutions.
+pub trait Sink {
+    /// Solutions that became due, in order.
+    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError>;
+    /// The run succeeded: flush and commit (move staged files into place).
+    fn finish(self: Box<Self>) -> Result<(), PipelineError>;
+}
+
+/// Samples in memory, in order.
+pub struct SliceSource<'a> {
+    samples: std::slice::Iter<'a, Sample>,
+}
+
+impl<'a> SliceSource<'a> {
+    /// Yield `samples` in order.
+    pub fn new(samples: &'a [Sample]) -> Self {
+        Self {
+            samples: samples.iter(),
+        }
+    }
+}
+
+impl Source for SliceSource<'_> {
+    fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
+        Ok(self.samples.next().copied())
+    }
+}
+
+/// Sinks that receive all solutions of a run in one batch, when it finishes (for inputs read
+/// whole anyway: a ROS bag; the export then thins the whole track at once).
+pub struct Batched {
+    sinks: Vec<Box<dyn Sink>>,
+    sols: Vec<Solution>,
+}
+
+impl Batched {
+    /// Hold the solutions for `sinks`.
+    pub fn new(sinks: Vec<Box<dyn Sink>>) -> Self {
+        Self {
+            sinks,
+            sols: Vec::new(),
+        }
+    }
+}
+
+impl Sink for Batched {
+    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+        self.sols.extend_from_slice(sols);
+        Ok(())
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<(), PipelineError> {
+        for sink in self.sinks.iter_mut() {
+            sink.write(&self.sols)?;
+        }
+        finish_all(std::mem::take(&mut self.sinks))
+    }
+}
+
+/// What [`run`] counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunStats {
+    /// Samples pushed into the engine.
+    pub samples: u64,
+    /// Solutions written to the sinks.
+    pub solutions: u64,
+}
+
+/// The driver loop: every sample of `source` into `engine`, every solution that became due to
+/// every sink, then the engine's last solutions. The sinks are not finished: call
+/// [`finish_all`] when the run as a whole succeeded (dropping them instead leaves nothing).
+pub fn run(
+    source: &mut dyn Source,
+    engine: &mut Engine,
+    sinks: &mut [Box<dyn Sink>],
+) -> Result<RunStats, PipelineError> {
+    let mut stats = RunStats::default();
+    let mut sols: Vec<Solution> = Vec::with_capacity(64);
+    while let Some(s) = source.next_sample()? {
+        stats.samples += 1;
+        engine.push_ref(&s, &mut sols);
+        deliver(&mut sols, sinks, &mut stats)?;
+    }
+    engine.finish(&mut sols);
+    deliver(&mut sols, sinks, &mut stats)?;
+    Ok(stats)
+}
+
+/// Hand `sols` to every sink and clear it.
+pub fn deliver(
+    sols: &mut Vec<Solution>,
+    sinks: &mut [Box<dyn Sink>],
+    stats: &mut RunStats,
+) -> Result<(), PipelineError> {
+    if sols.is_empty() {
+        return Ok(());
+    }
+    for sink in sinks.iter_mut() {
+        sink.write(sols)?;
+    }
+    stats.solutions += sols.len() as u64;
+    sols.clear();
+    Ok(())
+}
+
+/// Finish (commit) every sink, in order.
+pub fn finish_all(sinks: Vec<Box<dyn Sink>>) -> Result<(), PipelineError> {
+    for s in sinks {
+        s.finish()?;
+    }
+    Ok(())
+}

@@ -1,0 +1,112 @@
+//! The flags of `landfix replay` and what every kind of replay builds from them (the shared
+//! module of `replay`, `replay_ros`, `replay_devices` and `replay_mcap`; it imports none of them).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use landfix_io::outfile::refuse_same_file;
+use landfix_io::pipeline::mcap_sink::{McapOut, unix_s_to_ns};
+use landfix_io::pipeline::sinks::{SolutionFormat, SolutionsWriter};
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutFormat {
+    /// One header line, one row per solution.
+    Csv,
+    /// One JSON object per solution.
+    Jsonl,
+}
+
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// Input: JSON Lines samples (see README "Sample input format"), an MCAP recording, or a ROS
+    /// bag (ROS 1 .bag, ROS 2 .mcap / .db3 or bag directory; README "Bring your own data").
+    pub input: PathBuf,
+    /// Configuration file (default: built-in defaults, extended mode).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = OutFormat::Csv)]
+    pub format: OutFormat,
+    /// Fail on the first line that does not parse.
+    #[arg(long)]
+    pub strict: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// INPUT is a daemon TOML (`landfix run`'s) whose devices are raw captures (`file = ...`):
+    /// replay them through the live decoders (README "Bring your own data").
+    #[arg(long)]
+    pub devices: bool,
+    /// Also write the fused track as replay.geojson / replay.kml / replay.gpx into this folder
+    /// (valid solutions thinned to 10 Hz, for QGIS / Google Earth; README "Exports").
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    /// Also write the solutions as MCAP for Foxglove and ROS 2 tools (docs/live.md
+    /// "Recordings in Foxglove and ROS 2"); for an MCAP recording in, a complete recording again.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
+    /// Also write a pure ROS 2 bag (MCAP, profile `ros2`: `nav_msgs/msg/Odometry` on
+    /// `/landfix/odom`, `sensor_msgs/msg/NavSatFix` on `/landfix/fix`, `tf2_msgs/msg/TFMessage`
+    /// on `/tf`) for rosbags and `ros2 bag`.
+    #[arg(long)]
+    pub ros2_mcap: Option<PathBuf>,
+    /// Unix time (UTC, s) of t = 0 of the input's time axis, for a JSON Lines or `--devices`
+    /// input: the MCAP `log_time`s (default 0: its times are taken as Unix seconds) and the
+    /// exports' times (without it a JSON Lines run has no absolute time: the GPX times count from
+    /// 1970-01-01 and the files say so). Recordings and ROS bags carry their own.
+    #[arg(long, value_parser = super::flags::unix_seconds)]
+    pub t0_unix_s: Option<f64>,
+}
+
+/// Refuse outputs that are inputs (`-o` = the input or the config, or an export file).
+pub fn check_outputs(a: &ReplayArgs) -> Result<()> {
+    let mut inputs: Vec<&std::path::Path> = vec![&a.input];
+    if let Some(c) = &a.config {
+        inputs.push(c);
+    }
+    if let Some(o) = &a.output {
+        refuse_same_file(o, &inputs)?;
+    }
+    for m in a.mcap.iter().chain(&a.ros2_mcap) {
+        refuse_same_file(m, &inputs)?;
+        if let Some(o) = &a.output {
+            refuse_same_file(m, &[o])?;
+        }
+    }
+    if let (Some(m), Some(r)) = (&a.mcap, &a.ros2_mcap) {
+        refuse_same_file(m, &[r])?;
+    }
+    if let Some(d) = &a.export {
+        for ext in ["geojson", "kml", "gpx"] {
+            refuse_same_file(&d.join(format!("replay.{ext}")), &inputs)?;
+        }
+    }
+    Ok(())
+}
+
+/// The `--mcap` output of a JSON Lines or `--devices` replay (origin from
+/// `--t0-unix-s`).
+pub fn open_mcap(a: &ReplayArgs) -> Result<Option<McapOut>> {
+    open_mcap_at(a, unix_s_to_ns(a.t0_unix_s.unwrap_or(0.0)))
+}
+
+/// The `--mcap` / `--ros2-mcap` outputs with `log_time` = `origin_unix_ns` + the solution epoch.
+pub fn open_mcap_at(a: &ReplayArgs, origin_unix_ns: u64) -> Result<Option<McapOut>> {
+    Ok(McapOut::open(
+        a.mcap.as_deref(),
+        a.ros2_mcap.as_deref(),
+        origin_unix_ns,
+    )?)
+}
+
+/// The solutions output (`-o`, default stdout) in `--format`.
+pub fn solutions_writer(a: &ReplayArgs) -> Result<SolutionsWriter> {
+    let format = match a.format {
+        OutFormat::Csv => SolutionFormat::Csv,
+        OutFormat::Jsonl => SolutionFormat::Jsonl,
+    };
+    Ok(SolutionsWriter::open(a.output.as_deref(), format)?)
+}
