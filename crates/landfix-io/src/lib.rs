@@ -24,6 +24,14 @@
 //!    with `[foxglove] bind`, and published as ROS 2 topics over DDS with `[ros2]`, cargo
 //!    feature `ros2`).
 //!
+//! ## Offline: the same pipeline
+//!
+//! `landfix replay` of a JSON Lines log or a ROS bag runs [`pipeline::run`]: a
+//! [`pipeline::Source`] of samples → the engine → [`pipeline::Sink`]s (solutions CSV / JSON
+//! Lines, MCAP, exports); raw captures ([`capture`]) and MCAP recordings ([`mcap_replay`])
+//! drive the device [`pipeline::Pipeline`] and write to the same sinks. Every output file is
+//! staged and committed by the one output-file policy, [`outfile`].
+//!
 //! ## Minimal use
 //!
 //! ```no_run

@@ -204,3 +204,50 @@ impl JsonlPasses {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    const LOG: &str = "# a comment\n\n{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\",\"angle_rad\":0.1,\"x\":1}\nnot json\n{\"t_meas_s\":2,\"t_arrival_s\":2,\"sensor\":\"fog\",\"angle_rad\":0.2,\"x\":2}\n";
+
+    fn warnings() -> (Rc<RefCell<Vec<String>>>, Warn) {
+        let w = Rc::new(RefCell::new(Vec::new()));
+        let w2 = Rc::clone(&w);
+        (
+            w,
+            Box::new(move |s: &str| w2.borrow_mut().push(s.to_string())),
+        )
+    }
+
+    #[test]
+    fn lines_are_numbered_bad_ones_skipped_or_fatal_and_unknown_fields_reported_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("log.jsonl");
+        std::fs::write(&p, LOG).unwrap();
+        let (w, warn) = warnings();
+        let mut src = JsonlSource::open(&p, false, warn).unwrap();
+        let mut n = 0;
+        while src.next_sample().unwrap().is_some() {
+            n += 1;
+        }
+        assert_eq!((n, src.lines(), src.bad_lines()), (2, 5, 1));
+        let w = w.borrow();
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[0].contains("log.jsonl:3: unknown field `x`"), "{w:?}");
+        assert!(w[1].contains("log.jsonl:4: skipped:"), "{w:?}");
+
+        let (_, warn) = warnings();
+        let e = JsonlSource::read_all(&p, true, warn)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("log.jsonl:4:"), "{e}");
+        let (_, warn) = warnings();
+        let mut passes = JsonlPasses::new(&p, warn).unwrap();
+        let e = passes.pass(|_| Ok::<(), PipelineError>(())).unwrap_err();
+        assert!(e.to_string().contains("log.jsonl:4:"), "{e}");
+        assert!(JsonlSource::open(dir.path(), false, warnings().1).is_err());
+    }
+}

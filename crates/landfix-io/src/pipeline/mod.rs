@@ -166,3 +166,69 @@ pub fn finish_all(sinks: Vec<Box<dyn Sink>>) -> Result<(), PipelineError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use landfix_core::config::Config;
+    use landfix_core::{GnssFix, OdometerSpeed, SensorData};
+
+    /// Keeps what it is given, in batches.
+    struct Keep(std::rc::Rc<std::cell::RefCell<Vec<Vec<Solution>>>>);
+
+    impl Sink for Keep {
+        fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+            self.0.borrow_mut().push(sols.to_vec());
+            Ok(())
+        }
+        fn finish(self: Box<Self>) -> Result<(), PipelineError> {
+            Ok(())
+        }
+    }
+
+    fn drive() -> Vec<Sample> {
+        let mut v = Vec::new();
+        for i in 0..100 {
+            let t = i as f64 * 0.05;
+            v.push(Sample::at(
+                t,
+                SensorData::Odometer(OdometerSpeed { speed_mps: 2.0 }),
+            ));
+            if i % 20 == 0 {
+                let fix = GnssFix::position(52.5, 13.4 + 1e-6 * i as f64, 40.0);
+                v.push(Sample::at(t, SensorData::Gnss(fix)));
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn the_driver_gives_every_sink_what_a_hand_loop_gives() {
+        let samples = drive();
+        let mut engine = Engine::new(&Config::default()).unwrap();
+        let (mut by_hand, mut sols) = (Vec::new(), Vec::new());
+        for s in &samples {
+            engine.push(*s, &mut sols);
+            by_hand.append(&mut sols);
+        }
+        engine.finish(&mut sols);
+        by_hand.append(&mut sols);
+        assert!(!by_hand.is_empty());
+
+        let (a, b) = (Default::default(), Default::default());
+        let mut sinks: Vec<Box<dyn Sink>> = vec![
+            Box::new(Keep(std::rc::Rc::clone(&a))),
+            Box::new(Batched::new(vec![Box::new(Keep(std::rc::Rc::clone(&b)))])),
+        ];
+        let mut engine = Engine::new(&Config::default()).unwrap();
+        let stats = run(&mut SliceSource::new(&samples), &mut engine, &mut sinks).unwrap();
+        finish_all(sinks).unwrap();
+        assert_eq!(stats.samples, samples.len() as u64);
+        assert_eq!(stats.solutions, by_hand.len() as u64);
+        let streamed: Vec<Solution> = a.borrow().iter().flatten().copied().collect();
+        assert_eq!(streamed, by_hand);
+        let batches = b.borrow();
+        assert_eq!(batches.len(), 1, "Batched hands over one batch");
+        assert_eq!(batches[0], by_hand);
+    }
+}
