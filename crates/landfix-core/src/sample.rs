@@ -388,8 +388,8 @@ pub enum SampleLine {
 /// numbering of lines.
 #[derive(Debug, Default)]
 pub struct SampleLineParser {
-    /// (sensor, field) pairs known to be part of the format.
-    known: std::collections::HashSet<(String, String)>,
+    /// Per sensor, the field names known to be part of the format.
+    known: std::collections::HashMap<String, std::collections::HashSet<String>>,
     /// Unknown field names already reported.
     reported: std::collections::HashSet<String>,
 }
@@ -415,17 +415,17 @@ impl SampleLineParser {
 
     fn check_fields(&mut self, text: &str, s: &Sample, mut unknown: impl FnMut(&str, &str)) {
         use std::collections::BTreeMap;
-        let Ok(keys) = serde_json::from_str::<BTreeMap<String, serde_json::Value>>(text) else {
+        // The line's fields, without building their values (as strict as parsing them).
+        let Ok(keys) = serde_json::from_str::<BTreeMap<String, FieldShape>>(text) else {
             return;
         };
         let sensor = keys
             .get("sensor")
-            .and_then(|v| v.as_str())
-            .unwrap_or("")
-            .to_string();
+            .and_then(|v| v.text.as_deref())
+            .unwrap_or("");
         let mut own: Option<serde_json::Map<String, serde_json::Value>> = None;
         for (k, v) in &keys {
-            if v.is_null() || self.known.contains(&(sensor.clone(), k.clone())) {
+            if v.null || self.known.get(sensor).is_some_and(|f| f.contains(k)) {
                 continue;
             }
             let own = own.get_or_insert_with(|| match serde_json::to_value(s) {
@@ -433,11 +433,77 @@ impl SampleLineParser {
                 _ => serde_json::Map::new(),
             });
             if own.contains_key(k) {
-                self.known.insert((sensor.clone(), k.clone()));
+                self.known
+                    .entry(sensor.to_string())
+                    .or_default()
+                    .insert(k.clone());
             } else if self.reported.insert(k.clone()) {
-                unknown(k, &sensor);
+                unknown(k, sensor);
             }
         }
+    }
+}
+
+/// What [`SampleLineParser`] needs of a field's value: whether it is `null`, and its text when
+/// it is a string. Parsed as strictly as a `serde_json::Value` (every nested value is visited),
+/// without building it.
+#[derive(Debug, Default)]
+struct FieldShape {
+    null: bool,
+    text: Option<String>,
+}
+
+impl<'de> serde::Deserialize<'de> for FieldShape {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(FieldShapeVisitor)
+    }
+}
+
+struct FieldShapeVisitor;
+
+impl<'de> serde::de::Visitor<'de> for FieldShapeVisitor {
+    type Value = FieldShape;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("any JSON value")
+    }
+    fn visit_unit<E>(self) -> Result<FieldShape, E> {
+        Ok(FieldShape {
+            null: true,
+            text: None,
+        })
+    }
+    fn visit_none<E>(self) -> Result<FieldShape, E> {
+        Ok(FieldShape {
+            null: true,
+            text: None,
+        })
+    }
+    fn visit_bool<E>(self, _: bool) -> Result<FieldShape, E> {
+        Ok(FieldShape::default())
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<FieldShape, E> {
+        Ok(FieldShape::default())
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<FieldShape, E> {
+        Ok(FieldShape::default())
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<FieldShape, E> {
+        Ok(FieldShape::default())
+    }
+    fn visit_str<E>(self, v: &str) -> Result<FieldShape, E> {
+        Ok(FieldShape {
+            null: false,
+            text: Some(v.to_string()),
+        })
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<FieldShape, A::Error> {
+        while a.next_element::<FieldShape>()?.is_some() {}
+        Ok(FieldShape::default())
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut a: A) -> Result<FieldShape, A::Error> {
+        while a.next_entry::<String, FieldShape>()?.is_some() {}
+        Ok(FieldShape::default())
     }
 }
 
