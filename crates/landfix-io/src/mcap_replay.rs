@@ -86,172 +86,43 @@ pub fn read_recording(path: &Path) -> Result<Recording, IoError> {
 
 /// [`read_recording`] on bytes in memory.
 ///
-/// The file is hostile until proven otherwise: the record framing (opcode u8 + length u64 LE) and
-/// every chunk header are checked against the bytes actually present and against sane bounds
-/// *before* anything is allocated or handed to the `mcap` crate, chunks are decompressed here
-/// into a buffer of at most [`MAX_CHUNK_BYTES`] and their CRC checked, and only bounded record
-/// bodies reach [`mcap::parse_record`]. A corrupt record is skipped and counted
+/// The file is hostile until proven otherwise: it is walked by the one hardened MCAP walker,
+/// [`landfix_proto::mcap::walk_bytes`] (every record's framing and every chunk header checked
+/// against the bytes present and sane bounds before anything is allocated, chunks decompressed
+/// to at most [`MAX_CHUNK_BYTES`] each and a total cap, their CRC checked), and only bounded
+/// record bodies reach [`mcap::parse_record`]. A corrupt record is skipped and counted
 /// ([`Recording::corrupt_records`]); reading resynchronises on the next valid chunk. A file that
 /// merely ends early is reported as truncated, not as corrupt.
 pub fn read_recording_bytes(buf: &[u8]) -> Result<Recording, IoError> {
-    if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
-        return Err(IoError::Replay(
-            "not an MCAP file: bad or missing magic bytes".into(),
-        ));
-    }
+    use landfix_proto::mcap::{Event, Limits, McapError, Stop, walk_bytes};
     let mut rec = Recording::default();
     let mut st = ReadState::default();
-    let mut pos = MAGIC.len();
-    let mut footer_seen = false;
-    while pos < buf.len() {
-        if &buf[pos..] == MAGIC && footer_seen {
-            break; // the closing magic after the footer
+    let walked = walk_bytes(buf, &Limits::for_input(buf.len() as u64), |ev| {
+        match ev {
+            Event::Record { op, body, at } => st.record(&mut rec, op, body, at)?,
+            Event::Corrupt { at, why } => rec.note_corrupt(at, &why),
         }
-        match frame_at(buf, pos) {
-            Frame::Ok { op, body, end } => {
-                if op == mcap::records::op::FOOTER {
-                    footer_seen = true;
-                }
-                st.record(&mut rec, op, &buf[body..end], pos as u64)?;
-                pos = end;
-            }
-            Frame::Short(why) => match resync(buf, pos + 1) {
-                Some(next) => {
-                    rec.note_corrupt(pos as u64, &why);
-                    pos = next;
-                }
-                None => {
-                    rec.truncated = Some(format!(
-                        "file ends inside a record at byte {pos} of {} ({why})",
-                        buf.len()
-                    ));
-                    break;
-                }
-            },
-            Frame::Corrupt(why) => {
-                rec.note_corrupt(pos as u64, &why);
-                match resync(buf, pos + 1) {
-                    Some(next) => pos = next,
-                    None => break,
-                }
-            }
+        Ok(true)
+    })
+    .map_err(|e| match e {
+        Stop::Mcap(McapError::NotMcap) => {
+            IoError::Replay("not an MCAP file: bad or missing magic bytes".into())
         }
-    }
+        Stop::Mcap(e) => IoError::Replay(e.to_string()),
+        Stop::Caller(e) => e,
+    })?;
+    rec.truncated = walked.truncated;
     // A file cut exactly at a record boundary reads to its end without error; only a footer
     // (written when the daemon closes the recording) tells a clean end from a killed daemon.
-    if rec.truncated.is_none() && !footer_seen {
+    if rec.truncated.is_none() && !walked.footer_seen {
         rec.truncated =
             Some("no footer: the recording was not closed (daemon killed or power lost)".into());
     }
     Ok(rec)
 }
 
-/// MCAP magic bytes.
-const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 /// Largest record or (uncompressed) chunk accepted; the daemon writes 4 MiB chunks.
-pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
-/// lz4 cannot expand more than ~255×; anything claiming more is corrupt.
-const MAX_LZ4_RATIO: u64 = 256;
-/// Largest MCAP opcode defined by the spec (Data End).
-const MAX_OPCODE: u8 = 0x0F;
-
-enum Frame {
-    Ok {
-        op: u8,
-        body: usize,
-        end: usize,
-    },
-    /// The record runs past the end of the bytes (truncation, unless something valid follows).
-    Short(String),
-    Corrupt(String),
-}
-
-fn le_u64(b: &[u8], at: usize) -> Option<u64> {
-    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
-}
-
-fn le_u32(b: &[u8], at: usize) -> Option<u32> {
-    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
-}
-
-/// Check the framing of the record at `pos` (and the header of a chunk) without allocating.
-fn frame_at(buf: &[u8], pos: usize) -> Frame {
-    let Some(&op) = buf.get(pos) else {
-        return Frame::Short("no opcode".into());
-    };
-    if op == 0 || op > MAX_OPCODE {
-        return Frame::Corrupt(format!("unknown opcode 0x{op:02x}"));
-    }
-    let Some(len) = le_u64(buf, pos + 1) else {
-        return Frame::Short("record length cut off".into());
-    };
-    if len > MAX_CHUNK_BYTES {
-        return Frame::Corrupt(format!(
-            "record length {len} beyond the {MAX_CHUNK_BYTES} bound"
-        ));
-    }
-    let body = pos + 9;
-    let end = body + len as usize;
-    if op == mcap::records::op::CHUNK
-        && let Err(why) = check_chunk_header(&buf[body..end.min(buf.len())], len)
-    {
-        return why;
-    }
-    if end > buf.len() {
-        return Frame::Short(format!(
-            "record of {len} bytes, {} left",
-            buf.len() - body.min(buf.len())
-        ));
-    }
-    Frame::Ok { op, body, end }
-}
-
-/// A chunk header must be self-consistent: its compressed size plus header equals the record
-/// length, the compression is one we know, and the uncompressed size is bounded.
-fn check_chunk_header(body: &[u8], len: u64) -> Result<(), Frame> {
-    let short = || Frame::Short("chunk header cut off".into());
-    let unc = le_u64(body, 16).ok_or_else(short)?;
-    let name_len = u64::from(le_u32(body, 28).ok_or_else(short)?);
-    if name_len > 16 {
-        return Err(Frame::Corrupt(format!(
-            "chunk compression name of {name_len} bytes"
-        )));
-    }
-    let name_end = 32 + name_len as usize;
-    let name = body.get(32..name_end).ok_or_else(short)?;
-    let clen = le_u64(body, name_end).ok_or_else(short)?;
-    if clen.checked_add(name_end as u64 + 8) != Some(len) {
-        return Err(Frame::Corrupt(format!(
-            "chunk of {clen} compressed bytes in a record of {len}"
-        )));
-    }
-    let ok = match name {
-        b"" => unc == clen,
-        b"lz4" | b"zstd" => {
-            unc <= MAX_CHUNK_BYTES && unc <= clen.saturating_mul(MAX_LZ4_RATIO) + 64
-        }
-        _ => false,
-    };
-    if !ok {
-        return Err(Frame::Corrupt(format!(
-            "chunk header: compression {:?}, {unc} bytes from {clen}",
-            String::from_utf8_lossy(name)
-        )));
-    }
-    Ok(())
-}
-
-/// The next position after `from` where a complete, consistent chunk or the data-end record
-/// starts (resynchronisation after a corrupt record).
-fn resync(buf: &[u8], from: usize) -> Option<usize> {
-    (from..buf.len().saturating_sub(8)).find(|&p| {
-        matches!(
-            buf[p],
-            mcap::records::op::CHUNK | mcap::records::op::DATA_END
-        ) && matches!(frame_at(buf, p), Frame::Ok { op, body, end }
-                if op == mcap::records::op::CHUNK || end - body == 4)
-    })
-}
+pub const MAX_CHUNK_BYTES: u64 = landfix_proto::mcap::MAX_RECORD_BYTES;
 
 /// Channels seen so far, and the source index of each raw channel.
 #[derive(Default)]
@@ -261,14 +132,10 @@ struct ReadState {
 }
 
 impl ReadState {
-    /// One framed record (top level or inside a chunk).
+    /// One framed record (top level or inside a chunk; never a chunk or an attachment: the
+    /// walker takes those apart or skips them).
     fn record(&mut self, rec: &mut Recording, op: u8, body: &[u8], at: u64) -> Result<(), IoError> {
         use mcap::records::Record;
-        if op == mcap::records::op::ATTACHMENT {
-            // Never written by landfix, and mcap 0.26's attachment parser panics on a record
-            // shorter than its header + CRC (found by the mcap_replay fuzz target): skip unread.
-            return Ok(());
-        }
         let parsed = match mcap::parse_record(op, body) {
             Ok(r) => r,
             Err(e) => {
@@ -280,30 +147,8 @@ impl ReadState {
             Record::Channel(ch) => {
                 self.channels.entry(ch.id).or_insert(ch);
             }
-            Record::Chunk { header, data } => match decompress(&header, &data) {
-                Ok(inner) => self.chunk_records(rec, &inner, at)?,
-                Err(why) => rec.note_corrupt(at, &why),
-            },
             Record::Message { header, data } => self.message(rec, header, &data, at)?,
             _ => {}
-        }
-        Ok(())
-    }
-
-    /// The records inside a decompressed chunk; framing errors here are corruption.
-    fn chunk_records(&mut self, rec: &mut Recording, inner: &[u8], at: u64) -> Result<(), IoError> {
-        let mut pos = 0;
-        while pos < inner.len() {
-            match frame_at(inner, pos) {
-                Frame::Ok { op, body, end } if op != mcap::records::op::CHUNK => {
-                    self.record(rec, op, &inner[body..end], at)?;
-                    pos = end;
-                }
-                _ => {
-                    rec.note_corrupt(at, "bad record framing inside a chunk");
-                    break;
-                }
-            }
         }
         Ok(())
     }
@@ -369,36 +214,6 @@ impl ReadState {
         }
         Ok(())
     }
-}
-
-/// Decompress a chunk whose sizes [`check_chunk_header`] bounded, and check its CRC.
-fn decompress(h: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
-    use std::io::Read;
-    let size = h.uncompressed_size;
-    let out = match h.compression.as_str() {
-        "" => data.to_vec(),
-        "lz4" => {
-            let mut out = Vec::with_capacity(size as usize);
-            lz4::Decoder::new(data)
-                .and_then(|d| d.take(size).read_to_end(&mut out))
-                .map_err(|e| format!("lz4 chunk: {e}"))?;
-            out
-        }
-        other => return Err(format!("unsupported chunk compression {other:?}")),
-    };
-    if out.len() as u64 != size {
-        return Err(format!(
-            "chunk holds {} bytes, header says {size}",
-            out.len()
-        ));
-    }
-    if h.uncompressed_crc != 0 {
-        let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&out);
-        if crc != h.uncompressed_crc {
-            return Err("chunk CRC mismatch".into());
-        }
-    }
-    Ok(out)
 }
 
 /// Result of replaying a recording.

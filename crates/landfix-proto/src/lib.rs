@@ -10,6 +10,7 @@
 //! | [`kvh`] | KVH DSP-3000 fiber-optic gyro | ASCII lines / 4-byte words with sync counter + parity |
 //! | [`xsens`] | Xsens MTi (Xbus) | `FA FF MID LEN … CS`, sum-to-zero |
 //! | [`can`] | vehicle CAN (candump logs, slcan adapters, DBC signals) | lines |
+//! | [`mcap`] | MCAP container (landfix recordings, ROS 2 bags) | records and chunks, CRC-32 |
 //!
 //! No serial port, no clock, no allocation per message: you feed bytes as they arrive, in any
 //! chunks, and get typed messages whose fields carry their units in their names
@@ -42,6 +43,7 @@ pub mod can;
 pub mod detect;
 mod framing;
 pub mod kvh;
+pub mod mcap;
 pub mod nmea;
 pub mod novatel;
 mod text;
