@@ -13,11 +13,9 @@
 //! engine needs one monotonic time axis with a measurement epoch and an arrival time for every
 //! sample, and body vectors in forward-left-up.
 //!
-//! smartLoc has no receiver fixes, only pseudoranges, so the crate also carries
-//! - [`spp`]: a weighted least-squares single-point positioning solver (position + one clock per
-//!   constellation, elevation/C/N0 weights, Sagnac correction, residual-based fault exclusion), and
-//! - [`tight`]: a tightly coupled filter that predicts with odometry speed and yaw rate and updates
-//!   with every pseudorange through a robust (NLOS-aware Huber) weight.
+//! smartLoc has no receiver fixes, only pseudoranges: the GNSS estimator that solves them
+//! (single-point positioning, the tightly coupled filter, robust weighting) is the crate
+//! `landfix-gnss`, re-exported here as [`spp`], [`tight`], [`robust`] and [`observations`].
 //!
 //! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise),
 //! and [`export`] writes solutions and references as GeoJSON, KML and GPX.
@@ -35,14 +33,12 @@ pub mod evaluate;
 pub mod export;
 pub mod husky;
 pub mod npy;
-pub mod observations;
 pub mod profile;
 pub mod reference;
-pub mod robust;
 pub mod smartloc;
-pub mod spp;
 pub mod table;
-pub mod tight;
+
+pub use landfix_gnss::{observations, robust, spp, tight};
 
 pub use reference::{
     NearestErrorStats, RefPoint, ReferenceTrack, estimate_time_offset, nearest_error_stats,

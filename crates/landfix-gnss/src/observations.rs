@@ -1,6 +1,6 @@
-//! The inputs shared by the smartLoc adapter ([`crate::smartloc`]) and the tightly coupled filter
-//! ([`crate::tight`]): odometry records and pseudorange epochs. Their own module so that the
-//! filter does not depend on the adapter (the adapter uses the filter's track fit).
+//! The inputs shared by the smartLoc adapter (`landfix_datasets::smartloc`) and the tightly
+//! coupled filter ([`crate::tight`]): odometry records and pseudorange epochs. Their own module so
+//! that the filter does not depend on the adapter (the adapter uses the filter's track fit).
 
 use crate::spp::Pseudorange;
 
