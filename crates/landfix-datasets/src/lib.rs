@@ -17,8 +17,9 @@
 //! (single-point positioning, the tightly coupled filter, robust weighting) is the crate
 //! `landfix-gnss`, re-exported here as [`spp`], [`tight`], [`robust`] and [`observations`].
 //!
-//! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise),
-//! and [`export`] writes solutions and references as GeoJSON, KML and GPX.
+//! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise).
+//! The GeoJSON / KML / GPX exports of solutions and references are beside the other sinks, in
+//! `landfix_io::export`.
 //!
 //! [`evaluate`] runs every estimator and baseline on a recording and builds the typed reports of
 //! `landfix eval-dataset`.
@@ -30,7 +31,6 @@
 pub mod calib;
 pub mod comma2k19;
 pub mod evaluate;
-pub mod export;
 pub mod husky;
 pub mod npy;
 pub mod profile;

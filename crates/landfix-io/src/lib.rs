@@ -53,6 +53,7 @@ pub mod config;
 pub mod convert;
 pub mod counter_time;
 pub mod error;
+pub mod export;
 pub mod health;
 pub mod listen;
 pub mod mcap_replay;

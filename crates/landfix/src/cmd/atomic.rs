@@ -266,11 +266,11 @@ pub fn staged<T>(dir: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T
 pub fn write_export(
     dir: &Path,
     stem: &str,
-    tracks: &[landfix_datasets::export::Track],
-    time: &landfix_datasets::export::TrackTime,
+    tracks: &[landfix_io::export::Track],
+    time: &landfix_io::export::TrackTime,
 ) -> Result<()> {
     let written = staged(dir, |d| {
-        landfix_datasets::export::write_all(d, stem, tracks, time)
+        landfix_io::export::write_all(d, stem, tracks, time)
             .with_context(|| format!("exporting to {}", dir.display()))
     })?;
     for name in &written.omitted {

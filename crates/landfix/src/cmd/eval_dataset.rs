@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use landfix_core::config::Config;
 use landfix_datasets::evaluate::{self, DatasetEvaluation, EvalDatasetOptions, Exports, Plots};
-use landfix_datasets::export::{Track, TrackTime};
+use landfix_io::export::{Track, TrackTime};
 use std::path::{Path, PathBuf};
 
 /// Which recording.
@@ -145,7 +145,7 @@ fn write_plots(p: &Plots, out: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn export(dir: &Path, e: &Exports, kind: DatasetKind) -> Result<()> {
-    let mut tracks = vec![Track::from_reference("reference", &e.reference)];
+    let mut tracks = vec![Track::from_geodetic("reference", e.reference.geodetic())];
     for (name, s) in &e.runs {
         tracks.push(Track::from_solutions(name.clone(), s, 10.0));
     }

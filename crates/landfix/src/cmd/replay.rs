@@ -102,7 +102,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let mut line = Vec::<u8>::new();
     let mut lines = SampleLines::default();
     let mut counts = Counts::default();
-    let mut track = landfix_datasets::export::Track {
+    let mut track = landfix_io::export::Track {
         name: "landfix replay".into(),
         points: Vec::new(),
     };
@@ -196,8 +196,8 @@ struct Counts {
 }
 
 /// The exports' time base of a JSON Lines replay: the samples' axis, UTC only when given.
-fn jsonl_time(t0_unix_s: Option<f64>) -> landfix_datasets::export::TrackTime {
-    use landfix_datasets::export::TrackTime;
+fn jsonl_time(t0_unix_s: Option<f64>) -> landfix_io::export::TrackTime {
+    use landfix_io::export::TrackTime;
     match t0_unix_s {
         Some(t0) => TrackTime::utc(
             t0,
@@ -252,15 +252,11 @@ fn open_input(p: &std::path::Path) -> Result<File> {
 
 /// Append valid solutions to the export track at ≤ EXPORT_RATE_HZ (memory grows at 10 points/s,
 /// not at the output rate).
-pub(super) fn collect_export(
-    track: &mut landfix_datasets::export::Track,
-    sols: &[Solution],
-    on: bool,
-) {
+pub(super) fn collect_export(track: &mut landfix_io::export::Track, sols: &[Solution], on: bool) {
     if !on {
         return;
     }
-    let thinned = landfix_datasets::export::Track::from_solutions("", sols, EXPORT_RATE_HZ).points;
+    let thinned = landfix_io::export::Track::from_solutions("", sols, EXPORT_RATE_HZ).points;
     for p in thinned {
         if track
             .points
@@ -335,7 +331,7 @@ fn replay_mcap(a: &ReplayArgs) -> Result<()> {
         None => None,
     };
     if let Some(dir) = &a.export {
-        let mut track = landfix_datasets::export::Track {
+        let mut track = landfix_io::export::Track {
             name: "landfix replay".into(),
             points: Vec::new(),
         };
@@ -364,8 +360,8 @@ fn replay_mcap(a: &ReplayArgs) -> Result<()> {
 
 /// The exports' time base of a recording: solutions are on the daemon's monotonic clock
 /// (seconds since it started); the header's wall-clock start maps it to UTC.
-fn mcap_time(rec: &landfix_io::mcap_replay::Recording) -> landfix_datasets::export::TrackTime {
-    use landfix_datasets::export::TrackTime;
+fn mcap_time(rec: &landfix_io::mcap_replay::Recording) -> landfix_io::export::TrackTime {
+    use landfix_io::export::TrackTime;
     match rec.header.as_ref().map(|h| h.wall_start_unix_ns) {
         Some(ns) if ns > 0 => TrackTime::utc(
             ns as f64 * 1e-9,

@@ -65,7 +65,7 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         writeln!(out, "{}", Solution::CSV_HEADER)?;
     }
     let n = sols.len();
-    let mut track = landfix_datasets::export::Track {
+    let mut track = landfix_io::export::Track {
         name: "landfix replay".into(),
         points: Vec::new(),
     };
@@ -79,7 +79,7 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let mut sols = sols;
     write_solutions(&mut out, &mut sols, a.format, &mut row)?;
     if let Some(dir) = &a.export {
-        let time = landfix_datasets::export::TrackTime::utc(
+        let time = landfix_io::export::TrackTime::utc(
             rs.t0_unix_s as f64,
             format!(
                 "ROS header stamps; UTC = {} s (Unix) + t (bag stamps are Unix time, or simulated time if the bag was recorded with use_sim_time)",

@@ -1,7 +1,7 @@
 //! Track exports for GIS tools: GeoJSON (QGIS), KML (Google Earth) and GPX (any GPS tool).
 //!
 //! A [`Track`] is a named list of WGS-84 points with times on the run's time axis. Solutions and
-//! references both convert into it ([`Track::from_solutions`], [`Track::from_reference`]); how
+//! references both convert into it ([`Track::from_solutions`], [`Track::from_geodetic`]); how
 //! that axis maps to UTC is a [`TrackTime`].
 //!
 //! What each writer guarantees (checked against independent parsers and the published schemas in
@@ -29,7 +29,6 @@
 //! `geo-types` and its own XML stack for that, and `gpx` is stale (thiserror 1, xml-rs, last
 //! release 2023).
 
-use crate::ReferenceTrack;
 use landfix_core::Solution;
 use landfix_core::geoid;
 use landfix_core::gps_time::iso8601_utc;
@@ -141,12 +140,15 @@ impl Track {
         }
     }
 
-    /// A reference track.
-    pub fn from_reference(name: impl Into<String>, r: &ReferenceTrack) -> Self {
+    /// A reference track from its geodetic points `(t_s, lat_deg, lon_deg, height_m)` (e.g.
+    /// `landfix_datasets::ReferenceTrack::geodetic`).
+    pub fn from_geodetic(
+        name: impl Into<String>,
+        geodetic: impl IntoIterator<Item = (f64, f64, f64, f64)>,
+    ) -> Self {
         Self {
             name: name.into(),
-            points: r
-                .geodetic()
+            points: geodetic
                 .into_iter()
                 .map(|(t_s, lat_deg, lon_deg, height_m)| TrackPoint {
                     t_s,

@@ -12,7 +12,7 @@
 //! Geospatial Consortium), as vendored by fastkml (github cleder/fastkml,
 //! `fastkml/schema/ogckml22.xsd`, commit be0e01f), unchanged.
 
-use landfix_datasets::export::{Track, TrackPoint, TrackTime, to_geojson, to_gpx, to_kml};
+use landfix_io::export::{Track, TrackPoint, TrackTime, to_geojson, to_gpx, to_kml};
 use std::collections::HashMap;
 
 const KML_NS: &str = "http://www.opengis.net/kml/2.2";
