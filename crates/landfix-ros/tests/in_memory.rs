@@ -621,7 +621,7 @@ fn bug_short_attachment_record_is_skipped_not_parsed() {
 /// `fuzz/regressions/ros2_mcap_bag/chunk-record-longer-than-its-chunk`): in an uncompressed
 /// chunk, `mcap` 0.26 subtracted a record's claimed length from the chunk's bytes left without
 /// a check (overflow panic in debug builds, a walk past the chunk in release). Chunks are now
-/// taken apart by `ros2_mcap::chunk_records` and walked with every length checked.
+/// taken apart by the shared walker (`landfix_proto::mcap`) and walked with every length checked.
 #[test]
 fn bug_record_longer_than_its_uncompressed_chunk_is_refused() {
     let good = ros2_mcap_with(None, true);
