@@ -15,7 +15,7 @@
 //!
 //! smartLoc has no receiver fixes, only pseudoranges: the GNSS estimator that solves them
 //! (single-point positioning, the tightly coupled filter, robust weighting) is the crate
-//! `landfix-gnss`, re-exported here as [`spp`], [`tight`], [`robust`] and [`observations`].
+//! `landfix-gnss`: import its modules (`landfix_gnss::{spp, tight, robust, observations}`) from there.
 //!
 //! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise).
 //! The GeoJSON / KML / GPX exports of solutions and references are beside the other sinks, in
@@ -37,8 +37,6 @@ pub mod profile;
 pub mod reference;
 pub mod smartloc;
 pub mod table;
-
-pub use landfix_gnss::{observations, robust, spp, tight};
 
 pub use reference::{
     NearestErrorStats, RefPoint, ReferenceTrack, estimate_time_offset, nearest_error_stats,

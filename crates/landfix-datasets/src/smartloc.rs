@@ -18,15 +18,15 @@
 //!   instead of pinning it to zero. Pitch/roll are unknown and left `None`.
 //! - `pseudorange3`: pseudorange (satellite clock and atmosphere removed by the provider), its
 //!   variance, the satellite ECEF position, system (1 GPS, 4 GLONASS), elevation, C/N0. There are
-//!   no receiver fixes: [`crate::spp`] computes one per epoch, which becomes a
+//!   no receiver fixes: [`landfix_gnss::spp`] computes one per epoch, which becomes a
 //!   [`SensorData::Gnss`] sample with PDOP and σ east/north/up.
 //! - GT `point3`: ECEF position → the [`ReferenceTrack`].
 
-pub use crate::observations::{Epoch, Odom};
-use crate::spp::{self, Constellation, Pseudorange, SppConfig, SppFix};
 use crate::table::parse_record;
 use crate::{Dataset, DatasetError, RefPoint, ReferenceTrack, sort_by_arrival};
 use landfix_core::{FixQuality, GnssFix, ImuSample, OdometerSpeed, Sample, SensorData};
+pub use landfix_gnss::observations::{Epoch, Odom};
+use landfix_gnss::spp::{self, Constellation, Pseudorange, SppConfig, SppFix};
 use std::path::Path;
 
 /// Suffix of a smartLoc sequence's input file (`NAME_Input.txt`, e.g. `Berlin_Potsdamer_Platz_Input.txt`
@@ -272,7 +272,7 @@ pub fn odometry_samples(raw: &SmartLocRaw) -> Vec<Sample> {
 
 /// Live heading samples from the SPP track: every `step_s`, the rotation that best fits the
 /// odometry-integrated track of the last `window_s` onto the SPP fixes of that window (robust
-/// 2-D Procrustes, [`crate::tight::fit_track`]), turned into the current ENU yaw. This is a
+/// 2-D Procrustes, [`landfix_gnss::tight::fit_track`]), turned into the current ENU yaw. This is a
 /// course-over-ground substitute for a receiver without Doppler (smartLoc has none): the engine's
 /// heading filter is otherwise never initialised from these fixes. Only past data is used.
 ///
@@ -311,7 +311,7 @@ pub fn spp_track_headings(
         let lo = enu.partition_point(|e| e.0 < t - window_s);
         let win = &enu[lo..=k];
         let times: Vec<f64> = win.iter().map(|e| e.0).collect();
-        let dr = crate::tight::dead_reckon(&raw.odom, &times);
+        let dr = landfix_gnss::tight::dead_reckon(&raw.odom, &times);
         let dist: f64 = dr
             .windows(2)
             .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
@@ -320,7 +320,7 @@ pub fn spp_track_headings(
             continue;
         }
         let pts: Vec<[f64; 2]> = win.iter().map(|e| e.1).collect();
-        let Some((th, p0, rms)) = crate::tight::fit_track(&dr, &pts, 15.0, 10) else {
+        let Some((th, p0, rms)) = landfix_gnss::tight::fit_track(&dr, &pts, 15.0, 10) else {
             continue;
         };
         let lrv = long_run_variance_factor(&dr, &pts, th, p0);

@@ -2,9 +2,8 @@
 //! Each runs in well under a second in release.
 
 use landfix_core::SensorData;
-use landfix_datasets::{
-    comma2k19, husky, nearest_error_stats, shared_data_dir, smartloc, spp, tight,
-};
+use landfix_datasets::{comma2k19, husky, nearest_error_stats, shared_data_dir, smartloc};
+use landfix_gnss::{spp, tight};
 
 fn count(ds: &landfix_datasets::Dataset, f: impl Fn(&SensorData) -> bool) -> usize {
     ds.samples.iter().filter(|s| f(&s.data)).count()

@@ -11,7 +11,7 @@
 //!   `final_position_m` vs robot_localization's (−40.05, −77.00); (b) with GPS, scored against the
 //!   GPS fixes.
 //! - [`smartloc`]: SPP only, loosely coupled fused (core engine on SPP fixes), tightly coupled
-//!   robust filter ([`crate::tight`]), each without and with 30 s outages every 60 s;
+//!   robust filter ([`landfix_gnss::tight`]), each without and with 30 s outages every 60 s;
 //!   `rmse_3d_m` uses libRSF's metric (nearest-in-time GT, ECEF, height included).
 //!
 //! `report.json` is written through a [`serde_json::Value`], so its object keys are sorted

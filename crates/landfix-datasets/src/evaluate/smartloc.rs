@@ -6,12 +6,13 @@ use super::{
     DatasetEvaluation, EvalDatasetOptions, Exports, NamedRuns, Plots, Protocol, live_at_reference,
     outage_windows, parse_every, run_all_full, to_eval_reference,
 };
-use crate::robust::RobustWeights;
 use crate::smartloc::{self as adapter, Epoch, SmartLocRaw};
-use crate::tight::{self, TightEstimate};
-use crate::{Dataset, DatasetError, NearestErrorStats, nearest_error_stats, spp};
+use crate::{Dataset, DatasetError, NearestErrorStats, nearest_error_stats};
 use landfix_core::{Sample, SensorData, Solution, Status};
 use landfix_eval::{OutageWindow, Reference, RunAllOptions, RunMetrics, RunSeries, evaluate};
+use landfix_gnss::robust::RobustWeights;
+use landfix_gnss::spp;
+use landfix_gnss::tight::{self, TightEstimate};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -341,7 +342,7 @@ fn run_set(
             },
         })
         .collect();
-    // A priori: k₊ from the contamination measured online (crate::robust). In-sample: the fixed
+    // A priori: k₊ from the contamination measured online (landfix_gnss::robust). In-sample: the fixed
     // k₊ = 0.1σ that the sweep on this file chose (docs/datasets.md).
     let mut sols = Vec::new();
     for (p, robust) in [

@@ -124,7 +124,7 @@ fn engine_config_caps_the_output_rate() {
 
 #[test]
 fn tight_solutions_replace_non_finite_values() {
-    let e = crate::tight::TightEstimate {
+    let e = landfix_gnss::tight::TightEstimate {
         t_s: 5.0,
         ecef_m: geodetic_to_ecef(52.5, 13.4, 40.0),
         sigma_enu_m: [1.0, 2.0, 3.0],
