@@ -13,14 +13,13 @@
 //! engine needs one monotonic time axis with a measurement epoch and an arrival time for every
 //! sample, and body vectors in forward-left-up.
 //!
-//! smartLoc has no receiver fixes, only pseudoranges, so the crate also carries
-//! - [`spp`]: a weighted least-squares single-point positioning solver (position + one clock per
-//!   constellation, elevation/C/N0 weights, Sagnac correction, residual-based fault exclusion), and
-//! - [`tight`]: a tightly coupled filter that predicts with odometry speed and yaw rate and updates
-//!   with every pseudorange through a robust (NLOS-aware Huber) weight.
+//! smartLoc has no receiver fixes, only pseudoranges: the GNSS estimator that solves them
+//! (single-point positioning, the tightly coupled filter, robust weighting) is the crate
+//! `landfix-gnss`: import its modules (`landfix_gnss::{spp, tight, robust, observations}`) from there.
 //!
-//! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise),
-//! and [`export`] writes solutions and references as GeoJSON, KML and GPX.
+//! [`calib`] holds the calibration procedures of the paper (FOG drift, odometer scale, speed noise).
+//! The GeoJSON / KML / GPX exports of solutions and references are beside the other sinks, in
+//! `landfix_io::export`.
 //!
 //! [`evaluate`] runs every estimator and baseline on a recording and builds the typed reports of
 //! `landfix eval-dataset`.
@@ -32,17 +31,12 @@
 pub mod calib;
 pub mod comma2k19;
 pub mod evaluate;
-pub mod export;
 pub mod husky;
 pub mod npy;
-pub mod observations;
 pub mod profile;
 pub mod reference;
-pub mod robust;
 pub mod smartloc;
-pub mod spp;
 pub mod table;
-pub mod tight;
 
 pub use reference::{
     NearestErrorStats, RefPoint, ReferenceTrack, estimate_time_offset, nearest_error_stats,

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use landfix_core::Solution;
-use landfix_datasets::export::{Track, TrackTime};
+use landfix_io::export::{Track, TrackTime};
 use landfix_io::pipeline::{PipelineError, Sink};
 
 /// Export rate of the fused track, Hz.
@@ -16,7 +16,7 @@ const EXPORT_RATE_HZ: f64 = 10.0;
 /// and which files were written.
 pub fn write_export(dir: &Path, stem: &str, tracks: &[Track], time: &TrackTime) -> Result<()> {
     let written = landfix_io::outfile::staged::<_, anyhow::Error>(dir, |d| {
-        landfix_datasets::export::write_all(d, stem, tracks, time)
+        landfix_io::export::write_all(d, stem, tracks, time)
             .with_context(|| format!("exporting to {}", dir.display()))
     })?;
     for name in &written.omitted {

@@ -10,7 +10,7 @@
 
 use anyhow::{Result, bail};
 use landfix_core::engine::Engine;
-use landfix_datasets::export::TrackTime;
+use landfix_io::export::TrackTime;
 use landfix_io::pipeline::jsonl::JsonlSource;
 use landfix_io::pipeline::{self, Sink};
 

@@ -49,8 +49,8 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
 
 /// The exports' time base of a recording: solutions are on the daemon's monotonic clock
 /// (seconds since it started); the header's wall-clock start maps it to UTC.
-fn mcap_time(rec: &landfix_io::mcap_replay::Recording) -> landfix_datasets::export::TrackTime {
-    use landfix_datasets::export::TrackTime;
+fn mcap_time(rec: &landfix_io::mcap_replay::Recording) -> landfix_io::export::TrackTime {
+    use landfix_io::export::TrackTime;
     match rec.header.as_ref().map(|h| h.wall_start_unix_ns) {
         Some(ns) if ns > 0 => TrackTime::utc(
             ns as f64 * 1e-9,

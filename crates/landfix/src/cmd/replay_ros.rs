@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use landfix_core::engine::Engine;
-use landfix_datasets::export::TrackTime;
+use landfix_io::export::TrackTime;
 use landfix_io::pipeline::{self, Batched, Sink, SliceSource};
 
 use super::export::ExportSink;
