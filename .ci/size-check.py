@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
-"""Size rules of ARCHITECTURE.md: no source file in crates/*/src over 700 lines (test files, i.e.
-`tests.rs` submodules and `tests/` folders, excepted) and no function over 120 lines.
+"""Size and design rules of ARCHITECTURE.md: no source file in crates/*/src over 700 lines (test
+files, i.e. `tests.rs` submodules and `tests/` folders, excepted) and no function over 120 lines;
+no file under crates/landfix/src/cmd over 200 lines and no circle between the cmd modules; no
+`impl Engine` outside landfix-core's engine/mod.rs and no `kf_mut` anywhere in the engine.
 
 Function length is measured from the `fn` line to its closing brace, after blanking strings,
 chars and comments so braces inside them do not count. Exits non-zero naming every offender."""
@@ -76,6 +78,61 @@ for f in sorted(ROOT.glob("crates/*/src/**/*.rs")):
     for name, start, length in functions(blank(src)):
         if length > MAX_FN:
             bad.append(f"{rel}:{start}: fn {name} is {length} lines (max {MAX_FN})")
+
+# The CLI is thin: every cmd file at most MAX_CMD lines, and its modules import each other
+# without a circle (`super::NAME` / `crate::cmd::NAME` edges between top-level cmd modules).
+MAX_CMD = 200
+cmd = ROOT / "crates/landfix/src/cmd"
+edges = {}
+for f in sorted(cmd.glob("**/*.rs")):
+    rel = f.relative_to(ROOT)
+    src = f.read_text()
+    if f.name != "tests.rs" and src.count("\n") > MAX_CMD:
+        bad.append(f"{rel}: {src.count(chr(10))} lines (max {MAX_CMD} under cmd/)")
+    parts = f.relative_to(cmd).parts
+    me = parts[0].removesuffix(".rs")
+    if me == "mod":
+        continue
+    code = blank(src)
+    # From a file inside a cmd folder (cmd/NAME/x.rs), `super::` is NAME itself.
+    pat = r"\bcrate::cmd::(\w+)" if len(parts) > 1 else r"\b(?:super|crate::cmd)::(\w+)"
+    for m in re.finditer(pat, code):
+        if m.group(1) != me:
+            edges.setdefault(me, set()).add(m.group(1))
+
+
+def cycle_from(node, path, seen):
+    for nxt in sorted(edges.get(node, ())):
+        if nxt in path:
+            return path[path.index(nxt):] + [nxt]
+        if nxt not in seen:
+            seen.add(nxt)
+            c = cycle_from(nxt, path + [nxt], seen)
+            if c:
+                return c
+    return None
+
+
+for start in sorted(edges):
+    c = cycle_from(start, [start], {start})
+    if c:
+        bad.append("crates/landfix/src/cmd: modules import each other: " + " -> ".join(c))
+        break
+
+# The engine is one module: its stages own their filters and their state.
+eng = ROOT / "crates/landfix-core/src"
+for f in sorted(eng.glob("**/*.rs")):
+    rel = f.relative_to(ROOT)
+    code = blank(f.read_text())
+    if f != eng / "engine/mod.rs":
+        for m in re.finditer(r"\bimpl(?:<[^>]*>)?\s+Engine\b", code):
+            line = code.count("\n", 0, m.start()) + 1
+            bad.append(f"{rel}:{line}: `impl Engine` outside engine/mod.rs")
+    if "engine" in rel.parts:
+        for m in re.finditer(r"\bkf_mut\b", code):
+            line = code.count("\n", 0, m.start()) + 1
+            bad.append(f"{rel}:{line}: `kf_mut` in the engine (stages do not hand out filters)")
+
 for b in bad:
     print(b)
 sys.exit(1 if bad else 0)

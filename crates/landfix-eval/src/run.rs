@@ -4,7 +4,7 @@
 //! - `gps_only` and `dead_reckoning` ([`crate::baselines`]),
 //! - `paper` and `extended`: the core [`Engine`](landfix_core::engine::Engine) in
 //!   `Mode::Paper` / `Mode::Extended` with the given base configuration,
-//! - `full_ekf`: the 7-state EKF ([`crate::full_ekf`]) predicting at 100 Hz, and `full_ekf_1khz`
+//! - `full_ekf`: the 9-state EKF ([`crate::full_ekf`]) predicting at 100 Hz, and `full_ekf_1khz`
 //!   predicting at every FOG sample,
 //!
 //! times each one's fusion with the thread's CPU clock ([`crate::cpu`]), and evaluates all of them
