@@ -6,35 +6,28 @@
 //! position; otherwise it is refused and the engine starts as usual. Applied, it initialises the
 //! position KF (eq. (11)'s state, with the stored covariance), the heading KF (δψ = ψ_raw − ψ
 //! stored, eq. (9)'s state) and, in extended mode, the gyro bias (only when the same gyro is in
-//! use) and the odometer coefficients (§3.4), so dead reckoning (eq. (10)) runs at once.
+//! use) and the odometer coefficients (§3.4), so dead reckoning (eq. (10)) runs at once. Each
+//! stage restores its own part (`restore` on the speed, heading and position stages).
 
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use nalgebra::Matrix2;
 
-use super::Engine;
-// Vertical σ per horizontal σ, as for a fix without its own σ_up.
-use super::measurements::SIGMA_UP_PER_HORIZONTAL;
-use crate::geodesy::Datum;
 use crate::stored_state::{
     RestoreStatus, STORED_STATE_VERSION, StoredGyro, StoredState, StoredStateError,
 };
+
+use super::heading::HeadingStage;
+use super::position::PositionStage;
+use super::speed::SpeedStage;
 
 /// The stored state handed to the engine and what became of it.
 #[derive(Debug, Clone)]
 pub(super) struct Restore {
     pending: Option<StoredState>,
     status: RestoreStatus,
+    stopped_speed_mps: f64,
 }
 
-impl Default for Restore {
-    fn default() -> Self {
-        Self {
-            pending: None,
-            status: RestoreStatus::NotRequested,
-        }
-    }
-}
-
-fn m2(a: &[[f64; 2]; 2]) -> Matrix2<f64> {
+pub(super) fn m2(a: &[[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(a[0][0], a[0][1], a[1][0], a[1][1])
 }
 
@@ -42,121 +35,92 @@ fn a2(m: &Matrix2<f64>) -> [[f64; 2]; 2] {
     [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]]
 }
 
-impl Engine {
-    /// Hand the engine a stored state (before the first samples). It is validated now and
-    /// applied at the first odometer sample if the vehicle stands and no GNSS fix came first;
-    /// [`Engine::restore_status`] says which. The age check is the caller's
-    /// ([`StoredState::usable_at`]).
-    pub fn restore_from(&mut self, state: StoredState) -> Result<(), StoredStateError> {
+impl Restore {
+    pub fn new(stopped_speed_mps: f64) -> Self {
+        Self {
+            pending: None,
+            status: RestoreStatus::NotRequested,
+            stopped_speed_mps,
+        }
+    }
+
+    /// A stored state handed over (validated now); `position_known`: a fix came first.
+    pub fn hand_over(
+        &mut self,
+        state: StoredState,
+        position_known: bool,
+    ) -> Result<(), StoredStateError> {
         state.validate()?;
-        if self.position.kf.is_initialised() {
-            self.restore.status = RestoreStatus::RefusedGnssFirst;
+        if position_known {
+            self.status = RestoreStatus::RefusedGnssFirst;
             return Ok(());
         }
-        if state.speed_mps.abs() >= self.cfg.odometer.stopped_speed_mps {
-            self.restore.status = RestoreStatus::RefusedSavedMoving;
+        if state.speed_mps.abs() >= self.stopped_speed_mps {
+            self.status = RestoreStatus::RefusedSavedMoving;
             return Ok(());
         }
-        self.restore.pending = Some(state);
-        self.restore.status = RestoreStatus::Pending;
+        self.pending = Some(state);
+        self.status = RestoreStatus::Pending;
         Ok(())
     }
 
-    /// What became of the stored state.
-    pub fn restore_status(&self) -> RestoreStatus {
-        match self.restore.status {
-            RestoreStatus::Applied if self.sup.last_fix_s.is_some() => RestoreStatus::Superseded,
+    /// What became of the stored state; `fix_since`: a GNSS fix has been accepted.
+    pub fn status(&self, fix_since: bool) -> RestoreStatus {
+        match self.status {
+            RestoreStatus::Applied if fix_since => RestoreStatus::Superseded,
             s => s,
         }
     }
 
-    /// True while the position comes from a stored state with no GNSS fix accepted since.
-    pub fn from_stored_state(&self) -> bool {
-        self.restore_status() == RestoreStatus::Applied
-    }
-
-    /// The state to store now (`saved_unix_s` from the caller's wall clock), once position,
-    /// heading and datum are known. The filter means are stored, not the blended output.
-    pub fn stored_state(&self, saved_unix_s: f64) -> Option<StoredState> {
-        let datum = self.position.datum.as_ref()?;
-        if !self.position.kf.is_initialised() || !self.heading.is_initialised() {
+    /// At an odometer sample of raw speed `v_raw_mps`: the pending state to apply now, if the
+    /// vehicle stands and no fix initialised the position (else it is refused).
+    pub fn due(&mut self, v_raw_mps: f64, position_known: bool) -> Option<StoredState> {
+        let state = self.pending.take()?;
+        if position_known {
+            self.status = RestoreStatus::RefusedGnssFirst;
             return None;
         }
-        let t = self.sched.t_s();
-        let p = self.position.kf.position();
-        let (lat_deg, lon_deg, height_m) = datum.enu_to_geodetic([p[0], p[1], self.position.up_m]);
-        let yaw_rad = crate::geodesy::wrap_pi(self.heading.yaw_at(self.heading.raw().at(t), t));
-        let (k, pk) = self.odo.scale.state();
-        let state = StoredState {
-            version: STORED_STATE_VERSION,
-            saved_unix_s,
-            lat_deg,
-            lon_deg,
-            height_m,
-            position_cov_m2: a2(&self.position.kf.position_cov()),
-            yaw_rad,
-            heading_cov: a2(&self.heading.kf().covariance()),
-            gyro_bias_radps: self.heading.kf().bias_radps(),
-            gyro: StoredGyro::from(self.heading.raw().source()),
-            odometer_scale: [k[0], k[1], k[2]],
-            odometer_scale_cov: std::array::from_fn(|i| std::array::from_fn(|j| pk[(i, j)])),
-            speed_mps: self.speed.at(t).v_mps,
-        };
-        // Never hand out what would not be read back (e.g. a diverged covariance).
-        state.validate().ok().map(|()| state)
+        if v_raw_mps.abs() >= self.stopped_speed_mps {
+            self.status = RestoreStatus::RefusedMoving;
+            return None;
+        }
+        self.status = RestoreStatus::Applied;
+        Some(state)
     }
+}
 
-    /// At an odometer sample: apply or refuse a pending stored state.
-    pub(super) fn try_restore(&mut self, v_raw_mps: f64) {
-        let Some(state) = self.restore.pending.take() else {
-            return;
-        };
-        if self.position.kf.is_initialised() {
-            self.restore.status = RestoreStatus::RefusedGnssFirst;
-            return;
-        }
-        if v_raw_mps.abs() >= self.cfg.odometer.stopped_speed_mps {
-            self.restore.status = RestoreStatus::RefusedMoving;
-            return;
-        }
-        self.apply(&state);
-        self.restore.status = RestoreStatus::Applied;
+/// The state to store at engine time `t` (`saved_unix_s` from the caller's wall clock), once
+/// position, heading and datum are known. The filter means are stored, not the blended output.
+pub(super) fn snapshot(
+    saved_unix_s: f64,
+    t: f64,
+    position: &PositionStage,
+    heading: &HeadingStage,
+    speed: &SpeedStage,
+) -> Option<StoredState> {
+    let ((lat_deg, lon_deg, height_m), position_cov) = position.stored()?;
+    if !heading.is_initialised() {
+        return None;
     }
-
-    fn apply(&mut self, s: &StoredState) {
-        let t_now = self.sched.t_s();
-        let datum = *self
-            .position
-            .datum
-            .get_or_insert_with(|| Datum::new(s.lat_deg, s.lon_deg, s.height_m));
-        let enu = datum.geodetic_to_enu(s.lat_deg, s.lon_deg, s.height_m);
-        let p = m2(&s.position_cov_m2);
-        self.position
-            .kf
-            .initialise(t_now, Vector2::new(enu[0], enu[1]), p);
-        self.position.up_m = enu[2];
-        self.position.sigma_up_m = p[(0, 0)].max(p[(1, 1)]).sqrt() * SIGMA_UP_PER_HORIZONTAL;
-
-        let raw = self.heading.raw().at(t_now);
-        let same_gyro = StoredGyro::from(self.heading.raw().source()) == s.gyro;
-        let bias = if self.extended && same_gyro {
-            s.gyro_bias_radps
-        } else {
-            0.0
-        };
-        let mut cov = m2(&s.heading_cov);
-        if !(self.extended && same_gyro) {
-            // Another gyro (or none yet): keep the yaw, start the bias afresh.
-            cov = Matrix2::new(cov[(0, 0)], 0.0, 0.0, self.heading.kf().bias_var());
-        }
-        self.heading.restore_at(t_now, raw - s.yaw_rad, bias, cov);
-        self.position.yaw_prev_rad = self.heading.kf().heading(raw);
-        self.sup.heading_rejects = 0;
-
-        if self.extended && self.cfg.odometer.online_scale {
-            let k = Vector3::from(s.odometer_scale);
-            let pk = Matrix3::from_fn(|i, j| s.odometer_scale_cov[i][j]);
-            self.odo.scale.restore(k, pk);
-        }
-    }
+    let raw = heading.raw();
+    let yaw_rad = crate::geodesy::wrap_pi(heading.yaw_at(raw.at(t), t));
+    let (heading_cov, gyro_bias_radps) = heading.stored();
+    let (k, pk) = speed.scale_state();
+    let state = StoredState {
+        version: STORED_STATE_VERSION,
+        saved_unix_s,
+        lat_deg,
+        lon_deg,
+        height_m,
+        position_cov_m2: a2(&position_cov),
+        yaw_rad,
+        heading_cov: a2(&heading_cov),
+        gyro_bias_radps,
+        gyro: StoredGyro::from(raw.source()),
+        odometer_scale: [k[0], k[1], k[2]],
+        odometer_scale_cov: std::array::from_fn(|i| std::array::from_fn(|j| pk[(i, j)])),
+        speed_mps: speed.at(t).v_mps,
+    };
+    // Never hand out what would not be read back (e.g. a diverged covariance).
+    state.validate().ok().map(|()| state)
 }

@@ -1,4 +1,4 @@
-//! sin/cos of the dead-reckoning yaw by incremental rotation (used by `cascade::step_to`).
+//! sin/cos of the dead-reckoning yaw by incremental rotation (used by the position stage's dead reckoning).
 
 /// sin/cos by rotation (see [`YawSinCos`]): largest yaw change per step, rad, and the number of
 /// steps between exact evaluations.

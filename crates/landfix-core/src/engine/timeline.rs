@@ -1,21 +1,16 @@
-//! When things run: the arrival clock, the reorder buffer (measurement-time order), the FOG fast
-//! path, the output grid and the covariance cadence. [`Scheduler`] holds the time cursors and
-//! knows nothing of the filters; the `impl Engine` below drives the cascade with it.
+//! When things run (paper Fig. 6: every sensor at its own rate, fused in measurement-time order):
+//! the arrival clock, the reorder buffer, the FOG fast path's held reading, the output grid and
+//! the covariance cadence. [`Timeline`] holds the engine's time cursors and knows nothing of the
+//! filters: it admits samples, releases what is due and says which grid point comes next;
+//! `Engine` (in `mod.rs`) brings the stages to those times.
 
 use std::collections::VecDeque;
 
-use crate::config::Config;
-use crate::gyro::HeadingSource;
+use crate::config::{Config, Mode};
 use crate::sample::{MAX_ABS_TIME_S, MAX_ANGLE_RAD, Sample, SensorData, SensorKind};
-use crate::solution::Solution;
-
-use super::Engine;
 
 /// A sample more than this far in the future of its own arrival time is a clock fault, s.
 const MAX_FUTURE_S: f64 = 1.0;
-/// Longest FOG span integrated in one step, s: the wrap-around of the integrated angle is then
-/// unambiguous for any vehicle (π in 20 ms is 157 rad/s).
-const FOG_MAX_UNPROCESSED_S: f64 = 0.02;
 /// Initial reorder-buffer capacity (a reorder window of the gyro-less sensors at their rates).
 const REORDER_BUFFER_CAPACITY: usize = 256;
 /// Hard bound of the reorder buffer, samples: beyond it the oldest is processed at once, so
@@ -35,7 +30,7 @@ pub(super) struct FogReading {
 
 /// The engine's time cursors.
 #[derive(Debug, Clone)]
-pub(super) struct Scheduler {
+pub(super) struct Timeline {
     buffer: VecDeque<Sample>,
     /// Newest arrival time seen, s.
     clock_s: f64,
@@ -65,20 +60,24 @@ pub(super) struct Scheduler {
     /// Samples accepted so far, saturating at 2 (the first one is checked against the second).
     accepted: u8,
     /// The next solution is the first after a restarted grid (it is marked `invalid`).
-    pub gap_marker: bool,
+    gap_marker: bool,
 }
 
-/// Why a sample's times were refused.
+/// Why a sample was refused at admission (each counted in [`crate::solution::RejectCounts`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum TimeFault {
-    /// Measured in the future of its own arrival (counted as `bad_time`).
+pub(super) enum Reject {
+    /// A non-finite time or value (`non_finite`).
+    NonFinite,
+    /// A value outside the sensor's plausible range (`implausible`, per sensor).
+    Implausible(SensorKind),
+    /// Measured in the future of its own arrival (`bad_time`).
     Future,
-    /// Implausible jump or magnitude (counted as `time_jump`).
+    /// Implausible jump or magnitude of a time (`time_jump`).
     Jump,
 }
 
-impl Scheduler {
-    pub fn new(cfg: &Config, extended: bool) -> Self {
+impl Timeline {
+    pub fn new(cfg: &Config) -> Self {
         Self {
             buffer: VecDeque::with_capacity(REORDER_BUFFER_CAPACITY),
             clock_s: f64::NEG_INFINITY,
@@ -90,10 +89,10 @@ impl Scheduler {
             fog_latest: None,
             fog_next_work_s: f64::NEG_INFINITY,
             cov_t_s: f64::NEG_INFINITY,
-            cov_period_s: if extended {
-                1.0 / cfg.engine.covariance_rate_hz
-            } else {
-                0.0
+            // Paper: the covariances at every output step, as printed.
+            cov_period_s: match cfg.mode {
+                Mode::Extended => 1.0 / cfg.engine.covariance_rate_hz,
+                Mode::Paper => 0.0,
             },
             max_gap_s: cfg.engine.max_output_gap_s,
             max_jump_s: cfg.engine.max_time_jump_s,
@@ -108,15 +107,15 @@ impl Scheduler {
     /// before its arrival; an arrival more than `max_time_jump_s` after the clock, unless the
     /// previous sample jumped there too (a second sample within `max_output_gap_s` confirms the
     /// new time, so one stray stamp costs one sample and a real restart of the time axis two).
-    pub fn check_times(&mut self, t_meas_s: f64, t_arrival_s: f64) -> Result<(), TimeFault> {
+    pub fn check_times(&mut self, t_meas_s: f64, t_arrival_s: f64) -> Result<(), Reject> {
         if t_meas_s.abs() > MAX_ABS_TIME_S || t_arrival_s.abs() > MAX_ABS_TIME_S {
-            return Err(TimeFault::Jump);
+            return Err(Reject::Jump);
         }
         if t_meas_s > t_arrival_s + MAX_FUTURE_S {
-            return Err(TimeFault::Future);
+            return Err(Reject::Future);
         }
         if t_arrival_s - t_meas_s > self.max_jump_s {
-            return Err(TimeFault::Jump);
+            return Err(Reject::Jump);
         }
         if self.clock_s.is_finite() && t_arrival_s - self.clock_s > self.max_jump_s {
             let confirmed = self
@@ -124,7 +123,7 @@ impl Scheduler {
                 .is_some_and(|p| t_arrival_s >= p && t_arrival_s - p <= self.max_gap_s);
             if !confirmed {
                 self.jump_pending_s = Some(t_arrival_s);
-                return Err(TimeFault::Jump);
+                return Err(Reject::Jump);
             }
         }
         self.jump_pending_s = None;
@@ -133,19 +132,19 @@ impl Scheduler {
 
     /// True when reaching `t` would fill more than `max_output_gap_s` of grid.
     #[inline]
-    fn gap_before(&self, t: f64) -> bool {
+    pub fn gap_before(&self, t: f64) -> bool {
         self.started && t - self.next_grid_s() > self.max_gap_s
     }
 
     /// Restart the grid at the first grid point at or after `t`.
-    fn restart_grid(&mut self, t: f64) {
+    pub fn restart_grid(&mut self, t: f64) {
         self.out_k = (t / self.out_period_s).ceil() as i64;
         self.gap_marker = true;
     }
 
-    /// The fast FOG path may skip [`Scheduler::check_times`]: its times are near the clock.
+    /// The fast FOG path may skip [`Timeline::check_times`]: its times are near the clock.
     #[inline]
-    fn fog_times_near(&self, t_meas_s: f64, t_arrival_s: f64) -> bool {
+    pub fn fog_times_near(&self, t_meas_s: f64, t_arrival_s: f64) -> bool {
         t_meas_s <= t_arrival_s + MAX_FUTURE_S
             && t_arrival_s - t_meas_s <= self.max_jump_s
             && t_arrival_s - self.clock_s <= self.max_jump_s
@@ -180,7 +179,7 @@ impl Scheduler {
     }
 
     #[inline]
-    fn advance_clock(&mut self, t_arrival_s: f64) {
+    pub fn advance_clock(&mut self, t_arrival_s: f64) {
         self.clock_s = self.clock_s.max(t_arrival_s);
         self.accepted = self.accepted.saturating_add(1).min(2);
     }
@@ -198,7 +197,7 @@ impl Scheduler {
 
     /// Samples measured at or before this are due.
     #[inline]
-    fn release_before(&self) -> f64 {
+    pub fn release_before(&self) -> f64 {
         self.clock_s - self.reorder_window_s
     }
 
@@ -214,13 +213,13 @@ impl Scheduler {
         }
     }
 
-    fn front_due(&self, release_before: f64) -> bool {
+    pub fn front_due(&self, release_before: f64) -> bool {
         self.buffer
             .front()
             .is_some_and(|f| f.t_meas_s <= release_before)
     }
 
-    fn pop_due(&mut self) -> Option<Sample> {
+    pub fn pop_due(&mut self) -> Option<Sample> {
         if self.front_due(self.release_before()) {
             self.buffer.pop_front()
         } else {
@@ -234,18 +233,18 @@ impl Scheduler {
     }
 
     /// The next output grid point if it is at or before `t`.
-    fn grid_point_until(&self, t: f64) -> Option<f64> {
+    pub fn grid_point_until(&self, t: f64) -> Option<f64> {
         let t_grid = self.next_grid_s();
         (t_grid <= t).then_some(t_grid)
     }
 
     /// Run the output grid only when a grid point has been passed.
-    fn grid_passed(&self, release_before: f64) -> bool {
+    pub fn grid_passed(&self, release_before: f64) -> bool {
         self.started && release_before > self.t_s && release_before >= self.next_grid_s()
     }
 
     /// The earliest clock − window at which a FOG sample has work to trigger.
-    fn update_fog_next_work(&mut self) {
+    pub fn update_fog_next_work(&mut self) {
         let next_release = self.buffer.front().map_or(f64::INFINITY, |f| f.t_meas_s);
         let next_grid = if self.started {
             self.next_grid_s().max(self.t_s)
@@ -256,14 +255,14 @@ impl Scheduler {
     }
 
     #[inline]
-    fn fog_work_due(&self) -> bool {
+    pub fn fog_work_due(&self) -> bool {
         self.release_before() >= self.fog_next_work_s
     }
 
     /// Keep the newest FOG reading; a repeated or older stamp is ignored, as
     /// `RawHeading::on_fog` does.
     #[inline]
-    fn hold_fog(&mut self, t_s: f64, angle_rad: f64) {
+    pub fn hold_fog(&mut self, t_s: f64, angle_rad: f64) {
         match self.fog_latest {
             Some(f) if t_s <= f.t_s => {}
             _ => self.fog_latest = Some(FogReading { t_s, angle_rad }),
@@ -303,193 +302,73 @@ fn order_key(s: &Sample) -> (f64, u8) {
     (s.t_meas_s, rank)
 }
 
-impl Engine {
-    /// Every sensor but the FOG: checked, then through the reorder buffer.
-    #[inline(never)]
-    pub(super) fn push_buffered(&mut self, sample: Sample, out: &mut Vec<Solution>) {
+impl Timeline {
+    /// Admit a sample of any sensor but the FOG: finite, plausible, its times consistent with the
+    /// clock; then the clock advances and the sample enters the reorder buffer.
+    pub fn admit(&mut self, sample: &Sample) -> Result<(), Reject> {
         if !sample.is_finite() {
-            self.sup.rejected.non_finite += 1;
-            return;
+            return Err(Reject::NonFinite);
         }
         if !sample.is_plausible() {
-            self.sup.rejected.count_implausible(sample.data.kind());
-            return;
+            return Err(Reject::Implausible(sample.data.kind()));
         }
-        if !self.times_ok(sample.t_meas_s, sample.t_arrival_s) {
-            return;
-        }
-        self.sched.advance_clock(sample.t_arrival_s);
-        self.sched.insert(sample);
-        self.release(out);
-        while self.sched.buffer.len() > REORDER_BUFFER_MAX {
-            if let Some(s) = self.sched.buffer.pop_front() {
-                self.flush_fog();
-                self.process(&s, out);
-            }
-        }
-        self.sched.update_fog_next_work();
+        self.check_times(sample.t_meas_s, sample.t_arrival_s)?;
+        self.advance_clock(sample.t_arrival_s);
+        self.insert(*sample);
+        Ok(())
     }
 
-    /// The 1 kHz path: the same checks as [`Sample::is_finite`] / [`Sample::is_plausible`] for
-    /// a FOG sample, written out. The FOG bypasses the reorder buffer: it only extends the
-    /// raw-heading history, which the other sensors (released later) read at their own epochs.
-    #[inline]
-    pub(super) fn push_fog(
+    /// Admit a FOG sample off the fast path (the same checks as [`Sample::is_finite`] /
+    /// [`Sample::is_plausible`], written out); the clock advances.
+    pub fn admit_fog(
         &mut self,
         t_meas_s: f64,
         t_arrival_s: f64,
         angle_rad: f64,
-        out: &mut Vec<Solution>,
-    ) {
-        let ok = t_meas_s.is_finite()
-            && t_arrival_s.is_finite()
-            && angle_rad.abs() <= MAX_ANGLE_RAD
-            && self.sched.fog_times_near(t_meas_s, t_arrival_s);
-        if ok && self.heading.fog_seen() && self.heading.raw().source() == HeadingSource::Fog {
-            self.sched.advance_clock(t_arrival_s);
-            self.sched.hold_fog(t_meas_s, angle_rad);
-            if t_meas_s - self.heading.raw().t_s() >= FOG_MAX_UNPROCESSED_S {
-                self.flush_fog();
-            }
-            if self.sched.fog_work_due() {
-                self.fog_work(out);
-            }
-        } else {
-            self.push_fog_slow(t_meas_s, t_arrival_s, angle_rad, out);
-        }
-    }
-
-    /// A FOG sample that is bad, the first one, or arrives while another gyro is in use.
-    #[inline(never)]
-    fn push_fog_slow(
-        &mut self,
-        t_meas_s: f64,
-        t_arrival_s: f64,
-        angle_rad: f64,
-        out: &mut Vec<Solution>,
-    ) {
+    ) -> Result<(), Reject> {
         if !(t_meas_s.is_finite() && t_arrival_s.is_finite() && angle_rad.is_finite()) {
-            self.sup.rejected.non_finite += 1;
-            return;
+            return Err(Reject::NonFinite);
         }
         if angle_rad.abs() > MAX_ANGLE_RAD {
-            self.sup.rejected.count_implausible(SensorKind::Fog);
-            return;
+            return Err(Reject::Implausible(SensorKind::Fog));
         }
-        if !self.times_ok(t_meas_s, t_arrival_s) {
-            return;
-        }
-        self.sched.advance_clock(t_arrival_s);
-        self.flush_fog();
-        self.on_fog(t_meas_s, angle_rad);
-        self.fog_work(out);
+        self.check_times(t_meas_s, t_arrival_s)?;
+        self.advance_clock(t_arrival_s);
+        Ok(())
     }
 
-    /// [`Scheduler::check_times`], counted.
-    fn times_ok(&mut self, t_meas_s: f64, t_arrival_s: f64) -> bool {
-        match self.sched.check_times(t_meas_s, t_arrival_s) {
-            Ok(()) => true,
-            Err(TimeFault::Future) => {
-                self.sup.rejected.bad_time += 1;
-                false
-            }
-            Err(TimeFault::Jump) => {
-                self.sup.rejected.time_jump += 1;
-                false
-            }
-        }
+    /// The fast path's checks of a FOG sample (finite, plausible, times near the clock).
+    #[inline]
+    pub fn fog_ok(&self, t_meas_s: f64, t_arrival_s: f64, angle_rad: f64) -> bool {
+        t_meas_s.is_finite()
+            && t_arrival_s.is_finite()
+            && angle_rad.abs() <= MAX_ANGLE_RAD
+            && self.fog_times_near(t_meas_s, t_arrival_s)
     }
 
-    /// What the clock passing `fog_next_work_s` makes due: buffered samples to release, output
-    /// grid points to emit.
-    #[inline(never)]
-    fn fog_work(&mut self, out: &mut Vec<Solution>) {
-        let release_before = self.sched.release_before();
-        if self.sched.front_due(release_before) {
-            self.release(out);
-        }
-        if self.sched.grid_passed(release_before) {
-            self.advance(release_before, false, out);
-        }
-        self.sched.update_fog_next_work();
-    }
-
-    /// Process every buffered sample whose measurement time the reorder window has passed.
-    fn release(&mut self, out: &mut Vec<Solution>) {
-        self.flush_fog();
-        while let Some(s) = self.sched.pop_due() {
-            self.process(&s, out);
+    /// The oldest buffered sample while the buffer is over its hard bound.
+    pub fn pop_overflow(&mut self) -> Option<Sample> {
+        if self.buffer.len() > REORDER_BUFFER_MAX {
+            self.buffer.pop_front()
+        } else {
+            None
         }
     }
 
-    /// End of log: everything still buffered, then the output up to the last FOG sample.
-    pub(super) fn drain(&mut self, out: &mut Vec<Solution>) {
-        self.flush_fog();
-        while let Some(s) = self.sched.buffer.pop_front() {
-            self.process(&s, out);
-        }
-        // FOG samples bypass the buffer; the output covers them too.
-        let t_fog = self.sup.seen.get(SensorKind::Fog);
-        if self.sched.started() && t_fog > self.sched.t_s() {
-            self.advance(t_fog, false, out);
-        }
+    /// The oldest buffered sample, due or not (end of log).
+    pub fn pop_any(&mut self) -> Option<Sample> {
+        self.buffer.pop_front()
     }
 
-    /// One released sample, at its measurement time.
-    fn process(&mut self, s: &Sample, out: &mut Vec<Solution>) {
-        let t = s.t_meas_s;
-        if self.sched.start(t) {
-            self.heading.start_at(t);
-            self.sup.first_t_s = t;
-            self.position.start_at(t);
-        }
-        self.sup.seen.mark(s.data.kind(), t);
-        // Only GNSS and absolute heading need the filters at their exact epoch; the speed filter
-        // keeps its own time, so IMU and odometer samples only run the output grid up to them.
-        let exact = matches!(s.data, SensorData::Gnss(_) | SensorData::Heading(_));
-        if t >= self.sched.t_s() {
-            self.advance(t, exact, out);
-        } else if self.sched.t_s() - t > self.cfg.engine.history_s {
-            self.sup.rejected.too_late += 1;
-            return;
-        } else if exact {
-            // A late fix is compared through the history, against filters brought to now.
-            self.sync_covariance();
-        }
-        self.dispatch(t, &s.data);
+    /// The grid point returned by [`Timeline::grid_point_until`] was emitted.
+    #[inline]
+    pub fn grid_point_done(&mut self) {
+        self.out_k += 1;
     }
 
-    /// Step the filters to `t`, emitting every grid solution on the way; `full_step` also steps
-    /// them to `t` itself (a measurement is about to be fused there).
-    /// A stretch longer than `engine.max_output_gap_s` is not filled: the grid restarts at the
-    /// first grid point at or after `t`, and that first solution is the (invalid) gap marker.
-    fn advance(&mut self, t: f64, full_step: bool, out: &mut Vec<Solution>) {
-        self.flush_fog();
-        if self.sched.gap_before(t) {
-            self.sched.restart_grid(t);
-            self.sup.rejected.output_gaps += 1;
-        }
-        while let Some(t_grid) = self.sched.grid_point_until(t) {
-            self.step_to(t_grid, false);
-            let sol = self.solution(t_grid);
-            self.last_solution = Some(sol);
-            out.push(sol);
-            self.sched.out_k += 1;
-        }
-        if full_step {
-            self.step_to(t, true);
-        }
-    }
-
-    /// Advance the raw heading to the newest FOG sample. Called before anything reads the raw
-    /// heading (release of a buffered sample, an output step, the end of the log).
-    pub(super) fn flush_fog(&mut self) {
-        let Some(f) = self.sched.take_fog() else {
-            return;
-        };
-        if self.heading.integrate_fog(f.t_s, f.angle_rad) {
-            self.follow_gyro_source();
-        }
-        self.sup.seen.mark(SensorKind::Fog, f.t_s);
+    /// True once for the first solution after a restarted grid.
+    #[inline]
+    pub fn take_gap_marker(&mut self) -> bool {
+        std::mem::take(&mut self.gap_marker)
     }
 }
