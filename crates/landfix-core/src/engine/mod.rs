@@ -87,6 +87,7 @@ pub struct Engine {
     last_solution: Option<Solution>,
 }
 
+// Construction and what the engine tells about itself.
 impl Engine {
     /// Build an engine; the configuration is validated first.
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
@@ -129,7 +130,11 @@ impl Engine {
     pub fn rejected(&self) -> RejectCounts {
         self.monitor.rejected()
     }
+}
 
+// The cascade (paper Fig. 4, Fig. 6): the timeline says what is due; the stages are predicted
+// to it and the measurement is fused into the stage that owns it.
+impl Engine {
     /// Feed one sample; every solution that became due is appended to `out`.
     #[inline]
     pub fn push(&mut self, sample: Sample, out: &mut Vec<Solution>) {
@@ -162,110 +167,6 @@ impl Engine {
             self.process(&s, out);
         }
         self.timeline.update_fog_next_work();
-    }
-
-    /// The first sample of a log with a stray stamp would set the clock: every later sample
-    /// would then look hours late (or early). So the first accepted sample is checked against
-    /// the next one: when they are more than `engine.max_time_jump_s` apart, the first is dropped
-    /// (counted as `time_jump`) and the engine starts again, which is exact because only that
-    /// one sample went in and no solution came out (a stored state handed over before is kept).
-    #[cold]
-    fn check_stray_start(&mut self, next: &Sample) {
-        let dt = next.t_arrival_s - self.timeline.clock_s();
-        if dt.is_finite() && dt.abs() > self.cfg.engine.max_time_jump_s {
-            let mut fresh = Self::with_valid_config(&self.cfg);
-            fresh.monitor.carry_over(self.monitor.rejected());
-            fresh.restore = self.restore.clone();
-            *self = fresh;
-        }
-    }
-
-    /// Process everything still buffered (end of log), then the output up to the last FOG
-    /// sample (FOG samples bypass the buffer; the output covers them too).
-    pub fn finish(&mut self, out: &mut Vec<Solution>) {
-        self.flush_fog();
-        while let Some(s) = self.timeline.pop_any() {
-            self.process(&s, out);
-        }
-        let t_fog = self.monitor.seen(SensorKind::Fog);
-        if self.timeline.started() && t_fog > self.timeline.t_s() {
-            self.advance(t_fog, false, out);
-        }
-    }
-
-    /// The 1 kHz path. The FOG bypasses the reorder buffer: it only extends the raw-heading
-    /// history, which the other sensors (released later) read at their own epochs.
-    #[inline]
-    fn push_fog(
-        &mut self,
-        t_meas_s: f64,
-        t_arrival_s: f64,
-        angle_rad: f64,
-        out: &mut Vec<Solution>,
-    ) {
-        if self.timeline.fog_ok(t_meas_s, t_arrival_s, angle_rad) && self.heading.fog_in_use() {
-            self.timeline.advance_clock(t_arrival_s);
-            self.timeline.hold_fog(t_meas_s, angle_rad);
-            if self.heading.fog_backlog_full(t_meas_s) {
-                self.flush_fog();
-            }
-            if self.timeline.fog_work_due() {
-                self.fog_work(out);
-            }
-        } else {
-            self.push_fog_slow(t_meas_s, t_arrival_s, angle_rad, out);
-        }
-    }
-
-    /// A FOG sample that is bad, the first one, or arrives while another gyro is in use.
-    #[inline(never)]
-    fn push_fog_slow(
-        &mut self,
-        t_meas_s: f64,
-        t_arrival_s: f64,
-        angle_rad: f64,
-        out: &mut Vec<Solution>,
-    ) {
-        if let Err(r) = self.timeline.admit_fog(t_meas_s, t_arrival_s, angle_rad) {
-            return self.monitor.reject(r);
-        }
-        self.flush_fog();
-        self.on_fog(t_meas_s, angle_rad);
-        self.fog_work(out);
-    }
-
-    /// What the clock passing the FOG's next-work time makes due: buffered samples to release,
-    /// output grid points to emit.
-    #[inline(never)]
-    fn fog_work(&mut self, out: &mut Vec<Solution>) {
-        let release_before = self.timeline.release_before();
-        if self.timeline.front_due(release_before) {
-            self.release(out);
-        }
-        if self.timeline.grid_passed(release_before) {
-            self.advance(release_before, false, out);
-        }
-        self.timeline.update_fog_next_work();
-    }
-
-    /// Process every buffered sample whose measurement time the reorder window has passed.
-    fn release(&mut self, out: &mut Vec<Solution>) {
-        self.flush_fog();
-        while let Some(s) = self.timeline.pop_due() {
-            self.process(&s, out);
-        }
-    }
-
-    /// Advance the raw heading to the newest FOG sample. Called before anything reads the raw
-    /// heading (release of a buffered sample, an output step, the end of the log).
-    fn flush_fog(&mut self) {
-        let Some(f) = self.timeline.take_fog() else {
-            return;
-        };
-        if self.heading.integrate_fog(f.t_s, f.angle_rad) {
-            self.follow_gyro_source();
-        }
-        self.monitor.mark(SensorKind::Fog, f.t_s);
     }
 
     /// One released sample, at its measurement time: predict to it, then fuse it.
@@ -345,13 +246,6 @@ impl Engine {
         }
     }
 
-    /// Bring every filter's covariance (and the heading filter's state) to the engine time.
-    fn sync_covariance(&mut self) {
-        if self.timeline.cov_t_s() < self.timeline.t_s() {
-            self.covariance_step();
-        }
-    }
-
     /// The covariances from the last covariance step to the engine time: eq. (8) for the
     /// heading, the scale's random walk (§3.4), and eq. (10)'s covariance for the position with
     /// both as consider parameters. Extended mode does this at `engine.covariance_rate_hz` (the
@@ -371,6 +265,13 @@ impl Engine {
         self.timeline.covariance_done(t);
     }
 
+    /// Bring every filter's covariance (and the heading filter's state) to the engine time.
+    fn sync_covariance(&mut self) {
+        if self.timeline.cov_t_s() < self.timeline.t_s() {
+            self.covariance_step();
+        }
+    }
+
     /// A released measurement at its time `t`, into the stage that owns it.
     fn fuse(&mut self, t: f64, data: &SensorData) {
         match data {
@@ -387,6 +288,26 @@ impl Engine {
         }
     }
 
+    /// The solution at grid time `t`, right after `predict_to(t)`: the monitor assembles what
+    /// the stages report.
+    fn solution(&mut self, t: f64) -> Solution {
+        let reports = Reports {
+            speed: self.speed.at(t),
+            heading: self.heading.report(self.imu.rate_radps),
+            position: self.position.report(),
+            imu: &self.imu,
+            imu_only_since_s: self.speed.imu_only_since_s(),
+            last_fix_s: self.position.last_fix_s(),
+            odometer_scale: self.speed.reported_coefficient(),
+            adapted: self.adapt.scales(),
+        };
+        let gap_marker = self.timeline.take_gap_marker();
+        self.monitor.solution(t, &reports, gap_marker)
+    }
+}
+
+// Each measurement into the stages that own it; the couplings between them pass as values.
+impl Engine {
     /// Odometer (§3.4, eq. (5)) → speed stage; a stored state waiting for it; zero velocity.
     fn on_odometer(&mut self, t: f64, v_raw_mps: f64) {
         if let Some(s) = self.restore.due(v_raw_mps, self.position.is_initialised()) {
@@ -478,24 +399,117 @@ impl Engine {
             ScaleUpdate::None => {}
         }
     }
+}
 
-    /// The solution at grid time `t`, right after `predict_to(t)`: the monitor assembles what
-    /// the stages report.
-    fn solution(&mut self, t: f64) -> Solution {
-        let reports = Reports {
-            speed: self.speed.at(t),
-            heading: self.heading.report(self.imu.rate_radps),
-            position: self.position.report(),
-            imu: &self.imu,
-            imu_only_since_s: self.speed.imu_only_since_s(),
-            last_fix_s: self.position.last_fix_s(),
-            odometer_scale: self.speed.reported_coefficient(),
-            adapted: self.adapt.scales(),
-        };
-        let gap_marker = self.timeline.take_gap_marker();
-        self.monitor.solution(t, &reports, gap_marker)
+// The FOG fast path, the release of buffered samples, and the end of a log.
+impl Engine {
+    /// The 1 kHz path. The FOG bypasses the reorder buffer: it only extends the raw-heading
+    /// history, which the other sensors (released later) read at their own epochs.
+    #[inline]
+    fn push_fog(
+        &mut self,
+        t_meas_s: f64,
+        t_arrival_s: f64,
+        angle_rad: f64,
+        out: &mut Vec<Solution>,
+    ) {
+        if self.timeline.fog_ok(t_meas_s, t_arrival_s, angle_rad) && self.heading.fog_in_use() {
+            self.timeline.advance_clock(t_arrival_s);
+            self.timeline.hold_fog(t_meas_s, angle_rad);
+            if self.heading.fog_backlog_full(t_meas_s) {
+                self.flush_fog();
+            }
+            if self.timeline.fog_work_due() {
+                self.fog_work(out);
+            }
+        } else {
+            self.push_fog_slow(t_meas_s, t_arrival_s, angle_rad, out);
+        }
     }
 
+    /// A FOG sample that is bad, the first one, or arrives while another gyro is in use.
+    #[inline(never)]
+    fn push_fog_slow(
+        &mut self,
+        t_meas_s: f64,
+        t_arrival_s: f64,
+        angle_rad: f64,
+        out: &mut Vec<Solution>,
+    ) {
+        if let Err(r) = self.timeline.admit_fog(t_meas_s, t_arrival_s, angle_rad) {
+            return self.monitor.reject(r);
+        }
+        self.flush_fog();
+        self.on_fog(t_meas_s, angle_rad);
+        self.fog_work(out);
+    }
+
+    /// What the clock passing the FOG's next-work time makes due: buffered samples to release,
+    /// output grid points to emit.
+    #[inline(never)]
+    fn fog_work(&mut self, out: &mut Vec<Solution>) {
+        let release_before = self.timeline.release_before();
+        if self.timeline.front_due(release_before) {
+            self.release(out);
+        }
+        if self.timeline.grid_passed(release_before) {
+            self.advance(release_before, false, out);
+        }
+        self.timeline.update_fog_next_work();
+    }
+
+    /// Process every buffered sample whose measurement time the reorder window has passed.
+    fn release(&mut self, out: &mut Vec<Solution>) {
+        self.flush_fog();
+        while let Some(s) = self.timeline.pop_due() {
+            self.process(&s, out);
+        }
+    }
+
+    /// Advance the raw heading to the newest FOG sample. Called before anything reads the raw
+    /// heading (release of a buffered sample, an output step, the end of the log).
+    fn flush_fog(&mut self) {
+        let Some(f) = self.timeline.take_fog() else {
+            return;
+        };
+        if self.heading.integrate_fog(f.t_s, f.angle_rad) {
+            self.follow_gyro_source();
+        }
+        self.monitor.mark(SensorKind::Fog, f.t_s);
+    }
+
+    /// Process everything still buffered (end of log), then the output up to the last FOG
+    /// sample (FOG samples bypass the buffer; the output covers them too).
+    pub fn finish(&mut self, out: &mut Vec<Solution>) {
+        self.flush_fog();
+        while let Some(s) = self.timeline.pop_any() {
+            self.process(&s, out);
+        }
+        let t_fog = self.monitor.seen(SensorKind::Fog);
+        if self.timeline.started() && t_fog > self.timeline.t_s() {
+            self.advance(t_fog, false, out);
+        }
+    }
+
+    /// The first sample of a log with a stray stamp would set the clock: every later sample
+    /// would then look hours late (or early). So the first accepted sample is checked against
+    /// the next one: when they are more than `engine.max_time_jump_s` apart, the first is dropped
+    /// (counted as `time_jump`) and the engine starts again, which is exact because only that
+    /// one sample went in and no solution came out (a stored state handed over before is kept).
+    #[cold]
+    fn check_stray_start(&mut self, next: &Sample) {
+        let dt = next.t_arrival_s - self.timeline.clock_s();
+        if dt.is_finite() && dt.abs() > self.cfg.engine.max_time_jump_s {
+            let mut fresh = Self::with_valid_config(&self.cfg);
+            fresh.monitor.carry_over(self.monitor.rejected());
+            fresh.restore = self.restore.clone();
+            *self = fresh;
+        }
+    }
+}
+
+// Garage start ([`crate::stored_state`], `restore.rs`).
+impl Engine {
     /// Hand the engine a stored state (before the first samples). It is validated now and
     /// applied at the first odometer sample if the vehicle stands and no GNSS fix came first;
     /// [`Engine::restore_status`] says which. The age check is the caller's

@@ -372,3 +372,56 @@ impl Timeline {
         std::mem::take(&mut self.gap_marker)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sample::{GnssFix, OdometerSpeed};
+
+    fn odo(t_meas_s: f64, t_arrival_s: f64) -> Sample {
+        Sample {
+            t_meas_s,
+            t_arrival_s,
+            data: SensorData::Odometer(OdometerSpeed { speed_mps: 1.0 }),
+        }
+    }
+
+    #[test]
+    fn admission_refuses_what_cannot_be_fused() {
+        let mut tl = Timeline::new(&Config::default());
+        assert_eq!(tl.admit(&odo(f64::NAN, 0.0)), Err(Reject::NonFinite));
+        let mut bad = odo(0.0, 0.0);
+        bad.data = SensorData::Odometer(OdometerSpeed { speed_mps: 1e9 });
+        assert_eq!(
+            tl.admit(&bad),
+            Err(Reject::Implausible(SensorKind::Odometer))
+        );
+        assert_eq!(tl.admit(&odo(2.0, 0.5)), Err(Reject::Future));
+        assert_eq!(tl.admit(&odo(0.0, 0.0)), Ok(()));
+        assert_eq!(tl.clock_s(), 0.0);
+    }
+
+    #[test]
+    fn release_is_in_measurement_time_order_after_the_window() {
+        let mut tl = Timeline::new(&Config::default());
+        let mut fix = odo(1.0, 1.0);
+        fix.data = SensorData::Gnss(GnssFix::position(48.0, 11.0, 0.0));
+        // A fix and an odometer sample of one epoch, the fix arriving first, then one earlier.
+        for s in [fix, odo(1.0, 1.0), odo(0.99, 1.01)] {
+            tl.admit(&s).unwrap();
+        }
+        assert!(tl.pop_due().is_none(), "held for the reorder window");
+        tl.admit(&odo(1.2, 1.2)).unwrap();
+        let order: Vec<_> = std::iter::from_fn(|| tl.pop_due())
+            .map(|s| (s.t_meas_s, s.data.kind()))
+            .collect();
+        assert_eq!(
+            order,
+            [
+                (0.99, SensorKind::Odometer),
+                (1.0, SensorKind::Odometer),
+                (1.0, SensorKind::Gnss),
+            ]
+        );
+    }
+}
