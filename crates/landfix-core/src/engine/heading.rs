@@ -224,11 +224,6 @@ impl HeadingStage {
         }
     }
 
-    #[inline]
-    pub fn raw(&self) -> &RawHeading {
-        &self.raw
-    }
-
     pub fn is_initialised(&self) -> bool {
         self.kf.is_initialised()
     }
@@ -490,9 +485,15 @@ impl HeadingStage {
         matches!(u, Update::Accepted { .. }).then_some(ikh)
     }
 
-    /// The filter's state for a stored state: (covariance, bias).
-    pub fn stored(&self) -> (Matrix2<f64>, f64) {
-        (self.kf.covariance(), self.kf.bias_radps())
+    /// The heading part of a stored state at `t`: (yaw, the filter's covariance, its bias, the
+    /// gyro in use); None before the filter is initialised.
+    pub fn stored(&self, t: f64) -> Option<(f64, Matrix2<f64>, f64, StoredGyro)> {
+        if !self.is_initialised() {
+            return None;
+        }
+        let yaw_rad = wrap_pi(self.yaw_at(self.raw.at(t), t));
+        let gyro = StoredGyro::from(self.raw.source());
+        Some((yaw_rad, self.kf.covariance(), self.kf.bias_radps(), gyro))
     }
 
     /// Garage start at `t_now`: δψ = ψ_raw − ψ_stored; the stored bias only with a bias state and

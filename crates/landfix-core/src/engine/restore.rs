@@ -11,9 +11,7 @@
 
 use nalgebra::Matrix2;
 
-use crate::stored_state::{
-    RestoreStatus, STORED_STATE_VERSION, StoredGyro, StoredState, StoredStateError,
-};
+use crate::stored_state::{RestoreStatus, STORED_STATE_VERSION, StoredState, StoredStateError};
 
 use super::heading::HeadingStage;
 use super::position::PositionStage;
@@ -99,12 +97,7 @@ pub(super) fn snapshot(
     speed: &SpeedStage,
 ) -> Option<StoredState> {
     let ((lat_deg, lon_deg, height_m), position_cov) = position.stored()?;
-    if !heading.is_initialised() {
-        return None;
-    }
-    let raw = heading.raw();
-    let yaw_rad = crate::geodesy::wrap_pi(heading.yaw_at(raw.at(t), t));
-    let (heading_cov, gyro_bias_radps) = heading.stored();
+    let (yaw_rad, heading_cov, gyro_bias_radps, gyro) = heading.stored(t)?;
     let (k, pk) = speed.scale_state();
     let state = StoredState {
         version: STORED_STATE_VERSION,
@@ -116,7 +109,7 @@ pub(super) fn snapshot(
         yaw_rad,
         heading_cov: a2(&heading_cov),
         gyro_bias_radps,
-        gyro: StoredGyro::from(raw.source()),
+        gyro,
         odometer_scale: [k[0], k[1], k[2]],
         odometer_scale_cov: std::array::from_fn(|i| std::array::from_fn(|j| pk[(i, j)])),
         speed_mps: speed.at(t).v_mps,
