@@ -53,6 +53,7 @@ impl Adapt {
     }
 
     /// The factors in use (all 1 without the stage).
+    #[inline]
     pub fn scales(&self) -> NoiseScales {
         self.0
             .as_ref()

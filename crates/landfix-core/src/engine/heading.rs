@@ -224,6 +224,7 @@ impl HeadingStage {
         }
     }
 
+    #[inline]
     pub fn is_initialised(&self) -> bool {
         self.kf.is_initialised()
     }
@@ -315,6 +316,7 @@ impl HeadingStage {
 
     /// The mean to output time `t`: the raw heading there, and the yaw over the step (held at
     /// zero velocity, when every raw heading change is gyro error).
+    #[inline]
     pub fn mean_to(&mut self, t: f64, hold: bool) -> YawStep {
         // Telescoping: the raw heading used at the previous step, not a re-evaluation of it
         // (samples that arrived since may have replaced that extrapolation).
@@ -332,6 +334,7 @@ impl HeadingStage {
 
     /// Eq. (8) to `t` (F is the identity while held at zero velocity: no bias is integrated),
     /// returned as eq. (10)'s consider parameters.
+    #[inline]
     pub fn propagate_to(&mut self, t: f64, hold: bool) -> Consider {
         let p_before = self.kf.covariance();
         let f = if hold {
@@ -352,6 +355,7 @@ impl HeadingStage {
     }
 
     /// A covariance step of no length: the yaw of the next one starts here.
+    #[inline]
     pub fn covariance_held(&mut self) {
         self.yaw_cov_rad = self.yaw_prev_rad;
     }
@@ -515,6 +519,7 @@ impl HeadingStage {
     }
 
     /// The heading part of a solution; `imu_rate_radps` is the IMU's newest vertical rate.
+    #[inline]
     pub fn report(&self, imu_rate_radps: f64) -> HeadingReport {
         let stationary = self.zero_velocity_hold();
         let kf = &self.kf;

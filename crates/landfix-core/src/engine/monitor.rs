@@ -146,6 +146,7 @@ impl Monitor {
     }
 
     /// A sensor is healthy at `t` when its last sample is within its timeout.
+    #[inline]
     pub fn healthy(&self, kind: SensorKind, t: f64) -> bool {
         let s = &self.set;
         let timeout = match kind {
@@ -159,10 +160,12 @@ impl Monitor {
     }
 
     /// The odometer is silent at `t` (the IMU then carries the speed).
+    #[inline]
     pub fn odometer_stale(&self, t: f64) -> bool {
         t - self.seen(SensorKind::Odometer) > self.set.timeout_odometer_s
     }
 
+    #[inline]
     fn health_mask(&self, t: f64) -> u8 {
         let mut health_mask = 0u8;
         for k in SensorKind::ALL {
@@ -175,6 +178,7 @@ impl Monitor {
 
     /// A speed source for dead reckoning at `t`: the odometer, or the IMU integrating the speed
     /// (since `imu_only_since_s`) for at most `speed.imu_only_max_s`.
+    #[inline]
     fn speed_source_ok(&self, t: f64, imu_only_since_s: Option<f64>) -> bool {
         let imu_only_too_long = imu_only_since_s.is_some_and(|t0| t - t0 > self.set.imu_only_max_s);
         self.healthy(SensorKind::Odometer, t)
@@ -183,6 +187,7 @@ impl Monitor {
 
     /// The position was dead-reckoned up to `t` (a speed source, and an odometer seen unless the
     /// start is within the IMU-only limit): else the output blend is dropped.
+    #[inline]
     pub fn dead_reckoned(&self, t: f64, imu_only_since_s: Option<f64>) -> bool {
         // An odometer never seen: the IMU-only limit counts from the start.
         let never_odometer = self.seen(SensorKind::Odometer) == f64::NEG_INFINITY
@@ -191,6 +196,7 @@ impl Monitor {
     }
 
     /// Time since the last accepted fix (or since the start, before any), s.
+    #[inline]
     fn outage_s(&self, t: f64, last_fix_s: Option<f64>) -> f64 {
         match last_fix_s {
             Some(tf) => (t - tf).max(0.0),
@@ -200,6 +206,7 @@ impl Monitor {
 
     /// Status at `t`: invalid without position, speed or datum, or after too long a dead
     /// reckoning; degraded without heading, odometer or FOG; else GNSS-aided or dead reckoning.
+    #[inline]
     fn status(&self, t: f64, outage_s: f64, r: &Reports) -> Status {
         let odo_ok = self.healthy(SensorKind::Odometer, t);
         let speed_ok = self.speed_source_ok(t, r.imu_only_since_s);
@@ -221,6 +228,7 @@ impl Monitor {
     /// The solution at grid time `t`. `gap_marker`: the first solution after a restarted grid
     /// (marked `invalid`). No solution with a non-finite field is labelled anything but
     /// `invalid` (counted).
+    #[inline]
     pub fn solution(&mut self, t: f64, r: &Reports, gap_marker: bool) -> Solution {
         let (h, p) = (&r.heading, &r.position);
         let (v, a) = if h.stationary {

@@ -231,6 +231,7 @@ impl PositionStage {
         }
     }
 
+    #[inline]
     pub fn is_initialised(&self) -> bool {
         self.kf.is_initialised()
     }
@@ -240,6 +241,7 @@ impl PositionStage {
     }
 
     /// Measurement time of the newest accepted fix, s.
+    #[inline]
     pub fn last_fix_s(&self) -> Option<f64> {
         self.last_fix_s
     }
@@ -298,6 +300,7 @@ impl PositionStage {
     /// summed over the output steps it spans: extended 2·Σ density·dt / T², paper the variance
     /// itself, one output step per covariance step), the heading error `c` and the scale's
     /// relative variance `var_scale` as consider parameters.
+    #[inline]
     pub fn predict_covariance(&mut self, dt: f64, c: &Consider, var_scale: f64) {
         if self.kf.is_initialised() && c.initialised {
             let mut p_cc = Matrix3::zeros();
@@ -479,6 +482,7 @@ impl PositionStage {
     }
 
     /// The blended output position, its covariance and geodetic coordinates.
+    #[inline]
     pub fn report(&mut self) -> PositionReport {
         let blend = self.blend.offset;
         let e = self.kf.position() + blend;

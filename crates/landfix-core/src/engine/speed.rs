@@ -219,21 +219,25 @@ impl SpeedStage {
     }
 
     /// Epoch of the filter's state, s.
+    #[inline]
     pub fn t_s(&self) -> f64 {
         self.t_s
     }
 
     /// Since when the speed has come from the IMU alone, s.
+    #[inline]
     pub fn imu_only_since_s(&self) -> Option<f64> {
         self.imu_only_since_s
     }
 
     /// Speed at the filter's epoch (not extrapolated), m/s.
+    #[inline]
     pub fn v_mps(&self) -> f64 {
         self.kf.x()[0]
     }
 
     /// The one speed extrapolator: mean and variance at `t` (never before the filter's epoch).
+    #[inline]
     pub fn at(&self, t: f64) -> SpeedAt {
         if !self.initialised {
             return SpeedAt {
@@ -256,11 +260,13 @@ impl SpeedStage {
     }
 
     /// Accelerating, cruising or decelerating (selects the scale coefficient, §3.4).
+    #[inline]
     fn motion(&self) -> Motion {
         Motion::of(self.kf.x()[1], self.set.accel_threshold_mps2)
     }
 
     /// The odometer coefficient reported with a solution.
+    #[inline]
     pub fn reported_coefficient(&self) -> f64 {
         match self.coefficient {
             Coefficient::Configured { cruising, .. } => cruising,
@@ -297,6 +303,7 @@ impl SpeedStage {
 
     /// The scale's random walk over a covariance step of `dt` s, and the relative variance of
     /// the coefficient in use after it: eq. (10)'s scale consider parameter.
+    #[inline]
     pub fn predict_scale(&mut self, dt: f64) -> f64 {
         self.scale.predict(dt);
         if self.set.online_scale {

@@ -162,11 +162,13 @@ impl Timeline {
         self.t_s = t_s;
     }
 
+    #[inline]
     pub fn started(&self) -> bool {
         self.started
     }
 
     /// The first released sample sets every cursor; true the first time.
+    #[inline]
     pub fn start(&mut self, t_s: f64) -> bool {
         if self.started {
             return false;
@@ -213,12 +215,14 @@ impl Timeline {
         }
     }
 
+    #[inline]
     pub fn front_due(&self, release_before: f64) -> bool {
         self.buffer
             .front()
             .is_some_and(|f| f.t_meas_s <= release_before)
     }
 
+    #[inline]
     pub fn pop_due(&mut self) -> Option<Sample> {
         if self.front_due(self.release_before()) {
             self.buffer.pop_front()
@@ -233,12 +237,14 @@ impl Timeline {
     }
 
     /// The next output grid point if it is at or before `t`.
+    #[inline]
     pub fn grid_point_until(&self, t: f64) -> Option<f64> {
         let t_grid = self.next_grid_s();
         (t_grid <= t).then_some(t_grid)
     }
 
     /// Run the output grid only when a grid point has been passed.
+    #[inline]
     pub fn grid_passed(&self, release_before: f64) -> bool {
         self.started && release_before > self.t_s && release_before >= self.next_grid_s()
     }
@@ -269,21 +275,25 @@ impl Timeline {
         }
     }
 
+    #[inline]
     pub fn take_fog(&mut self) -> Option<FogReading> {
         self.fog_latest.take()
     }
 
     /// Time of the last covariance step, s.
+    #[inline]
     pub fn cov_t_s(&self) -> f64 {
         self.cov_t_s
     }
 
     /// A covariance step is due at engine time `t` (at once when `exact`: a measurement is
     /// about to be fused).
+    #[inline]
     pub fn covariance_due(&self, t: f64, exact: bool) -> bool {
         exact || t - self.cov_t_s >= self.cov_period_s - COVARIANCE_CADENCE_SLACK_S
     }
 
+    #[inline]
     pub fn covariance_done(&mut self, t: f64) {
         self.cov_t_s = t;
     }
