@@ -29,7 +29,8 @@ const UNKNOWN_SPEED_VAR: f64 = 1e4;
 /// Correlation time of the speed filter's error, s. Its position effect grows like a random walk
 /// with density 2·σv²·τ, not σv²·dt (which would assume a new, independent error every step).
 /// τ is the filter's averaging time r/σv² (r = odometer R·period, the scalar steady state), at
-/// least this floor (see docs/notes/engine-refactor.md for how it was measured).
+/// least this floor (see docs/decisions.md, "Speed-error correlation time floor", for how it was
+/// measured).
 const SPEED_ERROR_CORRELATION_S: f64 = 0.2;
 /// Longest odometer period taken as its white-noise correlation, s (a gap is not a period).
 const MAX_ODOMETER_PERIOD_S: f64 = 1.0;
