@@ -11,7 +11,7 @@
 //!   to 1e-10 s in this segment). Fixes arrive ~0.2 s after their epoch.
 //! - `global_pose`: `frame_times` is boot time. The issue reports that these poses appear ~0.1 s
 //!   late against the u-blox epochs; any such offset is estimated and applied only in evaluation
-//!   ([`ReferenceTrack::shifted`]), never in the filter input.
+//!   ([`Reference::shifted`]), never in the filter input.
 //!
 //! ## Frames
 //! The phone IMU axes are **forward, right, down**; the core wants **forward, left, up**, so
@@ -38,8 +38,9 @@
 //! `[lat_deg, lon_deg, speed_mps, utc_ms, altitude_m, bearing_deg]`.
 
 use crate::npy::read_npy;
-use crate::{Dataset, DatasetError, RefPoint, ReferenceTrack, sort_by_arrival};
+use crate::{Dataset, DatasetError, sort_by_arrival};
 use landfix_core::{FixQuality, GnssFix, ImuSample, OdometerSpeed, Sample, SensorData};
+use landfix_eval::{EcefPoint, Reference};
 use std::path::Path;
 
 /// Unix time of the GPS epoch 1980-01-06 00:00:00 UTC, s.
@@ -355,11 +356,11 @@ pub fn from_raw_with_mount(raw: &Comma2k19Raw, mount: (f64, f64)) -> Dataset {
         });
     }
     sort_by_arrival(&mut samples);
-    let reference = ReferenceTrack::new(
+    let reference = Reference::from_ecef_track(
         "comma2k19 global_pose: camera position, ECEF (offline INS/GNSS/vision)",
         raw.pose
             .iter()
-            .map(|&(t, p, v)| RefPoint {
+            .map(|&(t, p, v)| EcefPoint {
                 t_s: t - t0,
                 ecef_m: p,
                 vel_ecef_mps: Some(v),

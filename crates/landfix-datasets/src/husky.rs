@@ -28,9 +28,10 @@
 //! the odometry + IMU run in its odom frame (origin at the start, x east / y north when the heading
 //! comes from the IMU's ENU orientation).
 
-use crate::{Dataset, DatasetError, ReferenceTrack};
+use crate::{Dataset, DatasetError};
 #[cfg(doc)]
 use landfix_core::SensorData;
+use landfix_eval::Reference;
 use landfix_ros::RosConfig;
 use landfix_ros::msgs::Msg;
 use landfix_ros::topics::MountConfig;
@@ -107,7 +108,7 @@ pub fn load(path: &Path, opt: HuskyOptions) -> Result<Dataset, DatasetError> {
     Ok(Dataset {
         name: "husky".into(),
         samples: rs.samples,
-        reference: ReferenceTrack::from_geodetic(
+        reference: Reference::from_geodetic_track(
             "Husky /fix GPS fixes (SBAS, not ground truth)",
             ref_pts,
         ),

@@ -34,15 +34,11 @@ pub mod evaluate;
 pub mod husky;
 pub mod npy;
 pub mod profile;
-pub mod reference;
 pub mod smartloc;
 pub mod table;
 
-pub use reference::{
-    NearestErrorStats, RefPoint, ReferenceTrack, estimate_time_offset, nearest_error_stats,
-};
-
 use landfix_core::Sample;
+use landfix_eval::Reference;
 
 /// Errors from reading or processing a recording.
 #[derive(Debug, thiserror::Error)]
@@ -82,8 +78,9 @@ pub struct Dataset {
     pub name: String,
     /// Samples sorted by arrival time (the order a live system would see them).
     pub samples: Vec<Sample>,
-    /// Reference trajectory on the same time axis as the samples.
-    pub reference: ReferenceTrack,
+    /// Reference trajectory on the same time axis as the samples: an ECEF track
+    /// ([`Reference::from_ecef_track`]: sorted, possibly empty or with repeated times).
+    pub reference: Reference,
     /// The native time subtracted from every time stamp, s (boot time, Unix time, ...), so that
     /// sample times count from the start of the recording. `native = t + t0_native_s`.
     pub t0_native_s: f64,

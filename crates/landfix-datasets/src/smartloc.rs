@@ -20,11 +20,12 @@
 //!   variance, the satellite ECEF position, system (1 GPS, 4 GLONASS), elevation, C/N0. There are
 //!   no receiver fixes: [`landfix_gnss::spp`] computes one per epoch, which becomes a
 //!   [`SensorData::Gnss`] sample with PDOP and σ east/north/up.
-//! - GT `point3`: ECEF position → the [`ReferenceTrack`].
+//! - GT `point3`: ECEF position → the [`Reference`].
 
 use crate::table::parse_record;
-use crate::{Dataset, DatasetError, RefPoint, ReferenceTrack, sort_by_arrival};
+use crate::{Dataset, DatasetError, sort_by_arrival};
 use landfix_core::{FixQuality, GnssFix, ImuSample, OdometerSpeed, Sample, SensorData};
+use landfix_eval::{EcefPoint, Reference};
 pub use landfix_gnss::observations::{Epoch, Odom};
 use landfix_gnss::spp::{self, Constellation, Pseudorange, SppConfig, SppFix};
 use std::path::Path;
@@ -204,10 +205,10 @@ impl SmartLocRaw {
     }
 
     /// The GT as a reference track.
-    pub fn reference(&self) -> ReferenceTrack {
-        ReferenceTrack::new(
+    pub fn reference(&self) -> Reference {
+        Reference::from_ecef_track(
             "smartLoc GT point3 (ECEF; provenance and accuracy undocumented)",
-            self.gt.iter().map(|&(t, p)| RefPoint::new(t, p)).collect(),
+            self.gt.iter().map(|&(t, p)| EcefPoint::new(t, p)).collect(),
         )
     }
 

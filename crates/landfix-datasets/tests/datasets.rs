@@ -2,7 +2,8 @@
 //! Each runs in well under a second in release.
 
 use landfix_core::SensorData;
-use landfix_datasets::{comma2k19, husky, nearest_error_stats, shared_data_dir, smartloc};
+use landfix_datasets::{comma2k19, husky, shared_data_dir, smartloc};
+use landfix_eval::nearest_error_stats;
 use landfix_gnss::{spp, tight};
 
 fn count(ds: &landfix_datasets::Dataset, f: impl Fn(&SensorData) -> bool) -> usize {
@@ -17,7 +18,7 @@ fn comma2k19_streams_time_base_and_reference() {
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Odometer(_))), 4974);
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Imu(_))), 6256);
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Gnss(_))), 579);
-    assert_eq!(ds.reference.points.len(), 1200);
+    assert_eq!(ds.reference.len(), 1200);
     // Samples are in arrival order.
     assert!(
         ds.samples
@@ -60,7 +61,7 @@ fn comma2k19_streams_time_base_and_reference() {
     let mut errs = Vec::new();
     for s in &ds.samples {
         if let SensorData::Gnss(g) = s.data
-            && let Some(r) = ds.reference.interpolate(s.t_meas_s, 0.2)
+            && let Some(r) = ds.reference.interpolate_ecef(s.t_meas_s, 0.2)
         {
             let a = d.geodetic_to_enu(g.lat_deg, g.lon_deg, g.height_m);
             let b = d.ecef_to_enu(r);
@@ -89,7 +90,7 @@ fn husky_frames_reproduce_robot_localization_end_point() {
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Heading(_))), 11865);
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Odometer(_))), 3952);
     assert_eq!(count(&ds, |d| matches!(d, SensorData::Gnss(_))), 0);
-    assert_eq!(ds.reference.points.len(), 989);
+    assert_eq!(ds.reference.len(), 989);
     // Plain dead reckoning (odometer speed along the IMU-orientation heading, origin at the start)
     // checks the mounting rotation and the yaw extraction: robot_localization's own EKF ends at
     // (−40.05, −77.00) ± 1.05 m; this integration ends at (−39.86, −77.02).
@@ -172,13 +173,9 @@ fn comma2k19_reference_offset_and_odometer_scale() {
         .expect("comma2k19 data");
     let ds = comma2k19::from_raw(&raw);
     // Reference time offset against the u-blox epochs: the issue reports ~0.1 s late.
-    let (dt, rms) = landfix_datasets::estimate_time_offset(
-        &comma2k19::fixes_ecef(&raw),
-        &ds.reference,
-        0.5,
-        0.005,
-    )
-    .unwrap();
+    let (dt, rms) =
+        landfix_eval::estimate_time_offset(&comma2k19::fixes_ecef(&raw), &ds.reference, 0.5, 0.005)
+            .unwrap();
     eprintln!("reference offset {dt:+.3} s, rms {rms:.2} m");
     assert!(dt > 0.05 && dt < 0.2, "offset {dt}");
     // Odometer scale. The issue expects CAN to read ~2 % high; against global_pose it reads
@@ -193,8 +190,8 @@ fn comma2k19_reference_offset_and_odometer_scale() {
     let c = calibrate(&odo, &reference, Some(&yaw), &cfg).unwrap();
     eprintln!("{}", c.to_toml());
     let (t0, t1) = (
-        ds.reference.points[0].t_s,
-        ds.reference.points.last().unwrap().t_s,
+        ds.reference.times_s()[0],
+        *ds.reference.times_s().last().unwrap(),
     );
     let can_dist: f64 = odo
         .windows(2)
@@ -216,19 +213,19 @@ fn smartloc_spp_track_heading_is_accurate_and_its_sigma_measured() {
     let fixes = raw.spp_fixes(&spp::SppConfig::default());
     let hs = smartloc::spp_track_headings(&raw, &fixes, 20.0, 1.0, 40.0);
     let gt = raw.reference();
+    let gt_points = gt.ecef_points();
     let d = gt.first_datum().unwrap();
     let (mut e2, mut z2, mut n) = (0.0, 0.0, 0.0);
     for h in &hs {
         let SensorData::Heading(hh) = h.data else {
             panic!("not a heading sample")
         };
-        let i = gt
-            .points
+        let i = gt_points
             .partition_point(|p| p.t_s < h.t_meas_s)
-            .clamp(1, gt.points.len() - 2);
+            .clamp(1, gt_points.len() - 2);
         let (a, b) = (
-            d.ecef_to_enu(gt.points[i - 1].ecef_m),
-            d.ecef_to_enu(gt.points[i + 1].ecef_m),
+            d.ecef_to_enu(gt_points[i - 1].ecef_m),
+            d.ecef_to_enu(gt_points[i + 1].ecef_m),
         );
         if (b[0] - a[0]).hypot(b[1] - a[1]) < 1.0 {
             continue; // GT course undefined when (nearly) stopped

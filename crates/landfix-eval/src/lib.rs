@@ -49,6 +49,9 @@ pub use outage::{
     OutageWindow, detect_gnss_gaps, gaps_between_fixes, generate_outages, inject_outages,
     merge_outages, parse_outage_spec, removed_by_outage,
 };
+pub use reference::ecef::{
+    EcefPoint, NearestErrorStats, estimate_time_offset, nearest_error_stats,
+};
 pub use reference::{Reference, ReferenceEnu, ReferencePoint};
 pub use report::Report;
 pub use run::{Evaluation, RunAllOptions, RunSeries, run_all, score_runs};

@@ -141,7 +141,7 @@ impl Track {
     }
 
     /// A reference track from its geodetic points `(t_s, lat_deg, lon_deg, height_m)` (e.g.
-    /// `landfix_datasets::ReferenceTrack::geodetic`).
+    /// `landfix_eval::Reference::geodetic`).
     pub fn from_geodetic(
         name: impl Into<String>,
         geodetic: impl IntoIterator<Item = (f64, f64, f64, f64)>,

@@ -3,7 +3,7 @@
 
 use super::{
     DatasetEvaluation, EvalDatasetOptions, Exports, Plots, Protocol, fmt2, median, outage_windows,
-    run_all_full, to_eval_reference,
+    run_all_full,
 };
 use crate::calib::{odometer, speed_noise};
 use crate::comma2k19::{self as adapter, Comma2k19Raw};
@@ -81,8 +81,8 @@ fn prepare(dir: &Path, o: &EvalDatasetOptions) -> Result<Prepared, DatasetError>
         cal_notes = calibrate(&raw, &ds, offset_s, &mut cfg)?;
     }
     Ok(Prepared {
-        reference: to_eval_reference(&ds.reference, 0.2)?,
-        reference_shifted: to_eval_reference(&ds.reference.shifted(-offset_s), 0.2)?,
+        reference: ds.reference.strict(0.2)?,
+        reference_shifted: ds.reference.shifted(-offset_s).strict(0.2)?,
         opts: RunAllOptions {
             config: cfg,
             ..Default::default()
@@ -97,7 +97,7 @@ fn prepare(dir: &Path, o: &EvalDatasetOptions) -> Result<Prepared, DatasetError>
 
 /// Constant time offset of `global_pose` against the u-blox fixes, s, and the fit's rms, m.
 fn reference_offset(raw: &Comma2k19Raw, ds: &Dataset) -> Result<(f64, f64), DatasetError> {
-    crate::estimate_time_offset(&adapter::fixes_ecef(raw), &ds.reference, 0.5, 0.005)
+    landfix_eval::estimate_time_offset(&adapter::fixes_ecef(raw), &ds.reference, 0.5, 0.005)
         .ok_or_else(|| DatasetError::Insufficient("reference offset".into()))
 }
 

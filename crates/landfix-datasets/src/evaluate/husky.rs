@@ -4,7 +4,7 @@
 
 use super::{
     DatasetEvaluation, EvalDatasetOptions, Exports, NamedRuns, Plots, Protocol, fmt2,
-    outage_windows, run_all_full, to_eval_reference,
+    outage_windows, run_all_full,
 };
 use crate::husky::{self as adapter, HuskyOptions};
 use crate::profile::Expectation;
@@ -120,7 +120,7 @@ pub fn evaluate_dir(
             imu_heading: false,
         },
     )?;
-    let reference = to_eval_reference(&ds.reference, 1.5)?;
+    let reference = ds.reference.strict(1.5)?;
     let wins = outage_windows(o.outages.as_deref(), "", ds.time_span_s().0)?;
     let opts = RunAllOptions {
         config: cfg,
@@ -191,10 +191,8 @@ fn odometry_imu_runs(
             imu_heading: true,
         },
     )?;
-    let first_fix = ds
-        .reference
-        .points
-        .first()
+    let first_fix = (!ds.reference.is_empty())
+        .then(|| ds.reference.ecef_point(0))
         .ok_or_else(|| DatasetError::Insufficient("husky: no GPS fix for the datum".into()))?;
     let (lat0, lon0, h0) = ecef_to_geodetic(first_fix.ecef_m);
     let datum = Datum::new(lat0, lon0, h0);

@@ -21,11 +21,11 @@ pub mod comma2k19;
 pub mod husky;
 pub mod smartloc;
 
-use crate::{DatasetError, ReferenceTrack};
+use crate::DatasetError;
 use landfix_core::config::Config;
-use landfix_core::geodesy::{Datum, ecef_to_geodetic, geodetic_to_ecef, wrap_pi};
+use landfix_core::geodesy::{geodetic_to_ecef, wrap_pi};
 use landfix_core::{FogAngle, Sample, SensorData, Solution, Status};
-use landfix_eval::{Evaluation, OutageWindow, Reference, ReferencePoint, Report, RunAllOptions};
+use landfix_eval::{Evaluation, OutageWindow, Reference, Report, RunAllOptions};
 use std::path::PathBuf;
 
 /// What to run.
@@ -141,40 +141,9 @@ pub struct Exports {
     /// (run name, solutions).
     pub runs: NamedRuns,
     /// The reference track (exported first, as `reference`).
-    pub reference: ReferenceTrack,
+    pub reference: Reference,
     /// Unix time of the dataset's time 0, s, when known.
     pub t0_unix_s: Option<f64>,
-}
-
-/// Our reference track → the evaluation crate's reference (yaw/speed from ECEF velocity if known).
-/// Points not later than their predecessor are dropped.
-pub fn to_eval_reference(r: &ReferenceTrack, max_gap_s: f64) -> Result<Reference, DatasetError> {
-    let mut pts = Vec::with_capacity(r.points.len());
-    let mut last_t = f64::NEG_INFINITY;
-    for p in &r.points {
-        if p.t_s <= last_t {
-            continue;
-        }
-        last_t = p.t_s;
-        let (lat, lon, h) = ecef_to_geodetic(p.ecef_m);
-        let (yaw, speed) = match p.vel_ecef_mps {
-            Some(v) => {
-                let e = Datum::new(lat, lon, h).rotate_ecef_to_enu(v);
-                let sp = e[0].hypot(e[1]);
-                ((sp > 0.5).then(|| e[1].atan2(e[0])), Some(sp))
-            }
-            None => (None, None),
-        };
-        pts.push(ReferencePoint {
-            t_s: p.t_s,
-            lat_deg: lat,
-            lon_deg: lon,
-            height_m: h,
-            yaw_rad: yaw,
-            speed_mps: speed,
-        });
-    }
-    Ok(Reference::new(pts)?.with_max_gap_s(max_gap_s))
 }
 
 /// Outage windows from `START:DUR,...` (`default` when `spec` is `None`), each item parsed alone:
@@ -273,19 +242,19 @@ pub fn run_all_full(
 
 /// Live estimate at each reference epoch: the latest valid solution at or before it (epochs
 /// before the first valid solution are skipped).
-pub fn live_at_reference(sols: &[Solution], r: &ReferenceTrack) -> Vec<(f64, [f64; 3])> {
+pub fn live_at_reference(sols: &[Solution], r: &Reference) -> Vec<(f64, [f64; 3])> {
     let valid: Vec<&Solution> = sols
         .iter()
         .filter(|s| s.status != Status::Invalid)
         .collect();
     let mut out = Vec::new();
-    for p in &r.points {
-        let i = valid.partition_point(|s| s.t_s <= p.t_s + 1e-9);
+    for &t_s in r.times_s() {
+        let i = valid.partition_point(|s| s.t_s <= t_s + 1e-9);
         if i == 0 {
             continue;
         }
         let s = valid[i - 1];
-        out.push((p.t_s, geodetic_to_ecef(s.lat_deg, s.lon_deg, s.height_m)));
+        out.push((t_s, geodetic_to_ecef(s.lat_deg, s.lon_deg, s.height_m)));
     }
     out
 }

@@ -4,12 +4,15 @@
 
 use super::{
     DatasetEvaluation, EvalDatasetOptions, Exports, NamedRuns, Plots, Protocol, live_at_reference,
-    outage_windows, parse_every, run_all_full, to_eval_reference,
+    outage_windows, parse_every, run_all_full,
 };
 use crate::smartloc::{self as adapter, Epoch, SmartLocRaw};
-use crate::{Dataset, DatasetError, NearestErrorStats, nearest_error_stats};
+use crate::{Dataset, DatasetError};
 use landfix_core::{Sample, SensorData, Solution, Status};
-use landfix_eval::{OutageWindow, Reference, RunAllOptions, RunMetrics, RunSeries, evaluate};
+use landfix_eval::{
+    NearestErrorStats, OutageWindow, Reference, RunAllOptions, RunMetrics, RunSeries, evaluate,
+    nearest_error_stats,
+};
 use landfix_gnss::robust::RobustWeights;
 use landfix_gnss::spp;
 use landfix_gnss::tight::{self, TightEstimate};
@@ -140,7 +143,7 @@ pub fn evaluate_dir(
 ) -> Result<DatasetEvaluation<SmartlocReport>, DatasetError> {
     let spp_cfg = spp::SppConfig::default();
     let (ds, raw) = adapter::load(dir, &spp_cfg)?;
-    let reference = to_eval_reference(&ds.reference, 1.5)?;
+    let reference = ds.reference.strict(1.5)?;
     let (t0, t1) = ds.time_span_s();
     let profile = o.profile_for("smartloc")?;
     let every_spec = o
@@ -245,10 +248,7 @@ pub const IN_SAMPLE_FIXED: RobustWeights = RobustWeights::Fixed {
 };
 
 /// The in-sample sensitivity of the tight filter to a fixed k₊ (k₋ = 2): (k₊, 3D RMSE m).
-pub fn tight_sensitivity(
-    raw: &SmartLocRaw,
-    reference: &crate::ReferenceTrack,
-) -> Vec<(f64, Option<f64>)> {
+pub fn tight_sensitivity(raw: &SmartLocRaw, reference: &Reference) -> Vec<(f64, Option<f64>)> {
     [1.5, 1.0, 0.5, 0.3, 0.2, 0.1, 0.05]
         .into_iter()
         .map(|k_pos| {

@@ -1,8 +1,7 @@
 use super::*;
-use crate::RefPoint;
 use crate::evaluate::smartloc::{LibrsfMetrics, SmartlocMetrics, SmartlocRun};
 use landfix_core::{ImuSample, OdometerSpeed};
-use landfix_eval::evaluate;
+use landfix_eval::{EcefPoint, ReferencePoint, evaluate};
 
 fn imu(t: f64, gyro_up: f64) -> Sample {
     Sample {
@@ -79,13 +78,13 @@ fn live_at_reference_takes_the_latest_valid_solution() {
         sol(2.0, 53.0, Status::GpsAided),
         sol(2.5, 54.0, Status::Invalid),
     ];
-    let r = ReferenceTrack {
-        description: String::new(),
-        points: [0.5, 2.0, 3.0]
+    let r = Reference::from_ecef_track(
+        "",
+        [0.5, 2.0, 3.0]
             .iter()
-            .map(|&t| RefPoint::new(t, [0.0; 3]))
+            .map(|&t| EcefPoint::new(t, [0.0; 3]))
             .collect(),
-    };
+    );
     let live = live_at_reference(&sols, &r);
     // 0.5 s: before any solution (skipped); 2.0 s: the one at 2.0; 3.0 s: still 2.0 (2.5 invalid).
     assert_eq!(live.len(), 2);
@@ -197,7 +196,7 @@ fn smartloc_run_entries_serialize_flat() {
         None,
         &Default::default(),
     );
-    let st = crate::NearestErrorStats {
+    let st = landfix_eval::NearestErrorStats {
         n: 7,
         rmse_3d_m: 13.0,
         rmse_h_m: 5.0,
@@ -244,7 +243,7 @@ fn report_json_sorts_keys_and_ends_with_newline() {
         exports: Exports {
             stem: "x".into(),
             runs: vec![],
-            reference: ReferenceTrack::default(),
+            reference: Reference::from_ecef_track("", vec![]),
             t0_unix_s: None,
         },
     };

@@ -106,7 +106,7 @@ fn inputs(i: &SpeedInputs) -> Result<(Series, Series, Series, Series, f64)> {
         let raw = comma2k19::Comma2k19Raw::read(dir)?;
         let ds = comma2k19::from_raw(&raw);
         let (odo, reference, yaw) = comma2k19::odometer_calibration_series(&raw);
-        let (lag, _) = landfix_datasets::estimate_time_offset(
+        let (lag, _) = landfix_eval::estimate_time_offset(
             &comma2k19::fixes_ecef(&raw),
             &ds.reference,
             0.5,

@@ -15,6 +15,11 @@
 //! 0,52.5,13.37,40,1.5707963,0
 //! ```
 //! Extra columns are ignored; `yaw_rad` and `speed_mps` may be absent or empty.
+//!
+//! A reference given in ECEF (the datasets' tracks) keeps its exact ECEF points too, with the
+//! metrics that work on them: see [`ecef`].
+
+pub mod ecef;
 
 use landfix_core::geodesy::{Datum, wrap_pi};
 
@@ -76,6 +81,14 @@ pub struct Reference {
     dist_m: Vec<f64>,
     datum: Datum,
     max_gap_s: f64,
+    /// What it is (e.g. "global_pose camera position (ECEF)"); empty when not said.
+    description: String,
+    /// Position, ECEF, m, exactly as given, one per point — only for a reference built from ECEF
+    /// points ([`Reference::from_ecef_track`]); empty otherwise (then derived from the geodetic
+    /// columns when asked).
+    ecef_m: Vec<[f64; 3]>,
+    /// Velocity, ECEF, m/s, when given; same length as `ecef_m`.
+    vel_ecef_mps: Vec<Option<[f64; 3]>>,
 }
 
 /// Default largest gap between two reference points across which the reference is interpolated, s.
@@ -106,6 +119,9 @@ impl Default for ReferenceBuilder {
                 dist_m: Vec::new(),
                 datum: Datum::new(0.0, 0.0, 0.0),
                 max_gap_s: DEFAULT_MAX_GAP_S,
+                description: String::new(),
+                ecef_m: Vec::new(),
+                vel_ecef_mps: Vec::new(),
             },
             d_m: 0.0,
             last_en: [0.0; 2],
@@ -134,6 +150,13 @@ impl ReferenceBuilder {
                 p.t_s
             )));
         }
+        self.append(p);
+        Ok(())
+    }
+
+    /// Append one point without validating it (the running distance as in [`Self::push`]).
+    fn append(&mut self, p: ReferencePoint) {
+        let i = self.r.t_s.len();
         if i == 0 {
             self.r.datum = Datum::new(p.lat_deg, p.lon_deg, p.height_m);
         }
@@ -154,7 +177,6 @@ impl ReferenceBuilder {
         self.r.height_m.push(p.height_m);
         self.r.yaw_rad.push(p.yaw_rad.unwrap_or(f64::NAN));
         self.r.speed_mps.push(p.speed_mps.unwrap_or(f64::NAN));
-        Ok(())
     }
 
     /// The reference (at least two points).
@@ -164,6 +186,11 @@ impl ReferenceBuilder {
                 "need at least two reference points".into(),
             ));
         }
+        Ok(self.finish_unchecked())
+    }
+
+    /// The reference as built, whatever its length.
+    fn finish_unchecked(self) -> Reference {
         let mut r = self.r;
         for v in [
             &mut r.t_s,
@@ -176,7 +203,9 @@ impl ReferenceBuilder {
         ] {
             v.shrink_to_fit();
         }
-        Ok(r)
+        r.ecef_m.shrink_to_fit();
+        r.vel_ecef_mps.shrink_to_fit();
+        r
     }
 }
 
@@ -205,7 +234,8 @@ impl Reference {
         self.t_s.len()
     }
 
-    /// Never true (a reference has at least two points); for clippy's `len` rule.
+    /// True when there are no points (never for a reference built from geodetic points, which
+    /// has at least two; possible for a dataset track, [`Reference::from_ecef_track`]).
     pub fn is_empty(&self) -> bool {
         self.t_s.is_empty()
     }
@@ -220,6 +250,11 @@ impl Reference {
             yaw_rad: known(self.yaw_rad[i]),
             speed_mps: known(self.speed_mps[i]),
         }
+    }
+
+    /// The epochs, s.
+    pub fn times_s(&self) -> &[f64] {
+        &self.t_s
     }
 
     /// The points as given (a copy: the reference stores them column by column).
