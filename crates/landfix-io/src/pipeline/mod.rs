@@ -12,8 +12,9 @@
 //!   ([`crate::runtime`]), raw capture replay ([`crate::capture`]) and MCAP recording replay
 //!   ([`crate::mcap_replay`]) drive with reads instead of samples.
 //! - Sinks: [`sinks::SolutionsWriter`] (solutions CSV / JSON Lines), [`mcap_sink::McapOut`]
-//!   (Foxglove / ROS 2 MCAP, or a recording again), and any [`Sink`] a caller adds (exports,
-//!   the evaluation scorer); the live outputs (UDP, NMEA, JSONL, DDS, Foxglove view, recorder)
+//!   (Foxglove / ROS 2 MCAP, or a recording again), [`export_sink::ExportSink`] (GeoJSON / KML /
+//!   GPX of the fused track), and any [`Sink`] a caller adds (the
+//!   evaluation scorer); the live outputs (UDP, NMEA, JSONL, DDS, Foxglove view, recorder)
 //!   are fed by the runtime's estimator thread.
 //!
 //! [`run`] is the driver loop (read → push → write to every sink → finish the engine); it is
@@ -22,6 +23,7 @@
 //! caller calls only when the whole run succeeded ([`finish_all`]).
 
 mod device;
+pub mod export_sink;
 pub mod jsonl;
 pub mod mcap_sink;
 pub mod sinks;
@@ -43,6 +45,9 @@ pub enum PipelineError {
     /// An output file could not be written.
     #[error(transparent)]
     Out(#[from] crate::outfile::OutFileError),
+    /// The export files could not be written into the folder.
+    #[error("exporting to {}", .0.display())]
+    Export(std::path::PathBuf, #[source] std::io::Error),
     /// A sink or source of another crate failed.
     #[error(transparent)]
     Other(BoxError),

@@ -149,7 +149,10 @@ fn export(dir: &Path, e: &Exports, kind: DatasetKind) -> Result<()> {
     for (name, s) in &e.runs {
         tracks.push(Track::from_solutions(name.clone(), s, 10.0));
     }
-    super::export::write_export(dir, &e.stem, &tracks, &export_time(kind, e.t0_unix_s))
+    let mut note = |n: &str| eprintln!("{n}");
+    let time = export_time(kind, e.t0_unix_s);
+    landfix_io::pipeline::export_sink::write_export(dir, &e.stem, &tracks, &time, &mut note)?;
+    Ok(())
 }
 
 /// What each dataset's time axis is, and how it maps to UTC.

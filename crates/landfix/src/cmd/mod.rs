@@ -6,7 +6,6 @@ pub mod demo;
 pub mod eval;
 pub mod eval_dataset;
 pub mod eval_out;
-pub mod export;
 pub mod flags;
 pub mod listen;
 pub mod replay;

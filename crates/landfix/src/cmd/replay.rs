@@ -11,10 +11,10 @@
 use anyhow::{Result, bail};
 use landfix_core::engine::Engine;
 use landfix_io::export::TrackTime;
+use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::jsonl::JsonlSource;
 use landfix_io::pipeline::{self, Sink};
 
-use super::export::ExportSink;
 pub use super::replay_args::ReplayArgs;
 use super::replay_args::{check_outputs, open_mcap, solutions_writer};
 
@@ -42,7 +42,11 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     }));
     let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(solutions_writer(&a)?)];
     if let Some(dir) = &a.export {
-        sinks.push(Box::new(ExportSink::new(dir, jsonl_time(a.t0_unix_s))));
+        sinks.push(Box::new(ExportSink::new(
+            dir,
+            jsonl_time(a.t0_unix_s),
+            Box::new(|n: &str| eprintln!("{n}")),
+        )));
     }
     if let Some(m) = open_mcap(&a)? {
         sinks.push(Box::new(m));

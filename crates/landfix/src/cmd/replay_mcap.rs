@@ -4,9 +4,9 @@
 
 use anyhow::{Context, Result, bail};
 use landfix_io::pipeline::Sink;
+use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::mcap_sink::McapOut;
 
-use super::export::ExportSink;
 use super::replay_args::{ReplayArgs, check_outputs, solutions_writer};
 
 /// A `landfix run --record` MCAP file: the recorded raw bytes go through the same framers and
@@ -34,9 +34,10 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         None => None,
     };
     if let Some(dir) = &a.export {
-        let mut export = ExportSink::new(dir, mcap_time(&rec));
-        export.collect(&o.solutions);
-        export.write()?;
+        let note = Box::new(|n: &str| eprintln!("{n}"));
+        let mut export = Box::new(ExportSink::new(dir, mcap_time(&rec), note));
+        export.write(&o.solutions)?;
+        export.finish()?;
     }
     let mut out = Box::new(solutions_writer(a)?);
     out.write(&o.solutions)?;

@@ -8,9 +8,9 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use landfix_core::engine::Engine;
 use landfix_io::export::TrackTime;
+use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::{self, Batched, Sink, SliceSource};
 
-use super::export::ExportSink;
 use super::replay_args::{ReplayArgs, check_outputs, open_mcap_at, solutions_writer};
 
 /// True when `input` is a ROS bag (a directory, or a file whose first bytes say ROS 1, SQLite or
@@ -59,7 +59,11 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
                 rs.t0_unix_s
             ),
         );
-        sinks.push(Box::new(ExportSink::new(dir, time)));
+        sinks.push(Box::new(ExportSink::new(
+            dir,
+            time,
+            Box::new(|n: &str| eprintln!("{n}")),
+        )));
     }
     sinks.push(Box::new(solutions_writer(a)?));
     let mut batched: Vec<Box<dyn Sink>> = vec![Box::new(Batched::new(sinks))];
