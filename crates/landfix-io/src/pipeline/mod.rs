@@ -6,8 +6,8 @@
 //!   Source ──Sample──▶ Engine::push ──[Solution]──▶ Sink, Sink, …  ──▶ Sink::finish (commit)
 //! ```
 //!
-//! - Sources: [`jsonl::JsonlSource`] (a JSON Lines sample log), [`SliceSource`] (samples in
-//!   memory: a decoded ROS bag, a simulation), and the device path: [`Pipeline`] (raw device
+//! - Sources: [`jsonl::JsonlSource`] (a JSON Lines sample log), [`bag::BagSource`] (a ROS 1 /
+//!   ROS 2 bag through landfix-ros), [`SliceSource`] (samples in memory: a simulation), and the device path: [`Pipeline`] (raw device
 //!   bytes → landfix-proto decoders → converters → engine), which the live daemon
 //!   ([`crate::runtime`]), raw capture replay ([`crate::capture`]) and MCAP recording replay
 //!   ([`crate::mcap_replay`]) drive with reads instead of samples.
@@ -22,13 +22,16 @@
 //! that write files stage them ([`crate::outfile`]) and commit in [`Sink::finish`], which the
 //! caller calls only when the whole run succeeded ([`finish_all`]).
 
+pub mod bag;
 mod device;
 pub mod export_sink;
+mod input;
 pub mod jsonl;
 pub mod mcap_sink;
 pub mod sinks;
 
 pub use device::{Pipeline, estimator_config, load_dbc_files};
+pub use input::{InputKind, detect_input};
 
 use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
@@ -45,6 +48,9 @@ pub enum PipelineError {
     /// An output file could not be written.
     #[error(transparent)]
     Out(#[from] crate::outfile::OutFileError),
+    /// The input could not be read (to tell its kind).
+    #[error("reading {}", .0.display())]
+    Reading(std::path::PathBuf, #[source] BoxError),
     /// The export files could not be written into the folder.
     #[error("exporting to {}", .0.display())]
     Export(std::path::PathBuf, #[source] std::io::Error),

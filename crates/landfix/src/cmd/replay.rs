@@ -13,7 +13,7 @@ use landfix_core::engine::Engine;
 use landfix_io::export::TrackTime;
 use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::jsonl::JsonlSource;
-use landfix_io::pipeline::{self, Sink};
+use landfix_io::pipeline::{self, InputKind, Sink};
 
 pub use super::replay_args::ReplayArgs;
 use super::replay_args::{check_outputs, open_mcap, solutions_writer};
@@ -22,14 +22,10 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     if a.devices {
         return super::replay_devices::run(&a);
     }
-    if super::replay_ros::is_ros_bag(&a.input)? {
-        return super::replay_ros::run(&a);
-    }
-    if a.input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-    {
-        return super::replay_mcap::run(&a);
+    match pipeline::detect_input(&a.input)? {
+        InputKind::RosBag => return super::replay_ros::run(&a),
+        InputKind::McapRecording => return super::replay_mcap::run(&a),
+        InputKind::Jsonl => {}
     }
     check_outputs(&a)?;
     let cfg = super::config::load_or_default(a.config.as_deref())?;
