@@ -19,8 +19,9 @@ use crate::IoError;
 use crate::capture_clock::{CaptureClock, GpsTimeOf};
 use crate::config::{CanSource, DaemonConfig};
 use crate::health::SourceHealth;
-use crate::pipeline::{Pipeline, load_dbc_files};
+use crate::pipeline::{self, DeviceDecoder, PipelineError, RunStats, Sink, Source, load_dbc_files};
 use crate::sidecar;
+use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
 use landfix_proto::{Format, StreamDecoder};
 use std::collections::VecDeque;
@@ -104,7 +105,7 @@ pub struct CaptureReport {
     pub rejected: landfix_core::solution::RejectCounts,
 }
 
-struct Source {
+struct Capture {
     name: String,
     file: PathBuf,
     bytes: Vec<u8>,
@@ -128,7 +129,7 @@ fn resolve(base: &Path, p: &Path) -> PathBuf {
 fn load_sources(
     cfg: &DaemonConfig,
     base_dir: &Path,
-) -> Result<(Vec<Source>, DaemonConfig), IoError> {
+) -> Result<(Vec<Capture>, DaemonConfig), IoError> {
     let mut out = Vec::new();
     let mut cfg = cfg.clone();
     let read = |name: &str, p: &Path| -> Result<Vec<u8>, IoError> {
@@ -160,7 +161,7 @@ fn load_sources(
     for d in &cfg.serial {
         let file = resolve(base_dir, d.source_path());
         let (spec, _) = crate::convert::spec_for_serial(d)?;
-        out.push(Source {
+        out.push(Capture {
             name: d.name.clone(),
             bytes: read(&d.name, &file)?,
             format: spec.format,
@@ -185,7 +186,7 @@ fn load_sources(
         };
         let file = resolve(base_dir, &p);
         d.dbc = resolve(base_dir, &d.dbc);
-        out.push(Source {
+        out.push(Capture {
             name: d.name.clone(),
             bytes: read(&d.name, &file)?,
             format,
@@ -199,82 +200,192 @@ fn load_sources(
 }
 
 /// Replay the captures of `cfg` (relative paths against `base_dir`); every solution goes to
-/// `emit` as it becomes due.
+/// `emit` as it becomes due. ([`CaptureSource`] driven by [`pipeline::run`].)
 pub fn replay_captures(
     cfg: &DaemonConfig,
     base_dir: &Path,
     opts: &CaptureOptions,
     emit: &mut dyn FnMut(&Solution) -> std::io::Result<()>,
 ) -> Result<CaptureReport, IoError> {
-    let (sources, cfg) = load_sources(cfg, base_dir)?;
-    if sources.is_empty() {
-        return Err(IoError::Source(
-            "-".into(),
-            "no [[serial]] or [[can]] capture to replay".into(),
-        ));
-    }
-    let with: Vec<&str> = sources
-        .iter()
-        .filter(|s| s.sidecar.is_some())
-        .map(|s| s.name.as_str())
-        .collect();
-    let without: Vec<&str> = sources
-        .iter()
-        .filter(|s| s.sidecar.is_none())
-        .map(|s| s.name.as_str())
-        .collect();
-    if !with.is_empty() && !without.is_empty() {
-        return Err(IoError::Source(
-            without.join(", "),
-            format!(
-                "no arrival sidecar, while {} have one: give every source a sidecar or none",
-                with.join(", ")
-            ),
-        ));
-    }
-    let dbc = load_dbc_files(&cfg)?;
-    let mut pipe = Pipeline::new(&cfg, &dbc)?;
-    let mut sink = Sink {
-        emit,
-        solutions: 0,
-        samples: 0,
-        buf: Vec::with_capacity(64),
-    };
-    let mut report = if without.is_empty() {
-        replay_sidecars(&sources, &mut pipe, opts, &mut sink)?
-    } else {
-        replay_device_time(&sources, &mut pipe, opts, &mut sink)?
-    };
-    pipe.finish(&mut sink.buf);
-    sink.flush()?;
-    for (i, (r, h)) in report.sources.iter_mut().zip(pipe.health()).enumerate() {
-        r.health = h.clone();
-        (r.counter_gaps, r.counter_resets) = pipe.counter_stats(i);
-    }
-    report.solutions = sink.solutions;
-    report.samples = sink.samples;
-    report.rejected = pipe.rejected();
-    Ok(report)
+    let (mut src, mut engine) = CaptureSource::open(cfg, base_dir, opts)?;
+    let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(Emit(emit))];
+    let stats = pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
+        PipelineError::Device(e) => e,
+        e => IoError::Replay(e.to_string()),
+    })?;
+    Ok(src.report(&engine, stats))
 }
 
-struct Sink<'a> {
-    emit: &'a mut dyn FnMut(&Solution) -> std::io::Result<()>,
-    solutions: u64,
-    samples: u64,
-    buf: Vec<Solution>,
-}
+/// Each solution to a callback.
+struct Emit<'a>(&'a mut dyn FnMut(&Solution) -> std::io::Result<()>);
 
-impl Sink<'_> {
-    fn flush(&mut self) -> Result<(), IoError> {
-        for s in self.buf.drain(..) {
-            (self.emit)(&s)?;
-            self.solutions += 1;
+impl Sink for Emit<'_> {
+    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+        for s in sols {
+            (self.0)(s).map_err(IoError::from)?;
         }
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), PipelineError> {
         Ok(())
     }
 }
 
-fn source_report(s: &Source, timing: String, held_back: u64) -> CaptureSourceReport {
+/// The captures of a daemon configuration as a pipeline source: their reads through the live
+/// device decoders and converters ([`DeviceDecoder`]), merged across sources in arrival order
+/// (sidecars) or by each message's own date (device time), one sample at a time in exactly the
+/// order the estimator takes them.
+pub struct CaptureSource {
+    sources: Vec<Capture>,
+    dev: DeviceDecoder,
+    opts: CaptureOptions,
+    mode: Mode,
+    /// Samples decoded from the current sidecar read piece, and how many were yielded.
+    buf: Vec<Sample>,
+    pos: usize,
+    /// Samples yielded in device-time mode.
+    pushed: u64,
+}
+
+enum Mode {
+    Sidecars(Sidecars),
+    DeviceTime(DeviceTime),
+}
+
+/// Sidecar mode: the reads of every source, the next read of each, the read being cut into
+/// pieces (source, stamp, next byte, end, piece length).
+struct Sidecars {
+    reports: Vec<CaptureSourceReport>,
+    reads: Vec<Vec<sidecar::Read>>,
+    next: Vec<usize>,
+    cur: Option<(usize, u64, usize, usize, usize)>,
+}
+
+/// Device-time mode: per source its clock, read position and decoded samples not yet pushed;
+/// the source being drained and the head it must not pass.
+struct DeviceTime {
+    start: Option<f64>,
+    clocks: Vec<CaptureClock>,
+    pos: Vec<usize>,
+    pending: Vec<VecDeque<Sample>>,
+    scratch: Vec<Sample>,
+    step: usize,
+    cur: Option<(usize, Option<(f64, usize)>)>,
+}
+
+impl CaptureSource {
+    /// Load the captures of `cfg` (relative paths against `base_dir`) and build the device
+    /// decoders and a new estimator from it.
+    pub fn open(
+        cfg: &DaemonConfig,
+        base_dir: &Path,
+        opts: &CaptureOptions,
+    ) -> Result<(Self, Engine), IoError> {
+        let (sources, cfg) = load_sources(cfg, base_dir)?;
+        if sources.is_empty() {
+            return Err(IoError::Source(
+                "-".into(),
+                "no [[serial]] or [[can]] capture to replay".into(),
+            ));
+        }
+        let with: Vec<&str> = sources
+            .iter()
+            .filter(|s| s.sidecar.is_some())
+            .map(|s| s.name.as_str())
+            .collect();
+        let without: Vec<&str> = sources
+            .iter()
+            .filter(|s| s.sidecar.is_none())
+            .map(|s| s.name.as_str())
+            .collect();
+        if !with.is_empty() && !without.is_empty() {
+            return Err(IoError::Source(
+                without.join(", "),
+                format!(
+                    "no arrival sidecar, while {} have one: give every source a sidecar or none",
+                    with.join(", ")
+                ),
+            ));
+        }
+        let dbc = load_dbc_files(&cfg)?;
+        let engine = crate::pipeline::new_engine(&cfg)?;
+        let dev = DeviceDecoder::new(&cfg, &dbc)?;
+        let mode = if without.is_empty() {
+            Mode::Sidecars(Sidecars::load(&sources)?)
+        } else {
+            Mode::DeviceTime(DeviceTime::new(&sources, opts))
+        };
+        let src = Self {
+            sources,
+            dev,
+            opts: opts.clone(),
+            mode,
+            buf: Vec::with_capacity(64),
+            pos: 0,
+            pushed: 0,
+        };
+        Ok((src, engine))
+    }
+
+    /// What the replay did, once [`pipeline::run`] returned `stats` with `engine`.
+    pub fn report(&self, engine: &Engine, stats: RunStats) -> CaptureReport {
+        let mut report = match &self.mode {
+            Mode::Sidecars(sc) => CaptureReport {
+                time_source: TimeSource::Sidecars,
+                start_gps_s: None,
+                gps_span_s: None,
+                sources: sc.reports.clone(),
+                solutions: 0,
+                samples: self.dev.health().iter().map(|h| h.samples).sum(),
+                rejected: Default::default(),
+            },
+            Mode::DeviceTime(dt) => {
+                let mut r = dt.report(&self.sources);
+                r.samples = self.pushed;
+                r
+            }
+        };
+        for (i, (r, h)) in report.sources.iter_mut().zip(self.dev.health()).enumerate() {
+            r.health = h.clone();
+            (r.counter_gaps, r.counter_resets) = self.dev.counter_stats(i);
+        }
+        report.solutions = stats.solutions;
+        report.rejected = engine.rejected();
+        report
+    }
+
+    /// The device decoders (health, counters).
+    pub fn device(&self) -> &DeviceDecoder {
+        &self.dev
+    }
+}
+
+impl Source for CaptureSource {
+    fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
+        let s = match &mut self.mode {
+            Mode::Sidecars(sc) => loop {
+                if let Some(s) = self.buf.get(self.pos) {
+                    self.pos += 1;
+                    break Some(*s);
+                }
+                self.buf.clear();
+                self.pos = 0;
+                if !sc.next_piece(&self.sources, &self.opts, &mut self.dev, &mut self.buf) {
+                    break None;
+                }
+            },
+            Mode::DeviceTime(dt) => {
+                let s = dt.next(&self.sources, &mut self.dev);
+                self.pushed += u64::from(s.is_some());
+                s
+            }
+        };
+        Ok(s)
+    }
+}
+
+fn source_report(s: &Capture, timing: String, held_back: u64) -> CaptureSourceReport {
     CaptureSourceReport {
         name: s.name.clone(),
         file: s.file.clone(),
@@ -289,63 +400,73 @@ fn source_report(s: &Source, timing: String, held_back: u64) -> CaptureSourceRep
     }
 }
 
-/// Every source has a sidecar: its rows are the reads, merged by arrival stamp.
-fn replay_sidecars(
-    sources: &[Source],
-    pipe: &mut Pipeline,
-    opts: &CaptureOptions,
-    sink: &mut Sink<'_>,
-) -> Result<CaptureReport, IoError> {
-    let mut reads = Vec::with_capacity(sources.len());
-    let mut reports = Vec::with_capacity(sources.len());
-    for s in sources {
-        let p = s.sidecar.as_deref().unwrap_or(Path::new(""));
-        let text =
-            std::fs::read_to_string(p).map_err(|e| IoError::Open(p.display().to_string(), e))?;
-        let sc = sidecar::parse(
-            &text,
-            s.bytes.len(),
-            &format!("{} ({})", s.name, p.display()),
-        )?;
-        reports.push(source_report(
-            s,
-            format!("sidecar {}", p.display()),
-            sc.held_back,
-        ));
-        reads.push(sc.reads);
+impl Sidecars {
+    /// Every source has a sidecar: its rows are the reads, merged by arrival stamp.
+    fn load(sources: &[Capture]) -> Result<Self, IoError> {
+        let mut reads = Vec::with_capacity(sources.len());
+        let mut reports = Vec::with_capacity(sources.len());
+        for s in sources {
+            let p = s.sidecar.as_deref().unwrap_or(Path::new(""));
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| IoError::Open(p.display().to_string(), e))?;
+            let sc = sidecar::parse(
+                &text,
+                s.bytes.len(),
+                &format!("{} ({})", s.name, p.display()),
+            )?;
+            reports.push(source_report(
+                s,
+                format!("sidecar {}", p.display()),
+                sc.held_back,
+            ));
+            reads.push(sc.reads);
+        }
+        Ok(Self {
+            reports,
+            next: vec![0; reads.len()],
+            reads,
+            cur: None,
+        })
     }
-    let mut next = vec![0usize; sources.len()];
-    // Linear scan over a handful of sources beats a heap here.
-    while let Some(i) = (0..sources.len())
-        .filter(|&i| next[i] < reads[i].len())
-        .min_by_key(|&i| (reads[i][next[i]].t_arrival_ns, i))
-    {
-        let r = reads[i][next[i]];
-        next[i] += 1;
-        let bytes = &sources[i].bytes[r.start..r.end];
-        let step = match opts.split_rows_bytes {
-            0 => bytes.len(),
-            n => n,
-        };
-        for piece in bytes.chunks(step.max(1)) {
-            pipe.push_read(i, r.t_arrival_ns, piece, &mut sink.buf);
-            sink.flush()?;
+
+    /// Decode the next read piece into `out`; false at the end of every source.
+    fn next_piece(
+        &mut self,
+        sources: &[Capture],
+        opts: &CaptureOptions,
+        dev: &mut DeviceDecoder,
+        out: &mut Vec<Sample>,
+    ) -> bool {
+        loop {
+            if let Some((i, t_ns, at, end, step)) = &mut self.cur
+                && *at < *end
+            {
+                let piece_end = at.saturating_add(*step).min(*end);
+                dev.decode_read(*i, *t_ns, &sources[*i].bytes[*at..piece_end], out);
+                *at = piece_end;
+                return true;
+            }
+            // Linear scan over a handful of sources beats a heap here.
+            let (reads, next) = (&self.reads, &self.next);
+            let Some(i) = (0..sources.len())
+                .filter(|&i| next[i] < reads[i].len())
+                .min_by_key(|&i| (reads[i][next[i]].t_arrival_ns, i))
+            else {
+                return false;
+            };
+            let r = self.reads[i][self.next[i]];
+            self.next[i] += 1;
+            let step = match opts.split_rows_bytes {
+                0 => r.end - r.start,
+                n => n,
+            };
+            self.cur = Some((i, r.t_arrival_ns, r.start, r.end, step.max(1)));
         }
     }
-    sink.samples = pipe.health().iter().map(|h| h.samples).sum();
-    Ok(CaptureReport {
-        time_source: TimeSource::Sidecars,
-        start_gps_s: None,
-        gps_span_s: None,
-        sources: reports,
-        solutions: 0,
-        samples: 0,
-        rejected: Default::default(),
-    })
 }
 
 /// The capture start: the earliest GPS time in the first MiB of any source.
-fn capture_start_gps_s(sources: &[Source]) -> Option<f64> {
+fn capture_start_gps_s(sources: &[Capture]) -> Option<f64> {
     let mut start: Option<f64> = None;
     for s in sources {
         let mut dec = StreamDecoder::new(s.format);
@@ -369,97 +490,109 @@ fn capture_start_gps_s(sources: &[Source]) -> Option<f64> {
     start
 }
 
-/// No sidecars: each message dated by its device's own time, sources merged by that date.
-fn replay_device_time(
-    sources: &[Source],
-    pipe: &mut Pipeline,
-    opts: &CaptureOptions,
-    sink: &mut Sink<'_>,
-) -> Result<CaptureReport, IoError> {
-    let start = capture_start_gps_s(sources);
-    let mut clocks: Vec<CaptureClock> = sources
-        .iter()
-        .map(|s| CaptureClock::new(s.format, s.latency_s, s.period_s, start.unwrap_or(0.0)))
-        .collect();
-    let mut pos = vec![0usize; sources.len()];
-    let mut pending: Vec<VecDeque<Sample>> = vec![VecDeque::new(); sources.len()];
-    let mut scratch = Vec::with_capacity(256);
-    let step = if opts.read_bytes == 0 {
-        usize::MAX
-    } else {
-        opts.read_bytes
-    };
-    loop {
-        // Keep one decoded sample ahead per source (or its end).
-        for i in 0..sources.len() {
-            while pending[i].is_empty() && pos[i] < sources[i].bytes.len() {
-                let end = pos[i].saturating_add(step).min(sources[i].bytes.len());
-                let clock = &mut clocks[i];
-                scratch.clear();
-                pipe.decode_dated(
-                    i,
-                    &sources[i].bytes[pos[i]..end],
-                    &mut |m| clock.arrival_of(m),
-                    &mut scratch,
-                );
-                pending[i].extend(scratch.drain(..));
-                pos[i] = end;
-            }
+impl DeviceTime {
+    /// No sidecars: each message dated by its device's own time, sources merged by that date.
+    fn new(sources: &[Capture], opts: &CaptureOptions) -> Self {
+        let start = capture_start_gps_s(sources);
+        Self {
+            start,
+            clocks: sources
+                .iter()
+                .map(|s| CaptureClock::new(s.format, s.latency_s, s.period_s, start.unwrap_or(0.0)))
+                .collect(),
+            pos: vec![0usize; sources.len()],
+            pending: vec![VecDeque::new(); sources.len()],
+            scratch: Vec::with_capacity(256),
+            step: if opts.read_bytes == 0 {
+                usize::MAX
+            } else {
+                opts.read_bytes
+            },
+            cur: None,
         }
-        let Some(i) = (0..sources.len())
-            .filter(|&i| !pending[i].is_empty())
-            .min_by(|&a, &b| {
-                pending[a][0]
-                    .t_arrival_s
-                    .total_cmp(&pending[b][0].t_arrival_s)
-                    .then(a.cmp(&b))
-            })
-        else {
-            break;
-        };
-        // Everything of this source up to the next other source's head can go at once.
-        let bound = (0..sources.len())
-            .filter(|&j| j != i)
-            .filter_map(|j| pending[j].front().map(|s| (s.t_arrival_s, j)))
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        while let Some(t) = pending[i].front().map(|s| s.t_arrival_s) {
-            if bound.is_some_and(|(tb, j)| t > tb || (t == tb && j < i)) {
-                break;
-            }
-            let Some(s) = pending[i].pop_front() else {
-                break;
-            };
-            sink.samples += 1;
-            pipe.push_sample(i, s, &mut sink.buf);
-        }
-        sink.flush()?;
     }
-    let spans: Vec<(f64, f64)> = clocks.iter().filter_map(CaptureClock::gps_span).collect();
-    let gps_span_s = (!spans.is_empty()).then(|| {
-        let a = spans.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
-        let b = spans.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
-        b - a
-    });
-    let reports = sources
-        .iter()
-        .zip(&clocks)
-        .map(|(s, c)| {
-            let mut r = source_report(s, format!("device time: {}", c.describe()), 0);
-            r.counted_span_s = c.counted_span_s();
-            r.rate_drift_ppm = match (r.counted_span_s, gps_span_s) {
-                (Some(c), Some(g)) if g > 0.0 => Some((c / g - 1.0) * 1e6),
-                _ => None,
-            };
-            r
-        })
-        .collect();
-    Ok(CaptureReport {
-        time_source: TimeSource::DeviceTime,
-        start_gps_s: start,
-        gps_span_s,
-        sources: reports,
-        solutions: 0,
-        samples: 0,
-        rejected: Default::default(),
-    })
+
+    /// The next sample to push: the sources merged by date, everything of one source up to
+    /// the next other source's head at once.
+    fn next(&mut self, sources: &[Capture], dev: &mut DeviceDecoder) -> Option<Sample> {
+        loop {
+            if let Some((i, bound)) = self.cur {
+                if let Some(t) = self.pending[i].front().map(|s| s.t_arrival_s)
+                    && !bound.is_some_and(|(tb, j)| t > tb || (t == tb && j < i))
+                    && let Some(s) = self.pending[i].pop_front()
+                {
+                    dev.observe_sample(i, &s);
+                    return Some(s);
+                }
+                self.cur = None;
+            }
+            // Keep one decoded sample ahead per source (or its end).
+            for (i, src) in sources.iter().enumerate() {
+                while self.pending[i].is_empty() && self.pos[i] < src.bytes.len() {
+                    let pos = self.pos[i];
+                    let end = pos.saturating_add(self.step).min(src.bytes.len());
+                    let clock = &mut self.clocks[i];
+                    self.scratch.clear();
+                    dev.decode_dated(
+                        i,
+                        &src.bytes[pos..end],
+                        &mut |m| clock.arrival_of(m),
+                        &mut self.scratch,
+                    );
+                    self.pending[i].extend(self.scratch.drain(..));
+                    self.pos[i] = end;
+                }
+            }
+            let pending = &self.pending;
+            let i = (0..sources.len())
+                .filter(|&i| !pending[i].is_empty())
+                .min_by(|&a, &b| {
+                    pending[a][0]
+                        .t_arrival_s
+                        .total_cmp(&pending[b][0].t_arrival_s)
+                        .then(a.cmp(&b))
+                })?;
+            // Everything of this source up to the next other source's head can go at once.
+            let bound = (0..sources.len())
+                .filter(|&j| j != i)
+                .filter_map(|j| pending[j].front().map(|s| (s.t_arrival_s, j)))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            self.cur = Some((i, bound));
+        }
+    }
+
+    fn report(&self, sources: &[Capture]) -> CaptureReport {
+        let spans: Vec<(f64, f64)> = self
+            .clocks
+            .iter()
+            .filter_map(CaptureClock::gps_span)
+            .collect();
+        let gps_span_s = (!spans.is_empty()).then(|| {
+            let a = spans.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
+            let b = spans.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+            b - a
+        });
+        let reports = sources
+            .iter()
+            .zip(&self.clocks)
+            .map(|(s, c)| {
+                let mut r = source_report(s, format!("device time: {}", c.describe()), 0);
+                r.counted_span_s = c.counted_span_s();
+                r.rate_drift_ppm = match (r.counted_span_s, gps_span_s) {
+                    (Some(c), Some(g)) if g > 0.0 => Some((c / g - 1.0) * 1e6),
+                    _ => None,
+                };
+                r
+            })
+            .collect();
+        CaptureReport {
+            time_source: TimeSource::DeviceTime,
+            start_gps_s: self.start,
+            gps_span_s,
+            sources: reports,
+            solutions: 0,
+            samples: 0,
+            rejected: Default::default(),
+        }
+    }
 }

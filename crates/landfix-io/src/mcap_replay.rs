@@ -5,18 +5,20 @@
 //! everything up to the last complete chunk is returned, and [`Recording::truncated`] says why it
 //! stopped early.
 //!
-//! [`replay`] rebuilds the [`crate::pipeline::Pipeline`] from the configuration stored in the
-//! recording, feeds it the recorded reads in the order the live estimator consumed them
+//! [`replay`] rebuilds the device decoders and the estimator ([`RecordingSource`], a pipeline
+//! source driven by [`crate::pipeline::run`]) from the configuration stored in the recording,
+//! feeds them the recorded reads in the order the live estimator consumed them
 //! (`/landfix/order`), and returns the solutions. Because the pipeline is a pure function of
 //! (config, reads, order), these equal the live solutions exactly; [`ReplayOutcome::matches_live`]
 //! checks it against the solutions recorded live.
 
 use crate::IoError;
-use crate::pipeline::Pipeline;
+use crate::pipeline::{self, Collect, DeviceDecoder, PipelineError, Sink, Source};
 use crate::record::{
     CONFIG_TOPIC, ORDER_TOPIC, RAW_ENCODING, RAW_PREFIX, RecordingHeader, SOLUTION_TOPIC,
 };
-use landfix_core::Solution;
+use landfix_core::engine::Engine;
+use landfix_core::{Sample, Solution};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -268,41 +270,104 @@ pub fn replay(path: &Path) -> Result<ReplayOutcome, IoError> {
 
 /// Replay an already-read recording.
 pub fn replay_recording(rec: &Recording) -> Result<ReplayOutcome, IoError> {
-    let header = rec
-        .header
-        .as_ref()
-        .ok_or_else(|| IoError::Replay("recording has no header (first chunk lost)".into()))?;
-    let cfg = crate::config::DaemonConfig::from_toml_str(&header.config_toml)?;
-    let mut pipe = Pipeline::new(&cfg, &header.dbc_files)?;
-    let mut out = ReplayOutcome {
-        live: rec.solutions.clone(),
-        truncated: rec.truncated.clone(),
-        corrupt_records: rec.corrupt_records,
-        first_corruption: rec.first_corruption.clone(),
-        ..ReplayOutcome::default()
-    };
-    let mut last_ns = 0;
-    for seq in &rec.consumed {
-        match rec.reads.get(seq) {
-            Some(r) => {
-                pipe.push_read(
-                    usize::from(r.source),
-                    r.t_arrival_ns,
-                    &r.bytes,
-                    &mut out.solutions,
-                );
-                out.reads_fed += 1;
-                last_ns = r.t_arrival_ns;
-                out.solution_t_ns.resize(out.solutions.len(), last_ns);
-            }
-            None => out.missing_reads += 1,
+    let (mut src, mut engine) = RecordingSource::new(rec)?;
+    let solutions = Collect::default();
+    let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(solutions.clone())];
+    pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
+        PipelineError::Device(e) => e,
+        e => IoError::Replay(e.to_string()),
+    })?;
+    Ok(src.outcome(solutions.take()))
+}
+
+/// A recording as a pipeline source: the recorded reads, in the order the live estimator
+/// consumed them (`/landfix/order`), through the device decoders of the recorded
+/// configuration. The engine is the caller's (from [`RecordingSource::new`]); a cut-off
+/// recording is not flushed at its end ([`Source::ended_cleanly`]), as the live daemon was not.
+pub struct RecordingSource<'a> {
+    rec: &'a Recording,
+    dev: DeviceDecoder,
+    next: usize,
+    buf: Vec<Sample>,
+    pos: usize,
+    last_ns: u64,
+    reads_fed: u64,
+    missing_reads: u64,
+    solution_t_ns: Vec<u64>,
+}
+
+impl<'a> RecordingSource<'a> {
+    /// The source and a new estimator, both from the configuration stored in `rec`.
+    pub fn new(rec: &'a Recording) -> Result<(Self, Engine), IoError> {
+        let header = rec
+            .header
+            .as_ref()
+            .ok_or_else(|| IoError::Replay("recording has no header (first chunk lost)".into()))?;
+        let cfg = crate::config::DaemonConfig::from_toml_str(&header.config_toml)?;
+        let engine = crate::pipeline::new_engine(&cfg)?;
+        let src = Self {
+            rec,
+            dev: DeviceDecoder::new(&cfg, &header.dbc_files)?,
+            next: 0,
+            buf: Vec::with_capacity(16),
+            pos: 0,
+            last_ns: 0,
+            reads_fed: 0,
+            missing_reads: 0,
+            solution_t_ns: Vec::new(),
+        };
+        Ok((src, engine))
+    }
+
+    /// What the replay did, with the `solutions` the driver delivered.
+    pub fn outcome(self, solutions: Vec<Solution>) -> ReplayOutcome {
+        ReplayOutcome {
+            solutions,
+            solution_t_ns: self.solution_t_ns,
+            live: self.rec.solutions.clone(),
+            missing_reads: self.missing_reads,
+            reads_fed: self.reads_fed,
+            truncated: self.rec.truncated.clone(),
+            corrupt_records: self.rec.corrupt_records,
+            first_corruption: self.rec.first_corruption.clone(),
         }
     }
-    // A cleanly closed recording was followed live by a flush of the reorder buffer; a cut-off
-    // one was not (the daemon was killed), so neither is the replay.
-    if rec.truncated.is_none() {
-        pipe.finish(&mut out.solutions);
-        out.solution_t_ns.resize(out.solutions.len(), last_ns);
+}
+
+impl Source for RecordingSource<'_> {
+    fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
+        loop {
+            if let Some(s) = self.buf.get(self.pos) {
+                self.pos += 1;
+                return Ok(Some(*s));
+            }
+            self.buf.clear();
+            self.pos = 0;
+            let Some(seq) = self.rec.consumed.get(self.next) else {
+                return Ok(None);
+            };
+            self.next += 1;
+            match self.rec.reads.get(seq) {
+                Some(r) => {
+                    let source = usize::from(r.source);
+                    self.dev
+                        .decode_read(source, r.t_arrival_ns, &r.bytes, &mut self.buf);
+                    self.reads_fed += 1;
+                    self.last_ns = r.t_arrival_ns;
+                }
+                None => self.missing_reads += 1,
+            }
+        }
     }
-    Ok(out)
+
+    /// Each solution was emitted live when the read that made it arrived (the last read for
+    /// the final flush).
+    fn annotate(&mut self, sols: &mut [Solution]) {
+        let n = self.solution_t_ns.len() + sols.len();
+        self.solution_t_ns.resize(n, self.last_ns);
+    }
+
+    fn ended_cleanly(&self) -> bool {
+        self.rec.truncated.is_none()
+    }
 }

@@ -30,7 +30,7 @@ pub mod jsonl;
 pub mod mcap_sink;
 pub mod sinks;
 
-pub use device::{Pipeline, estimator_config, load_dbc_files};
+pub use device::{DeviceDecoder, Pipeline, estimator_config, load_dbc_files, new_engine};
 pub use input::{InputKind, detect_input};
 
 use landfix_core::engine::Engine;
@@ -54,6 +54,9 @@ pub enum PipelineError {
     /// The export files could not be written into the folder.
     #[error("exporting to {}", .0.display())]
     Export(std::path::PathBuf, #[source] std::io::Error),
+    /// A device source (captures, a recording) failed.
+    #[error(transparent)]
+    Device(#[from] crate::IoError),
     /// A sink or source of another crate failed.
     #[error(transparent)]
     Other(BoxError),
@@ -63,6 +66,16 @@ pub enum PipelineError {
 pub trait Source {
     /// The next sample; `None` at the end of the input.
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError>;
+
+    /// Every batch of solutions the samples made, before the sinks get it: a source may stamp
+    /// them with what it knows (device health, GNSS info) or note when they were made.
+    fn annotate(&mut self, _sols: &mut [Solution]) {}
+
+    /// Whether the input ended cleanly, asked at its end: then the driver flushes the engine's
+    /// reorder buffer. A cut-off recording says no (its daemon was killed before the flush).
+    fn ended_cleanly(&self) -> bool {
+        true
+    }
 }
 
 /// Consumes solutions.
@@ -90,6 +103,29 @@ impl<'a> SliceSource<'a> {
 impl Source for SliceSource<'_> {
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
         Ok(self.samples.next().copied())
+    }
+}
+
+/// Solutions kept in memory (a replay that returns them): clone the handle, give one clone to
+/// the driver, [`Collect::take`] them from the other.
+#[derive(Clone, Default)]
+pub struct Collect(std::rc::Rc<std::cell::RefCell<Vec<Solution>>>);
+
+impl Collect {
+    /// The solutions collected so far (leaving none).
+    pub fn take(&self) -> Vec<Solution> {
+        std::mem::take(&mut *self.0.borrow_mut())
+    }
+}
+
+impl Sink for Collect {
+    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+        self.0.borrow_mut().extend_from_slice(sols);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), PipelineError> {
+        Ok(())
     }
 }
 
@@ -133,30 +169,35 @@ pub struct RunStats {
     pub solutions: u64,
 }
 
-/// The driver loop: every sample of `source` into `engine`, every solution that became due to
-/// every sink, then the engine's last solutions. The sinks are not finished: call
-/// [`finish_all`] when the run as a whole succeeded (dropping them instead leaves nothing).
+/// The driver loop: every sample of `source` into `engine`, every solution that became due
+/// ([`Source::annotate`]d) to every sink, then, when the input ended cleanly, the engine's last
+/// solutions. The sinks are not finished: call [`finish_all`] when the run as a whole succeeded
+/// (dropping them instead leaves nothing).
 pub fn run(
     source: &mut dyn Source,
     engine: &mut Engine,
-    sinks: &mut [Box<dyn Sink>],
+    sinks: &mut [Box<dyn Sink + '_>],
 ) -> Result<RunStats, PipelineError> {
     let mut stats = RunStats::default();
     let mut sols: Vec<Solution> = Vec::with_capacity(64);
     while let Some(s) = source.next_sample()? {
         stats.samples += 1;
         engine.push_ref(&s, &mut sols);
+        source.annotate(&mut sols);
         deliver(&mut sols, sinks, &mut stats)?;
     }
-    engine.finish(&mut sols);
-    deliver(&mut sols, sinks, &mut stats)?;
+    if source.ended_cleanly() {
+        engine.finish(&mut sols);
+        source.annotate(&mut sols);
+        deliver(&mut sols, sinks, &mut stats)?;
+    }
     Ok(stats)
 }
 
 /// Hand `sols` to every sink and clear it.
 pub fn deliver(
     sols: &mut Vec<Solution>,
-    sinks: &mut [Box<dyn Sink>],
+    sinks: &mut [Box<dyn Sink + '_>],
     stats: &mut RunStats,
 ) -> Result<(), PipelineError> {
     if sols.is_empty() {
@@ -171,7 +212,7 @@ pub fn deliver(
 }
 
 /// Finish (commit) every sink, in order.
-pub fn finish_all(sinks: Vec<Box<dyn Sink>>) -> Result<(), PipelineError> {
+pub fn finish_all(sinks: Vec<Box<dyn Sink + '_>>) -> Result<(), PipelineError> {
     for s in sinks {
         s.finish()?;
     }

@@ -8,8 +8,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use landfix_core::Solution;
-use landfix_io::capture::{CaptureOptions, CaptureReport, TimeSource, replay_captures};
+use landfix_io::capture::{CaptureOptions, CaptureReport, CaptureSource, TimeSource};
 use landfix_io::config::DaemonConfig;
 use landfix_io::outfile::refuse_same_file;
 use landfix_io::pipeline::{self, Sink};
@@ -42,21 +41,17 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     for m in a.mcap.iter().chain(&a.ros2_mcap) {
         refuse_same_file(m, &[toml_path.as_path()])?;
     }
-    // The device source (raw captures → decoders → converters → engine) drives the sinks.
+    // The device source (raw captures → decoders → converters) → engine → sinks.
+    let ctx = || format!("replaying the captures of {}", toml_path.display());
+    let (mut src, mut engine) =
+        CaptureSource::open(&cfg, base, &CaptureOptions::default()).with_context(ctx)?;
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if let Some(m) = open_mcap(a)? {
         sinks.push(Box::new(m));
     }
     sinks.push(Box::new(solutions_writer(a)?));
-    let mut emit = |s: &Solution| -> std::io::Result<()> {
-        for sink in sinks.iter_mut() {
-            sink.write(std::slice::from_ref(s))
-                .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
-        }
-        Ok(())
-    };
-    let report = replay_captures(&cfg, base, &CaptureOptions::default(), &mut emit)
-        .with_context(|| format!("replaying the captures of {}", toml_path.display()))?;
+    let stats = pipeline::run(&mut src, &mut engine, &mut sinks).with_context(ctx)?;
+    let report = src.report(&engine, stats);
     pipeline::finish_all(sinks)?;
     print_summary(&report);
     if report.samples == 0 {

@@ -3,9 +3,10 @@
 //! replay, and the verdict: bit for bit, or where it differs.
 
 use anyhow::{Context, Result, bail};
-use landfix_io::pipeline::Sink;
+use landfix_io::mcap_replay::RecordingSource;
 use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::mcap_sink::McapOut;
+use landfix_io::pipeline::{self, Batched, Collect, Sink};
 
 use super::replay_args::{ReplayArgs, check_outputs, solutions_writer};
 
@@ -26,25 +27,34 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     std::fs::File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
     let ctx = || format!("replaying {}", a.input.display());
     let rec = landfix_io::mcap_replay::read_recording(&a.input).with_context(ctx)?;
-    let o = landfix_io::mcap_replay::replay_recording(&rec).with_context(ctx)?;
+    let (mut src, mut engine) = RecordingSource::new(&rec).with_context(ctx)?;
+    // The solutions are kept for the verdict and the `--mcap` rewrite (which needs them all);
+    // the export thins them in one batch.
+    let sols = Collect::default();
+    let mut export: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(dir) = &a.export {
+        let note = Box::new(|n: &str| eprintln!("{n}"));
+        export.push(Box::new(ExportSink::new(dir, mcap_time(&rec), note)));
+    }
+    let out = Box::new(solutions_writer(a)?);
+    let mut sinks: Vec<Box<dyn Sink>> =
+        vec![Box::new(sols.clone()), Box::new(Batched::new(export)), out];
+    pipeline::run(&mut src, &mut engine, &mut sinks).with_context(ctx)?;
+    let out = sinks.pop();
+    let export = sinks.pop();
+    drop(sinks);
+    let o = src.outcome(sols.take());
     let mcap = match &rec.header {
         Some(h) => {
             McapOut::rewrite_recording(a.mcap.as_deref(), a.ros2_mcap.as_deref(), h, &rec, &o)?
         }
         None => None,
     };
-    if let Some(dir) = &a.export {
-        let note = Box::new(|n: &str| eprintln!("{n}"));
-        let mut export = Box::new(ExportSink::new(dir, mcap_time(&rec), note));
-        export.write(&o.solutions)?;
-        export.finish()?;
-    }
-    let mut out = Box::new(solutions_writer(a)?);
-    out.write(&o.solutions)?;
-    if let Some(m) = mcap {
-        m.finish()?;
-    }
-    out.finish()?;
+    // Commit the exports, then the MCAP, then the solutions file, as always.
+    let mut done: Vec<Box<dyn Sink>> = export.into_iter().collect();
+    done.extend(mcap.map(|m| Box::new(m) as Box<dyn Sink>));
+    done.extend(out);
+    pipeline::finish_all(done)?;
     report_mcap(&o)
 }
 
