@@ -6,7 +6,7 @@
 //!
 //! 1. [`scenario`]: a TOML file describes the route (legs: straights, turns, stops; each with a
 //!    zone, grade and surface) and every sensor's error model. [`DEFAULT_SCENARIO_TOML`] is the
-//!    documented default.
+//!    documented default; [`params`] declares every key (default, range, unit, doc).
 //! 2. [`route`] lays the legs out along the road; [`motion`] drives a planar kinematic vehicle
 //!    along it with acceleration and jerk limits on a 1 kHz time base.
 //! 3. The sensors sample the truth at the paper's rates with its error sources: [`gnss`] (20 Hz,
@@ -33,6 +33,7 @@ pub mod imu;
 pub mod motion;
 pub mod odometer;
 pub mod output;
+pub mod params;
 pub mod route;
 pub mod scenario;
 pub mod sim;

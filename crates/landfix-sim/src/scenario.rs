@@ -3,9 +3,11 @@
 //! The built-in default ([`DEFAULT_SCENARIO_TOML`], printed by `landfix sim
 //! --print-default-scenario`) reproduces the paper's test drive (§4.3.2): open ground for
 //! initialisation, tree-lined urban roads, an indoor parking garage without GNSS, exit and
-//! re-acquisition. Every field is documented in that file; a scenario file may give any subset of
-//! sections (missing fields take the default values), but unknown keys are rejected so that a typo
-//! is an error rather than a silently ignored setting.
+//! re-acquisition. Every key is declared once, with its default, range, unit and doc, in
+//! [`SCENARIO_PARAMS`](crate::params::SCENARIO_PARAMS) (rendered as `docs/config-scenario.md`);
+//! [`Scenario::validate`] checks the ranges from there. A scenario file gives every key (only
+//! `gnss.reported_sigma_per_pdop_m` and a leg's keys other than `kind` may be absent), and
+//! unknown keys are rejected so that a typo is an error rather than a silently ignored setting.
 //!
 //! The route is a list of `[[route]]` legs driven in order:
 //! - `kind = "straight"`: `length_m` at target `speed_mps`;
@@ -16,6 +18,7 @@
 //! Each leg also sets its `zone` (`open`, `urban`, `garage`), `grade_pct` (road slope, rise/run in
 //! percent) and `wet` (a slippery surface: wheel slip on the odometer).
 
+use landfix_core::config::params::flatten;
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;
@@ -307,41 +310,25 @@ impl Scenario {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// Check ranges; returns the first problem found.
+    /// Check ranges; returns the first problem found: each key's range from its declaration in
+    /// [`SCENARIO_PARAMS`](crate::params::SCENARIO_PARAMS) (table order), then the cross-key
+    /// rules, then the route.
     pub fn validate(&self) -> Result<(), SimError> {
         let bad = |m: String| Err(SimError::Scenario(m));
-        let pos = |name: &str, v: f64| -> Result<(), SimError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(SimError::Scenario(format!("{name} must be > 0 (got {v})")))
-            }
+        // TOML integers stop at 2⁶³ − 1 and any u64 is a valid seed: the range checks read a copy
+        // with seed 0 (the seed's declaration is a rule, not a range).
+        let probe = Scenario {
+            seed: 0,
+            ..self.clone()
         };
-        let nonneg = |name: &str, v: f64| -> Result<(), SimError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(SimError::Scenario(format!("{name} must be ≥ 0 (got {v})")))
-            }
-        };
-        pos("truth_rate_hz", self.truth_rate_hz)?;
-        let v = &self.vehicle;
-        pos("vehicle.max_accel_mps2", v.max_accel_mps2)?;
-        pos("vehicle.max_decel_mps2", v.max_decel_mps2)?;
-        pos("vehicle.max_jerk_mps3", v.max_jerk_mps3)?;
-        pos("vehicle.max_lat_accel_mps2", v.max_lat_accel_mps2)?;
-        pos("vehicle.speed_gain_per_s", v.speed_gain_per_s)?;
-        pos(
-            "vehicle.max_pitch_change_rad_per_m",
-            v.max_pitch_change_rad_per_m,
-        )?;
+        let table = toml::Table::try_from(&probe).map_err(|e| SimError::Scenario(e.to_string()))?;
+        crate::params::check_keys(&flatten(&table), "").map_err(SimError::Scenario)?;
         for (name, r) in [
             ("gnss.rate_hz", self.gnss.rate_hz),
             ("fog.rate_hz", self.fog.rate_hz),
             ("imu.rate_hz", self.imu.rate_hz),
             ("odometer.rate_hz", self.odometer.rate_hz),
         ] {
-            pos(name, r)?;
             let div = crate::SIM_RATE_HZ / r;
             if (div - div.round()).abs() > 1e-9 || div < 1.0 {
                 return bad(format!(
@@ -351,40 +338,12 @@ impl Scenario {
             }
         }
         let g = &self.gnss;
-        nonneg("gnss.latency_min_s", g.latency_min_s)?;
-        if let Some(r) = g.reported_sigma_per_pdop_m {
-            pos("gnss.reported_sigma_per_pdop_m", r)?;
-        }
         if g.latency_max_s < g.latency_min_s || g.latency_max_s > 1.0 {
             return bad("gnss.latency_max_s must be in [latency_min_s, 1]".into());
-        }
-        for (name, x) in [
-            ("gnss.sigma_white_per_pdop_m", g.sigma_white_per_pdop_m),
-            ("gnss.sigma_corr_per_pdop_m", g.sigma_corr_per_pdop_m),
-            ("gnss.sigma_vel_per_pdop_mps", g.sigma_vel_per_pdop_mps),
-            ("gnss.outlier_rate_per_min", g.outlier_rate_per_min),
-            ("gnss.dropout_rate_per_min", g.dropout_rate_per_min),
-            ("gnss.reacquire_s", g.reacquire_s),
-            ("fog.arw_deg_per_sqrt_h", self.fog.arw_deg_per_sqrt_h),
-            ("fog.drift_spread_degps", self.fog.drift_spread_degps),
-            ("fog.quantum_deg", self.fog.quantum_deg),
-            ("fog.latency_s", self.fog.latency_s),
-            ("imu.accel_noise_mps2", self.imu.accel_noise_mps2),
-            ("imu.latency_s", self.imu.latency_s),
-            ("odometer.noise_mps", self.odometer.noise_mps),
-            ("odometer.quantum_mps", self.odometer.quantum_mps),
-            ("odometer.latency_min_s", self.odometer.latency_min_s),
-        ] {
-            nonneg(name, x)?;
         }
         if self.odometer.latency_max_s < self.odometer.latency_min_s {
             return bad("odometer.latency_max_s < latency_min_s".into());
         }
-        pos("gnss.corr_time_s", g.corr_time_s)?;
-        pos("gnss.pdop_corr_time_s", g.pdop_corr_time_s)?;
-        pos("imu.attitude_corr_time_s", self.imu.attitude_corr_time_s)?;
-        pos("fog.wrap_deg", self.fog.wrap_deg)?;
-        pos("gnss.open_pdop", g.open_pdop)?;
         if !(g.urban_pdop_min >= 1.0 && g.urban_pdop_max >= g.urban_pdop_min) {
             return bad("gnss.urban_pdop_min must be ≥ 1 and ≤ urban_pdop_max".into());
         }
@@ -404,9 +363,8 @@ impl Scenario {
         }
         for (i, l) in self.route.iter().enumerate() {
             let at = |m: &str| SimError::Scenario(format!("route[{i}] ({:?}): {m}", l.kind));
-            if !(l.grade_pct.is_finite() && l.grade_pct.abs() <= 20.0) {
-                return Err(at("grade_pct must be within ±20"));
-            }
+            let leg = toml::Table::try_from(l).map_err(|e| at(&e.to_string()))?;
+            crate::params::check_keys(&flatten(&leg), "route.").map_err(|m| at(&m))?;
             match l.kind {
                 LegKind::Straight => {
                     if !(l.length_m > 0.0 && l.speed_mps > 0.0 && l.speed_mps <= 40.0) {

@@ -361,17 +361,36 @@ fn flatten_into(prefix: &str, table: &toml::Table, out: &mut BTreeMap<String, to
 
 /// The docs table of `params`: one markdown row per key.
 pub fn markdown_table(params: &[Param]) -> String {
-    let mut s = String::from("| key | default | range | unit | modes | description |\n");
-    s.push_str("|---|---|---|---|---|---|\n");
+    table_of(params, true)
+}
+
+/// The docs table of a file without estimator modes (scenarios, dataset profiles): as
+/// [`markdown_table`] without the modes column.
+pub fn markdown_table_without_modes(params: &[Param]) -> String {
+    table_of(params, false)
+}
+
+fn table_of(params: &[Param], with_modes: bool) -> String {
+    let mut s = if with_modes {
+        String::from(
+            "| key | default | range | unit | modes | description |\n|---|---|---|---|---|---|\n",
+        )
+    } else {
+        String::from("| key | default | range | unit | description |\n|---|---|---|---|---|\n")
+    };
     for p in params {
+        let modes = if with_modes {
+            format!(" {} |", p.modes.label())
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} | {} | {} | {} |",
+            "| `{}` | {} | {} | {} |{modes} {} |",
             p.key,
             p.default.doc(),
             p.range_doc().replace('|', "\\|"),
             p.unit,
-            p.modes.label(),
             p.doc.replace('|', "\\|")
         );
     }
