@@ -2,16 +2,23 @@
 //! provenance (which data, which procedure). The built-in ones are `profiles/*.toml` in this
 //! crate; `landfix eval-dataset … --profile FILE` reads another. The library holds no dataset's
 //! constants (outage windows, file names, a peer's test expectations): they come from here.
+//! Every key is declared once, with its default, range, unit and doc, in [`PROFILE_PARAMS`]
+//! ([`params`]; rendered as `docs/config-profile.md`), and the ranges are checked from there.
 
 use crate::DatasetError;
-use serde::Deserialize;
+use landfix_core::config::params::flatten;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+pub mod params;
+
+pub use params::PROFILE_PARAMS;
 
 /// The profile format version this code reads.
 pub const PROFILE_VERSION: u32 = 1;
 
 /// One dataset's evaluation settings.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Profile {
     /// Format version ([`PROFILE_VERSION`]).
@@ -37,7 +44,7 @@ pub struct Profile {
 }
 
 /// Provenance.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Provenance {
     /// Which data.
@@ -47,7 +54,7 @@ pub struct Provenance {
 }
 
 /// Default outages.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Outages {
     /// Windows `START:DUR,...`, s from the start (each scored as its own run set).
@@ -57,7 +64,7 @@ pub struct Outages {
 }
 
 /// Cross-validation.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CrossValidation {
     /// Data left out on each side of a scored window, s.
@@ -71,7 +78,7 @@ impl Default for CrossValidation {
 }
 
 /// File names.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Files {
     /// The bag inside the folder (Husky).
@@ -79,7 +86,7 @@ pub struct Files {
 }
 
 /// A peer's pass criterion: an end point in the local frame and its tolerance.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expectation {
     /// Where the criterion is published.
@@ -112,7 +119,8 @@ impl Profile {
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Parse and check: version, finite positive numbers, outage specs present where needed.
+    /// Parse and check: the version, then every key's range from [`PROFILE_PARAMS`] (the error
+    /// names the key, the range and the value), then the comparison figures (finite).
     pub fn from_toml_str(text: &str, what: &str) -> Result<Self, DatasetError> {
         let p: Profile = toml::from_str(text)
             .map_err(|e| DatasetError::Format(format!("{what}: {}", e.message())))?;
@@ -123,20 +131,10 @@ impl Profile {
                 &format!("is {}, this landfix reads {PROFILE_VERSION}", p.version),
             ));
         }
-        let m = p.cross_validation.margin_s;
-        if !(m.is_finite() && (0.0..=60.0).contains(&m)) {
-            return Err(bad("cross_validation.margin_s", "must be in 0..=60 s"));
-        }
-        if let Some(e) = &p.expectation
-            && !(e.final_xy_m.iter().all(|v| v.is_finite())
-                && e.tolerance_m.is_finite()
-                && e.tolerance_m > 0.0)
-        {
-            return Err(bad(
-                "expectation",
-                "needs finite final_xy_m and tolerance_m > 0",
-            ));
-        }
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            DatasetError::Format(format!("{what}: {}", e.message()))
+        })?;
+        params::check_keys(&flatten(&table)).map_err(|(key, why)| bad(&key, &why))?;
         if let Some((k, _)) = p.comparison.iter().find(|(_, v)| !v.is_finite()) {
             return Err(bad(&format!("comparison.{k}"), "must be finite"));
         }
