@@ -150,7 +150,9 @@ pub fn config_doc() -> String {
     s.push_str(&markdown_table(ROS2_PARAMS));
     s.push_str(
         "\nThe `[ros]` table of a ROS bag replay's `--config` file: docs/config-ros.md \
-         (`landfix_ros::params::ROS_PARAMS`).\n",
+         (`landfix_ros::params::ROS_PARAMS`). Simulator scenario files: docs/config-scenario.md \
+         (`landfix_sim::params::SCENARIO_PARAMS`); dataset profiles: docs/config-profile.md \
+         (`landfix_datasets::profile::PROFILE_PARAMS`).\n",
     );
     s
 }
