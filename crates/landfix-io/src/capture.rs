@@ -19,7 +19,9 @@ use crate::IoError;
 use crate::capture_clock::{CaptureClock, GpsTimeOf};
 use crate::config::{CanSource, DaemonConfig};
 use crate::health::SourceHealth;
-use crate::pipeline::{self, DeviceDecoder, PipelineError, RunStats, Sink, Source, load_dbc_files};
+use crate::pipeline::{
+    self, BatchContext, DeviceDecoder, PipelineError, RunStats, Sink, Source, load_dbc_files,
+};
 use crate::sidecar;
 use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
@@ -220,7 +222,7 @@ pub fn replay_captures(
 struct Emit<'a>(&'a mut dyn FnMut(&Solution) -> std::io::Result<()>);
 
 impl Sink for Emit<'_> {
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
         for s in sols {
             (self.0)(s).map_err(IoError::from)?;
         }

@@ -10,10 +10,11 @@
 //!    the daemon's monotonic clock ([`time_map::MonoClock`]) and offers the [`record::Chunk`] to
 //!    two bounded queues with `try_send`: the recorder's and the estimator's. It never blocks;
 //!    a full queue is counted ([`health::SourceCounters`]). A vanished serial device is reopened.
-//! 2. The **estimator thread** ([`runtime::run`]) feeds each read to the [`pipeline::Pipeline`]:
-//!    the landfix-proto framer of that device (checksums, resynchronisation), the
-//!    [`convert::SourceConverter`] (units, frames, measurement epochs via the
-//!    [`time_map::TimeMapper`]), and the core `Engine`.
+//! 2. The **estimator thread** ([`runtime::run`]) runs the one driver, [`pipeline::run`], on the
+//!    [`pipeline::live::LiveSource`]: each read goes through the [`pipeline::DeviceDecoder`]
+//!    (the landfix-proto framer of that device: checksums, resynchronisation; the
+//!    [`convert::SourceConverter`]: units, frames, measurement epochs via the
+//!    [`time_map::TimeMapper`]) into the core `Engine`, in batches of what was queued.
 //! 3. Every solution becomes a **pose packet** ([`pose_packet`], spec in
 //!    `docs/udp-pose-protocol.md`) sent to the configured destinations ([`output`]), optionally
 //!    NMEA 0183 and JSON Lines too. The health bits come from [`health`].
@@ -29,7 +30,8 @@
 //! `landfix replay` of a JSON Lines log or a ROS bag runs [`pipeline::run`]: a
 //! [`pipeline::Source`] of samples → the engine → [`pipeline::Sink`]s (solutions CSV / JSON
 //! Lines, MCAP, exports); raw captures ([`capture`]) and MCAP recordings ([`mcap_replay`])
-//! drive the device [`pipeline::Pipeline`] and write to the same sinks. Every output file is
+//! are sources through the same [`pipeline::DeviceDecoder`]. Live and offline differ only in
+//! the source's clock and the sinks chosen. Every output file is
 //! staged and committed by the one output-file policy, [`outfile`].
 //!
 //! ## Minimal use

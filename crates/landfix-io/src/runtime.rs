@@ -9,21 +9,23 @@
 //!
 //! - Live readers never block ([`crate::reader`]); a full queue is counted and logged. Offline
 //!   sources (candump logs, serial sources that are files) wait for room instead: nothing lost.
-//! - The estimator thread drains its queue in batches, runs the [`Pipeline`], sends one pose
-//!   packet per solution, and tells the recorder which reads it consumed in which order (that is
-//!   what makes replay exact). With no new solution for `heartbeat_s` it sends a stale packet
-//!   with the current (wall-clock) health, so a dead input shows up on the vehicle side.
+//! - The estimator thread runs the one driver, [`pipeline::run`]: the source is the estimator
+//!   queue ([`LiveSource`]: batches of what is queued, through the [`DeviceDecoder`]), the sink
+//!   the live outputs (`runtime/outputs.rs`): one pose packet per solution, and the recorder is
+//!   told which reads each batch consumed in which order (that is what makes replay exact).
+//!   With no new solution for `heartbeat_s` it sends a stale packet with the current
+//!   (wall-clock) health, so a dead input shows up on the vehicle side.
 //! - Stop: set the `stop` flag (SIGINT/SIGTERM in the binary). Readers exit within one read
 //!   time-out, the estimator flushes its reorder buffer, the recorder closes the file cleanly.
 
+mod outputs;
+
 use crate::IoError;
 use crate::config::{CanSource, DaemonConfig};
-use crate::health::{CountersSnapshot, SourceCounters, SourceHealth, mask_names};
-use crate::output::{PoseSender, TextSender, jsonl_line, nmea_sentences, sending_socket};
-use crate::pipeline::{Pipeline, load_dbc_files};
-use crate::pose_packet::{
-    FLAG_INPUT_OVERFLOW, FLAG_RECORDING_FAULT, FLAG_STORED_STATE, PacketTime,
-};
+use crate::health::{CountersSnapshot, SourceCounters, SourceHealth};
+use crate::output::{PoseSender, TextSender, sending_socket};
+use crate::pipeline::live::{LiveControl, LiveSource};
+use crate::pipeline::{self, DeviceDecoder, PipelineError, Sink, load_dbc_files, new_engine};
 use crate::reader::{
     ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source, serial_reader,
     socketcan_reader,
@@ -34,9 +36,11 @@ use crate::record::{
 use crate::state_file::{StateSaver, unix_now_s};
 use crate::time_map::{MonoClock, ns_to_s};
 use landfix_core::Solution;
+use landfix_core::engine::Engine;
+use outputs::{Outputs, StateKeeper, log_status};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32};
 use std::time::{Duration, Instant};
 
 /// Options of one run.
@@ -120,9 +124,10 @@ fn spawn_named(
 pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     let clock = opts.clock;
     let dbc_files = load_dbc_files(cfg)?;
-    let mut pipe = Pipeline::new(cfg, &dbc_files)?;
+    let mut engine = new_engine(cfg)?;
+    let dev = DeviceDecoder::new(cfg, &dbc_files)?;
     let mut report = RunReport::default();
-    let state = start_state(cfg, &mut pipe, &mut report)?;
+    let state = start_state(cfg, &mut engine, &mut report)?;
     let (names, formats) = source_names_and_formats(cfg);
     // Recording `log_time`s and the live view's stamps: Unix time of the monotonic zero.
     let unix_origin_ns = crate::record::unix_origin_ns(clock.now_ns());
@@ -152,6 +157,17 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         let _ = o.send(counters.clone());
     }
 
+    let heartbeat =
+        (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
+    let ctl = LiveControl {
+        stop: opts.stop.clone(),
+        max_duration: opts.max_duration,
+        stall: opts.stall.clone(),
+        poll: Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20))),
+        reader_stop,
+        readers: threads,
+    };
+    let mut src = LiveSource::new(est_rx, dev, ctl);
     let mut out = Outputs {
         pose: &mut senders.pose,
         nmea: senders.nmea.as_mut(),
@@ -166,30 +182,40 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         state,
         views: &views,
         unix_origin_ns,
+        heartbeat,
+        last_solution_at: Instant::now(),
+        status_every: opts.status_every,
+        last_status: Instant::now(),
+        solutions: 0,
+        last: None,
     };
-    estimator_loop(cfg, &opts, &est_rx, &mut pipe, &mut out, &mut report);
-
-    // Clean stop: readers first (bounded by their read time-out), then flush the estimator.
-    reader_stop.store(true, Ordering::Relaxed);
-    for t in threads {
-        let _ = t.join();
-    }
-    drain_and_finish(&est_rx, &mut pipe, &mut out, &mut report);
+    // The estimator thread: batches of reads → engine → the live outputs; on stop the readers
+    // end first, what they queued is consumed, then the estimator is flushed.
+    let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
+    pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
+        PipelineError::Device(e) => e,
+        e => IoError::Replay(e.to_string()),
+    })?;
+    drop(sinks);
+    report.reads_consumed = src.reads_consumed();
+    report.solutions = out.solutions;
+    report.last = out.last;
+    let dev = src.decoder();
     let rec_order_dropped = out.rec_dropped;
     if let Some(k) = out.state.take() {
         // The shutdown state: the vehicle usually stands at key-off, so this is the one the
         // next start uses.
-        let last = pipe.engine().stored_state(unix_now_s());
+        let last = engine.stored_state(unix_now_s());
         report.state_notes.extend(k.saver.finish(last));
     }
     if cfg.state.is_some() {
-        report.restore = Some(pipe.engine().restore_status());
+        report.restore = Some(engine.restore_status());
     }
     drop(out);
     drop(rec_tx);
     report.packets_sent = senders.pose.stats.sent;
     report.heartbeats = senders.pose.stats.heartbeats;
-    report.sources = pipe
+    report.sources = dev
         .health()
         .iter()
         .zip(&counters)
@@ -201,14 +227,22 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     if let Some(r) = recorder {
         report.recorder = Some(close_recorder(r, rec_order_dropped)?);
     }
-    log_status(&pipe, &counters, ns_to_s(clock.now_ns()), &report);
+    let now_s = ns_to_s(clock.now_ns());
+    log_status(
+        dev,
+        &engine,
+        &counters,
+        now_s,
+        report.solutions,
+        report.last,
+    );
     Ok(report)
 }
 
 /// The `[state]` table: hand a usable stored state to the estimator, start the saver.
 fn start_state(
     cfg: &DaemonConfig,
-    pipe: &mut Pipeline,
+    engine: &mut Engine,
     report: &mut RunReport,
 ) -> Result<Option<StateKeeper>, IoError> {
     let Some(sc) = &cfg.state else {
@@ -217,11 +251,11 @@ fn start_state(
     match crate::state_file::load(&sc.file, unix_now_s(), sc.max_age_s) {
         Ok(Some(s)) => {
             let age_s = unix_now_s() - s.saved_unix_s;
-            match pipe.engine_mut().restore_from(s) {
+            match engine.restore_from(s) {
                 Ok(()) => tracing::info!(
                     "stored state {} ({age_s:.0} s old): {}",
                     sc.file.display(),
-                    pipe.engine().restore_status().describe()
+                    engine.restore_status().describe()
                 ),
                 Err(e) => {
                     tracing::warn!("stored state ignored: {e}");
@@ -241,13 +275,6 @@ fn start_state(
         every: Duration::from_secs_f64(sc.save_every_s),
         last: Instant::now(),
     }))
-}
-
-/// The state saver and its cadence.
-struct StateKeeper {
-    saver: StateSaver,
-    every: Duration,
-    last: Instant,
 }
 
 /// Source names (serial devices, then CAN sources) and their decoder format names.
@@ -444,250 +471,4 @@ fn spawn_readers(
         threads.push(h);
     }
     Ok(threads)
-}
-
-/// The estimator thread's loop: drain the queue in batches, run the pipeline, emit; heartbeats
-/// and status lines. Returns on stop, time limit, or when every reader has ended.
-fn estimator_loop(
-    cfg: &DaemonConfig,
-    opts: &RunOptions,
-    est_rx: &crossbeam_channel::Receiver<Chunk>,
-    pipe: &mut Pipeline,
-    out: &mut Outputs<'_>,
-    report: &mut RunReport,
-) {
-    let clock = opts.clock;
-    let started = Instant::now();
-    let heartbeat =
-        (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
-    let poll = Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20)));
-    let mut last_solution_at = Instant::now();
-    let mut last_status = Instant::now();
-    let mut sols: Vec<Solution> = Vec::with_capacity(64);
-    let mut order: Vec<u32> = Vec::with_capacity(256);
-    loop {
-        if opts.stop.load(Ordering::Relaxed)
-            || opts.max_duration.is_some_and(|m| started.elapsed() >= m)
-        {
-            break;
-        }
-        if opts
-            .stall
-            .as_ref()
-            .is_some_and(|s| s.load(Ordering::Relaxed))
-        {
-            std::thread::sleep(Duration::from_millis(1));
-            continue;
-        }
-        match est_rx.recv_timeout(poll) {
-            Ok(first) => {
-                order.clear();
-                let mut next = Some(first);
-                // Drain what is queued now (bounded), then emit: one batch, one order record.
-                let mut n = 0;
-                while let Some(c) = next {
-                    order.push(c.seq);
-                    pipe.push_read(usize::from(c.source), c.t_arrival_ns, &c.bytes, &mut sols);
-                    n += 1;
-                    next = if n < 256 {
-                        est_rx.try_recv().ok()
-                    } else {
-                        None
-                    };
-                }
-                report.reads_consumed += n as u64;
-                out.record_order(&order);
-                if !sols.is_empty() {
-                    last_solution_at = Instant::now();
-                }
-                out.emit(pipe, &mut sols, report);
-            }
-            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
-            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
-                // Every reader has ended (candump logs only): nothing more will come.
-                break;
-            }
-        }
-        if let Some(hb) = heartbeat
-            && last_solution_at.elapsed() >= hb
-        {
-            let now_s = ns_to_s(clock.now_ns());
-            let flags = FLAG_RECORDING_FAULT * u8::from(out.recording_fault());
-            out.pose.heartbeat(pipe.silence_mask(now_s), flags);
-            last_solution_at = Instant::now();
-        }
-        if last_status.elapsed() >= opts.status_every {
-            last_status = Instant::now();
-            log_status(pipe, out.counters, ns_to_s(clock.now_ns()), report);
-            out.views.log_status();
-        }
-    }
-}
-
-/// After the readers have stopped: reads already queued were seen by nobody; consume them so
-/// the recording and the live output stay one story, then flush the estimator.
-fn drain_and_finish(
-    est_rx: &crossbeam_channel::Receiver<Chunk>,
-    pipe: &mut Pipeline,
-    out: &mut Outputs<'_>,
-    report: &mut RunReport,
-) {
-    let mut sols: Vec<Solution> = Vec::with_capacity(64);
-    let mut order: Vec<u32> = Vec::with_capacity(1);
-    while let Ok(c) = est_rx.try_recv() {
-        order.clear();
-        order.push(c.seq);
-        pipe.push_read(usize::from(c.source), c.t_arrival_ns, &c.bytes, &mut sols);
-        report.reads_consumed += 1;
-        out.record_order(&order);
-        out.emit(pipe, &mut sols, report);
-    }
-    pipe.finish(&mut sols);
-    out.emit(pipe, &mut sols, report);
-}
-
-/// The estimator thread's outputs: UDP senders and the recorder queue.
-struct Outputs<'a> {
-    pose: &'a mut PoseSender,
-    nmea: Option<&'a mut TextSender>,
-    jsonl: Option<&'a mut TextSender>,
-    text_buf: Vec<u8>,
-    rec_tx: Option<crossbeam_channel::Sender<RecItem>>,
-    rec_status: Option<Arc<crate::record::RecorderStatus>>,
-    counters: &'a [Arc<SourceCounters>],
-    last_overflow: u64,
-    rec_dropped: u64,
-    clock: MonoClock,
-    state: Option<StateKeeper>,
-    views: &'a crate::viz::live::LiveViews,
-    unix_origin_ns: u64,
-}
-
-impl Outputs<'_> {
-    fn recording_fault(&self) -> bool {
-        self.rec_dropped > 0
-            || self.rec_status.as_ref().is_some_and(|s| {
-                s.fault.load(Ordering::Relaxed) || s.dropped.load(Ordering::Relaxed) > 0
-            })
-            || self
-                .counters
-                .iter()
-                .any(|c| c.recorder_overflow.load(Ordering::Relaxed) > 0)
-    }
-
-    fn record_order(&mut self, order: &[u32]) {
-        if let Some(tx) = &self.rec_tx
-            && tx
-                .try_send(RecItem::Order {
-                    t_ns: self.clock.now_ns(),
-                    seqs: order.to_vec(),
-                })
-                .is_err()
-        {
-            self.rec_dropped += 1;
-            tracing::error!(
-                "recorder queue full: consumption order lost, replay of this recording will diverge"
-            );
-        }
-    }
-
-    fn emit(&mut self, pipe: &Pipeline, sols: &mut Vec<Solution>, report: &mut RunReport) {
-        if sols.is_empty() {
-            return;
-        }
-        let overflow: u64 = self
-            .counters
-            .iter()
-            .map(|c| c.estimator_overflow.load(Ordering::Relaxed))
-            .sum();
-        let mut flags = 0;
-        if overflow != self.last_overflow {
-            flags |= FLAG_INPUT_OVERFLOW;
-            self.last_overflow = overflow;
-        }
-        if self.recording_fault() {
-            flags |= FLAG_RECORDING_FAULT;
-        }
-        if pipe.engine().from_stored_state() {
-            flags |= FLAG_STORED_STATE;
-        }
-        if let Some(k) = self.state.as_mut()
-            && k.last.elapsed() >= k.every
-        {
-            k.last = Instant::now();
-            if let Some(s) = pipe.engine().stored_state(unix_now_s()) {
-                k.saver.offer(s);
-            }
-        }
-        let now_s = pipe.latest_arrival_s();
-        let t_ns = self.clock.now_ns();
-        for s in sols.drain(..) {
-            let mask = pipe.health_mask(now_s, s.health_mask);
-            let time = PacketTime {
-                gps: pipe.gps_time(s.t_s),
-            };
-            self.pose.send_solution(&s, time, mask, flags);
-            if let Some(n) = self.nmea.as_mut()
-                && n.due()
-            {
-                self.text_buf.clear();
-                nmea_sentences(
-                    &s,
-                    pipe.gps_seconds(s.t_s),
-                    pipe.gnss_info(),
-                    &mut self.text_buf,
-                );
-                n.send(&self.text_buf);
-            }
-            if let Some(j) = self.jsonl.as_mut()
-                && j.due()
-            {
-                self.text_buf.clear();
-                jsonl_line(&s, &mut self.text_buf);
-                j.send(&self.text_buf);
-            }
-            let epoch = crate::viz::unix_ns_at(self.unix_origin_ns, s.t_s);
-            (self.views).publish(&s, epoch, self.unix_origin_ns.saturating_add(t_ns));
-            if let Some(tx) = &self.rec_tx
-                && tx
-                    .try_send(RecItem::Solution {
-                        t_ns,
-                        solution: Box::new(s),
-                    })
-                    .is_err()
-            {
-                self.rec_dropped += 1;
-            }
-            report.solutions += 1;
-            report.last = Some(s);
-        }
-    }
-}
-
-fn log_status(pipe: &Pipeline, counters: &[Arc<SourceCounters>], now_s: f64, report: &RunReport) {
-    let mask = pipe.silence_mask(now_s);
-    tracing::info!(
-        solutions = report.solutions,
-        healthy = ?mask_names(mask),
-        status = report.last.map(|s| landfix_core::solution::status_name(s.status)).unwrap_or("none"),
-        start = pipe.engine().restore_status().describe(),
-        "status"
-    );
-    for (h, c) in pipe.health().iter().zip(counters) {
-        let c = c.snapshot();
-        tracing::info!(
-            source = %h.name,
-            connected = c.connected,
-            rate_hz = h.rate_hz,
-            age_s = h.age_s(now_s).unwrap_or(f64::INFINITY),
-            samples = h.samples,
-            checksum_errors = h.checksum_errors,
-            resyncs = h.resyncs,
-            max_gap_s = h.max_gap_s,
-            reopens = c.opens.saturating_sub(1),
-            estimator_overflow = c.estimator_overflow,
-            recorder_overflow = c.recorder_overflow,
-            "source"
-        );
-    }
 }

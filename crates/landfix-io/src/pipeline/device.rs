@@ -217,6 +217,11 @@ impl DeviceDecoder {
         health_mask(&self.health, now_s)
     }
 
+    /// Health mask at `now_s` (monotonic seconds): our silence rule AND the estimator's own mask.
+    pub fn health_mask(&self, now_s: f64, engine_mask: u8) -> u8 {
+        health_mask(&self.health, now_s) & engine_mask
+    }
+
     /// Latest arrival time seen, s.
     pub fn latest_arrival_s(&self) -> f64 {
         self.latest_arrival_s

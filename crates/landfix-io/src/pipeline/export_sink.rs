@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use landfix_core::Solution;
 
 use super::jsonl::Warn;
-use super::{PipelineError, Sink};
+use super::{BatchContext, PipelineError, Sink};
 use crate::export::{Track, TrackTime};
 
 /// Export rate of the fused track, Hz.
@@ -84,7 +84,7 @@ impl ExportSink {
 }
 
 impl Sink for ExportSink {
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
         self.collect(sols);
         Ok(())
     }

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use landfix_core::Solution;
 
-use super::{PipelineError, Sink};
+use super::{BatchContext, PipelineError, Sink};
 use crate::IoError;
 use crate::outfile::OutFile;
 use crate::record::{Chunk, McapRecorder, RecItem, RecordingHeader};
@@ -125,7 +125,7 @@ impl McapOut {
 }
 
 impl Sink for McapOut {
-    fn write(&mut self, sols: &[Solution]) -> Result<()> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<()> {
         self.solutions(sols)
     }
 

@@ -7,15 +7,22 @@
 //! ```
 //!
 //! - Sources: [`jsonl::JsonlSource`] (a JSON Lines sample log), [`bag::BagSource`] (a ROS 1 /
-//!   ROS 2 bag through landfix-ros), [`SliceSource`] (samples in memory: a simulation), and the device path: [`Pipeline`] (raw device
-//!   bytes → landfix-proto decoders → converters → engine), which the live daemon
-//!   ([`crate::runtime`]), raw capture replay ([`crate::capture`]) and MCAP recording replay
-//!   ([`crate::mcap_replay`]) drive with reads instead of samples.
+//!   ROS 2 bag through landfix-ros), [`SliceSource`] (samples in memory: a simulation), and the
+//!   device sources, which turn raw device bytes into samples through the [`DeviceDecoder`]
+//!   (landfix-proto decoders → converters, health, GNSS info): [`live::LiveSource`] (the live
+//!   daemon's reads, [`crate::runtime`]), [`crate::capture::CaptureSource`] (raw captures) and
+//!   [`crate::mcap_replay::RecordingSource`] (MCAP recordings). ([`Pipeline`] is the
+//!   decoder and the engine in one object, for tests and tools that push reads by hand.)
 //! - Sinks: [`sinks::SolutionsWriter`] (solutions CSV / JSON Lines), [`mcap_sink::McapOut`]
 //!   (Foxglove / ROS 2 MCAP, or a recording again), [`export_sink::ExportSink`] (GeoJSON / KML /
-//!   GPX of the fused track), and any [`Sink`] a caller adds (the
-//!   evaluation scorer); the live outputs (UDP, NMEA, JSONL, DDS, Foxglove view, recorder)
-//!   are fed by the runtime's estimator thread.
+//!   GPX of the fused track), the live outputs of [`crate::runtime`] (UDP pose packets, NMEA,
+//!   JSONL, DDS, Foxglove view, state saver, recorder), and any [`Sink`] a caller adds (the
+//!   evaluation scorer). Each batch comes with a [`BatchContext`]: the engine, and from device
+//!   sources the decoders (health mask, GPS time, GNSS info) and the reads consumed.
+//! - A live source batches: [`Step::Held`] samples until [`Step::BatchEnd`] (sinks hear
+//!   [`Sink::consumed`], then [`Sink::write`]), and [`Step::Tick`]s when time passes
+//!   ([`Sink::tick`]: heartbeats, status lines). Offline sources deliver each sample's
+//!   solutions at once and never tick.
 //!
 //! [`run`] is the driver loop (read → push → write to every sink → finish the engine); it is
 //! written once. Live and offline differ only in the source's clock and the sinks chosen. Sinks
@@ -27,6 +34,7 @@ mod device;
 pub mod export_sink;
 mod input;
 pub mod jsonl;
+pub mod live;
 pub mod mcap_sink;
 pub mod sinks;
 
@@ -62,10 +70,44 @@ pub enum PipelineError {
     Other(BoxError),
 }
 
+/// One step of a source (see [`Source::next_step`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Step {
+    /// A sample: its solutions go to the sinks at once.
+    Sample(Sample),
+    /// A sample of a batch: its solutions are held until the batch ends.
+    Held(Sample),
+    /// The batch ended: the sinks hear what it consumed ([`Sink::consumed`]), then get its
+    /// solutions.
+    BatchEnd,
+    /// Time passed (after a batch, or nothing arrived in time): the sinks get a [`Sink::tick`].
+    Tick,
+    /// The input ended.
+    End,
+}
+
+/// What a source knows about the batch the sinks are given (offline sources: the engine only).
+#[derive(Clone, Copy, Default)]
+pub struct BatchContext<'a> {
+    /// The estimator that made the solutions (flags, stored state); none when the solutions
+    /// were held past the run ([`Batched`]).
+    pub engine: Option<&'a Engine>,
+    /// The device decoders the samples came from (health, GPS time, GNSS info), if any.
+    pub device: Option<&'a DeviceDecoder>,
+    /// The reads consumed in this batch, in consumption order (their sequence numbers).
+    pub consumed: &'a [u32],
+}
+
 /// Yields timestamped samples in arrival order.
 pub trait Source {
     /// The next sample; `None` at the end of the input.
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError>;
+
+    /// The next step: by default each sample is delivered at once, then the end. A live source
+    /// batches its reads and ticks when time passes.
+    fn next_step(&mut self) -> Result<Step, PipelineError> {
+        Ok(self.next_sample()?.map_or(Step::End, Step::Sample))
+    }
 
     /// Every batch of solutions the samples made, before the sinks get it: a source may stamp
     /// them with what it knows (device health, GNSS info) or note when they were made.
@@ -76,12 +118,31 @@ pub trait Source {
     fn ended_cleanly(&self) -> bool {
         true
     }
+
+    /// The device decoders behind the samples, for the sinks' [`BatchContext`].
+    fn device(&self) -> Option<&DeviceDecoder> {
+        None
+    }
+
+    /// The reads consumed in the batch that just ended ([`Step::BatchEnd`]).
+    fn consumed(&self) -> &[u32] {
+        &[]
+    }
 }
 
 /// Consumes solutions.
 pub trait Sink {
-    /// Solutions that became due, in order.
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError>;
+    /// Solutions that became due, in order, with what the source knows about them.
+    fn write(&mut self, sols: &[Solution], ctx: &BatchContext<'_>) -> Result<(), PipelineError>;
+    /// A batch of reads was consumed (before its solutions are written): a recorder notes
+    /// the order.
+    fn consumed(&mut self, _ctx: &BatchContext<'_>) -> Result<(), PipelineError> {
+        Ok(())
+    }
+    /// Time passed ([`Step::Tick`]): heartbeats, status lines.
+    fn tick(&mut self, _ctx: &BatchContext<'_>) -> Result<(), PipelineError> {
+        Ok(())
+    }
     /// The run succeeded: flush and commit (move staged files into place).
     fn finish(self: Box<Self>) -> Result<(), PipelineError>;
 }
@@ -119,7 +180,7 @@ impl Collect {
 }
 
 impl Sink for Collect {
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
         self.0.borrow_mut().extend_from_slice(sols);
         Ok(())
     }
@@ -147,14 +208,14 @@ impl Batched {
 }
 
 impl Sink for Batched {
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
         self.sols.extend_from_slice(sols);
         Ok(())
     }
 
     fn finish(mut self: Box<Self>) -> Result<(), PipelineError> {
         for sink in self.sinks.iter_mut() {
-            sink.write(&self.sols)?;
+            sink.write(&self.sols, &BatchContext::default())?;
         }
         finish_all(std::mem::take(&mut self.sinks))
     }
@@ -170,9 +231,10 @@ pub struct RunStats {
 }
 
 /// The driver loop: every sample of `source` into `engine`, every solution that became due
-/// ([`Source::annotate`]d) to every sink, then, when the input ended cleanly, the engine's last
-/// solutions. The sinks are not finished: call [`finish_all`] when the run as a whole succeeded
-/// (dropping them instead leaves nothing).
+/// ([`Source::annotate`]d) to every sink, with the source's [`BatchContext`] — at once, or at
+/// the end of the source's batch ([`Step::Held`], [`Step::BatchEnd`]) —, then, when the input
+/// ended cleanly, the engine's last solutions. The sinks are not finished: call [`finish_all`]
+/// when the run as a whole succeeded (dropping them instead leaves nothing).
 pub fn run(
     source: &mut dyn Source,
     engine: &mut Engine,
@@ -180,31 +242,67 @@ pub fn run(
 ) -> Result<RunStats, PipelineError> {
     let mut stats = RunStats::default();
     let mut sols: Vec<Solution> = Vec::with_capacity(64);
-    while let Some(s) = source.next_sample()? {
-        stats.samples += 1;
-        engine.push_ref(&s, &mut sols);
-        source.annotate(&mut sols);
-        deliver(&mut sols, sinks, &mut stats)?;
+    loop {
+        match source.next_step()? {
+            Step::Sample(s) => {
+                stats.samples += 1;
+                engine.push_ref(&s, &mut sols);
+                source.annotate(&mut sols);
+                deliver(&mut sols, sinks, &context(&*source, engine), &mut stats)?;
+            }
+            Step::Held(s) => {
+                stats.samples += 1;
+                engine.push_ref(&s, &mut sols);
+            }
+            Step::BatchEnd => {
+                source.annotate(&mut sols);
+                let ctx = context(&*source, engine);
+                for sink in sinks.iter_mut() {
+                    sink.consumed(&ctx)?;
+                }
+                deliver(&mut sols, sinks, &ctx, &mut stats)?;
+            }
+            Step::Tick => {
+                let ctx = context(&*source, engine);
+                for sink in sinks.iter_mut() {
+                    sink.tick(&ctx)?;
+                }
+            }
+            Step::End => break,
+        }
     }
     if source.ended_cleanly() {
         engine.finish(&mut sols);
         source.annotate(&mut sols);
-        deliver(&mut sols, sinks, &mut stats)?;
+        let ctx = BatchContext {
+            consumed: &[],
+            ..context(&*source, engine)
+        };
+        deliver(&mut sols, sinks, &ctx, &mut stats)?;
     }
     Ok(stats)
+}
+
+fn context<'a>(source: &'a dyn Source, engine: &'a Engine) -> BatchContext<'a> {
+    BatchContext {
+        engine: Some(engine),
+        device: source.device(),
+        consumed: source.consumed(),
+    }
 }
 
 /// Hand `sols` to every sink and clear it.
 pub fn deliver(
     sols: &mut Vec<Solution>,
     sinks: &mut [Box<dyn Sink + '_>],
+    ctx: &BatchContext<'_>,
     stats: &mut RunStats,
 ) -> Result<(), PipelineError> {
     if sols.is_empty() {
         return Ok(());
     }
     for sink in sinks.iter_mut() {
-        sink.write(sols)?;
+        sink.write(sols, ctx)?;
     }
     stats.solutions += sols.len() as u64;
     sols.clear();
@@ -229,7 +327,7 @@ mod tests {
     struct Keep(std::rc::Rc<std::cell::RefCell<Vec<Vec<Solution>>>>);
 
     impl Sink for Keep {
-        fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+        fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
             self.0.borrow_mut().push(sols.to_vec());
             Ok(())
         }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use landfix_core::Solution;
 
-use super::{PipelineError, Sink};
+use super::{BatchContext, PipelineError, Sink};
 use crate::outfile::Output;
 
 /// The format of a solutions file.
@@ -62,7 +62,7 @@ impl SolutionsWriter {
 }
 
 impl Sink for SolutionsWriter {
-    fn write(&mut self, sols: &[Solution]) -> Result<(), PipelineError> {
+    fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
         sols.iter().try_for_each(|s| self.write_one(s))
     }
 
