@@ -1,5 +1,5 @@
 //! Raw device captures in: the daemon's TOML with `file = "capture.bin"`, replayed as fast as
-//! possible through exactly the live decoders, converters and time mapping ([`Pipeline`]),
+//! possible through exactly the live decoders, converters and time mapping ([`DeviceDecoder`]),
 //! losing nothing (`landfix replay --devices DAEMON.toml`).
 //!
 //! Time comes from where a real capture has it:

@@ -381,4 +381,100 @@ mod tests {
         assert_eq!(batches.len(), 1, "Batched hands over one batch");
         assert_eq!(batches[0], by_hand);
     }
+
+    /// A batching source: the samples in batches of `per`, a tick after each batch.
+    struct Batches {
+        samples: Vec<Sample>,
+        pos: usize,
+        per: usize,
+        then: Option<Step>,
+        order: Vec<u32>,
+    }
+
+    impl Source for Batches {
+        fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
+            unreachable!("the driver asks for steps")
+        }
+        fn next_step(&mut self) -> Result<Step, PipelineError> {
+            if let Some(s) = self.then.take() {
+                return Ok(s);
+            }
+            let Some(s) = self.samples.get(self.pos).copied() else {
+                return Ok(Step::End);
+            };
+            if self.pos.is_multiple_of(self.per) {
+                self.order.clear();
+            }
+            self.pos += 1;
+            self.order.push(self.pos as u32);
+            if self.pos.is_multiple_of(self.per) || self.pos == self.samples.len() {
+                self.then = Some(Step::BatchEnd);
+            }
+            Ok(Step::Held(s))
+        }
+        fn consumed(&self) -> &[u32] {
+            &self.order
+        }
+    }
+
+    /// Logs the calls it gets: ("consumed", n reads), ("write", n solutions), ("tick", 0).
+    struct Log(std::rc::Rc<std::cell::RefCell<Vec<(&'static str, usize)>>>);
+
+    impl Sink for Log {
+        fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
+            self.0.borrow_mut().push(("write", sols.len()));
+            Ok(())
+        }
+        fn consumed(&mut self, ctx: &BatchContext<'_>) -> Result<(), PipelineError> {
+            self.0.borrow_mut().push(("consumed", ctx.consumed.len()));
+            Ok(())
+        }
+        fn tick(&mut self, _: &BatchContext<'_>) -> Result<(), PipelineError> {
+            self.0.borrow_mut().push(("tick", 0));
+            Ok(())
+        }
+        fn finish(self: Box<Self>) -> Result<(), PipelineError> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_batching_source_delivers_once_per_batch_after_its_order() {
+        let samples = drive();
+        let mut engine = Engine::new(&Config::default()).unwrap();
+        let mut sols = Vec::new();
+        let mut by_hand = Vec::new();
+        for s in &samples {
+            engine.push(*s, &mut sols);
+        }
+        by_hand.append(&mut sols);
+        engine.finish(&mut sols);
+        by_hand.append(&mut sols);
+
+        let (a, log) = (Default::default(), Default::default());
+        let mut sinks: Vec<Box<dyn Sink>> = vec![
+            Box::new(Keep(std::rc::Rc::clone(&a))),
+            Box::new(Log(std::rc::Rc::clone(&log))),
+        ];
+        let mut src = Batches {
+            samples: samples.clone(),
+            pos: 0,
+            per: 7,
+            then: Some(Step::Tick),
+            order: Vec::new(),
+        };
+        let mut engine = Engine::new(&Config::default()).unwrap();
+        run(&mut src, &mut engine, &mut sinks).unwrap();
+        let streamed: Vec<Solution> = a.borrow().iter().flatten().copied().collect();
+        assert_eq!(streamed, by_hand, "batching changes no solution");
+        let log = log.borrow();
+        assert_eq!(log[0], ("tick", 0));
+        let batches = samples.len().div_ceil(7);
+        assert_eq!(log.iter().filter(|e| e.0 == "consumed").count(), batches);
+        for (i, e) in log.iter().enumerate() {
+            if e.0 == "write" && i + 1 < log.len() {
+                assert_eq!(log[i - 1].0, "consumed", "a batch's order comes first");
+            }
+        }
+    }
 }
