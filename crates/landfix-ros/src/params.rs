@@ -103,17 +103,11 @@ mod tests {
 
     #[test]
     fn ros_doc_is_committed() {
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/config-ros.md");
-        let want = ros_doc();
-        if std::env::var_os("LANDFIX_REGENERATE_DOCS").is_some() {
-            std::fs::write(&path, &want).unwrap();
-            return;
-        }
-        let have = std::fs::read_to_string(&path).unwrap_or_default();
-        assert!(
-            have == want,
-            "docs/config-ros.md differs from ROS_PARAMS; regenerate it with\n    {REGENERATE}"
+        let checked = landfix_core::config::params::check_committed_doc(
+            "config-ros.md",
+            &ros_doc(),
+            REGENERATE,
         );
+        assert!(checked.is_ok(), "{}", checked.unwrap_err());
     }
 }

@@ -401,3 +401,25 @@ fn table_of(params: &[Param], with_modes: bool) -> String {
 pub fn find<'a>(params: &'a [Param], key: &str) -> Option<&'a Param> {
     params.iter().find(|p| p.key == key)
 }
+
+/// Test support (feature `test-support`, dev-dependencies only; core itself does no I/O): the
+/// committed docs page `docs/NAME` of the workspace must equal `want`, the text generated from a
+/// parameter table. With `LANDFIX_REGENERATE_DOCS` set the page is rewritten instead. The error
+/// names the page and the command (`regenerate`) that rewrites it.
+#[cfg(feature = "test-support")]
+pub fn check_committed_doc(name: &str, want: &str, regenerate: &str) -> Result<(), String> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs")
+        .join(name);
+    if std::env::var_os("LANDFIX_REGENERATE_DOCS").is_some() {
+        return std::fs::write(&path, want).map_err(|e| format!("writing {}: {e}", path.display()));
+    }
+    let have = std::fs::read_to_string(&path).unwrap_or_default();
+    if have == want {
+        Ok(())
+    } else {
+        Err(format!(
+            "docs/{name} differs from its parameter table; regenerate it with\n    {regenerate}"
+        ))
+    }
+}

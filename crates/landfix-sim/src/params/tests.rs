@@ -163,18 +163,12 @@ fn cross_key_rules_are_code() {
 
 #[test]
 fn scenario_doc_is_committed() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/config-scenario.md");
-    let want = scenario_doc();
-    if std::env::var_os("LANDFIX_REGENERATE_DOCS").is_some() {
-        std::fs::write(&path, &want).unwrap();
-        return;
-    }
-    let have = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        have == want,
-        "docs/config-scenario.md differs from SCENARIO_PARAMS; regenerate it with\n    {REGENERATE}"
+    let checked = landfix_core::config::params::check_committed_doc(
+        "config-scenario.md",
+        &scenario_doc(),
+        REGENERATE,
     );
+    assert!(checked.is_ok(), "{}", checked.unwrap_err());
 }
 
 /// What the docs say of absent keys: every key outside the route but the reported σ is required;

@@ -274,15 +274,7 @@ fn queue_bound_is_memory_bounded() {
 /// `docs/config.md` is `config_doc()`.
 #[test]
 fn config_doc_is_committed() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/config.md");
-    let want = config_doc();
-    if std::env::var_os("LANDFIX_REGENERATE_DOCS").is_some() {
-        std::fs::write(&path, &want).unwrap();
-        return;
-    }
-    let have = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        have == want,
-        "docs/config.md differs from the parameter tables; regenerate it with\n    {REGENERATE}"
-    );
+    let checked =
+        landfix_core::config::params::check_committed_doc("config.md", &config_doc(), REGENERATE);
+    assert!(checked.is_ok(), "{}", checked.unwrap_err());
 }
