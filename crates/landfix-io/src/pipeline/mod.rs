@@ -4,6 +4,7 @@
 //!
 //! ```text
 //!   Source ──Sample──▶ Engine::push ──[Solution]──▶ Sink, Sink, …  ──▶ Sink::finish (commit)
+//!          └─(more branches: each estimator with its own sinks, the same samples)
 //! ```
 //!
 //! - Sources: [`jsonl::JsonlSource`] (a JSON Lines sample log), [`bag::BagSource`] (a ROS 1 /
@@ -24,10 +25,16 @@
 //!   ([`Sink::tick`]: heartbeats, status lines). Offline sources deliver each sample's
 //!   solutions at once and never tick.
 //!
-//! [`run`] is the driver loop (read → push → write to every sink → finish the engine); it is
-//! written once. Live and offline differ only in the source's clock and the sinks chosen. Sinks
-//! that write files stage them ([`crate::outfile`]) and commit in [`Sink::finish`], which the
-//! caller calls only when the whole run succeeded ([`finish_all`]).
+//! [`run_branches`] is the driver loop (read → push → write to every sink → finish the
+//! estimators); it is written once. A **branch** ([`Branch`]) is one estimator ([`Estimate`]:
+//! the core [`Engine`], or the evaluation's baselines and full EKF) with its sinks; every branch
+//! gets the same samples. [`run`] is the one-branch call (live, replay: the engine and its
+//! sinks); the evaluation runs one branch per estimator, its scorer a sink
+//! (`landfix_eval::stream`). Held samples are pushed as one batch at the batch end
+//! ([`Estimate::push_batch`]), which is where the evaluation times each estimator. Live and
+//! offline differ only in the source's clock and the sinks chosen. Sinks that write files stage
+//! them ([`crate::outfile`]) and commit in [`Sink::finish`], which the caller calls only when the
+//! whole run succeeded ([`finish_all`]).
 
 pub mod bag;
 mod device;
@@ -224,68 +231,172 @@ impl Sink for Batched {
 /// What [`run`] counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RunStats {
-    /// Samples pushed into the engine.
+    /// Samples pushed into the estimators (each once, whatever the number of branches).
     pub samples: u64,
-    /// Solutions written to the sinks.
+    /// Solutions written to the sinks (summed over the branches).
     pub solutions: u64,
+}
+
+/// An estimator the driver feeds: the core [`Engine`] (either mode), and the evaluation's
+/// baselines and full EKF (`landfix_eval::stream::Estimator`).
+pub trait Estimate {
+    /// Feed one sample (arrival order); solutions that became due are appended to `out`.
+    fn push(&mut self, s: &Sample, out: &mut Vec<Solution>);
+
+    /// Feed a batch of samples ([`Step::Held`] until [`Step::BatchEnd`]): the same as pushing
+    /// them one by one (the default), which a wrapper may time (`landfix_eval::stream::Timed`).
+    fn push_batch(&mut self, batch: &[Sample], out: &mut Vec<Solution>) {
+        for s in batch {
+            self.push(s, out);
+        }
+    }
+
+    /// End of a clean input: whatever is still buffered.
+    fn finish(&mut self, _out: &mut Vec<Solution>) {}
+
+    /// The core engine behind this estimator, for the sinks' [`BatchContext`].
+    fn engine(&self) -> Option<&Engine> {
+        None
+    }
+}
+
+impl Estimate for Engine {
+    fn push(&mut self, s: &Sample, out: &mut Vec<Solution>) {
+        Engine::push_ref(self, s, out);
+    }
+
+    fn finish(&mut self, out: &mut Vec<Solution>) {
+        Engine::finish(self, out);
+    }
+
+    fn engine(&self) -> Option<&Engine> {
+        Some(self)
+    }
+}
+
+/// One estimator and the sinks of its solutions: [`run_branches`] feeds every branch the same
+/// samples (the evaluation: each estimator and baseline with its scorer).
+pub struct Branch<'a, 's> {
+    /// The estimator.
+    pub estimator: &'a mut dyn Estimate,
+    /// Its sinks (not finished by the driver: [`finish_all`]).
+    pub sinks: &'a mut [Box<dyn Sink + 's>],
 }
 
 /// The driver loop: every sample of `source` into `engine`, every solution that became due
 /// ([`Source::annotate`]d) to every sink, with the source's [`BatchContext`] — at once, or at
 /// the end of the source's batch ([`Step::Held`], [`Step::BatchEnd`]) —, then, when the input
 /// ended cleanly, the engine's last solutions. The sinks are not finished: call [`finish_all`]
-/// when the run as a whole succeeded (dropping them instead leaves nothing).
+/// when the run as a whole succeeded (dropping them instead leaves nothing). The one-branch
+/// case of [`run_branches`].
 pub fn run(
     source: &mut dyn Source,
     engine: &mut Engine,
     sinks: &mut [Box<dyn Sink + '_>],
 ) -> Result<RunStats, PipelineError> {
+    run_branches(
+        source,
+        &mut [Branch {
+            estimator: engine,
+            sinks,
+        }],
+    )
+}
+
+/// The driver loop over several branches (see [`run`]): each sample of `source` goes to every
+/// branch's estimator, in branch order, and each branch's solutions to that branch's sinks.
+///
+/// Held samples ([`Step::Held`]) are buffered and pushed as one batch
+/// ([`Estimate::push_batch`]) at [`Step::BatchEnd`], branch by branch, each branch's solutions
+/// delivered before the next branch fuses: the same solutions in the same order as pushing them
+/// one by one, since they were held until the batch end anyway. Before any other step (and
+/// before an error is returned) the buffered samples are pushed, so an estimator has seen every
+/// sample whenever anyone can look at it.
+pub fn run_branches(
+    source: &mut dyn Source,
+    branches: &mut [Branch<'_, '_>],
+) -> Result<RunStats, PipelineError> {
     let mut stats = RunStats::default();
-    let mut sols: Vec<Solution> = Vec::with_capacity(64);
+    let mut held: Vec<Sample> = Vec::new();
+    let mut sols: Vec<Vec<Solution>> = branches.iter().map(|_| Vec::with_capacity(64)).collect();
     loop {
-        match source.next_step()? {
+        let step = match source.next_step() {
+            Ok(step) => step,
+            Err(e) => {
+                push_held(&mut held, branches, &mut sols);
+                return Err(e);
+            }
+        };
+        if !matches!(step, Step::Held(_) | Step::BatchEnd) {
+            push_held(&mut held, branches, &mut sols);
+        }
+        match step {
             Step::Sample(s) => {
                 stats.samples += 1;
-                engine.push_ref(&s, &mut sols);
-                source.annotate(&mut sols);
-                deliver(&mut sols, sinks, &context(&*source, engine), &mut stats)?;
+                for (b, out) in branches.iter_mut().zip(&mut sols) {
+                    b.estimator.push(&s, out);
+                    source.annotate(out);
+                    let ctx = context(&*source, &*b.estimator);
+                    deliver(out, b.sinks, &ctx, &mut stats)?;
+                }
             }
             Step::Held(s) => {
                 stats.samples += 1;
-                engine.push_ref(&s, &mut sols);
+                held.push(s);
             }
             Step::BatchEnd => {
-                source.annotate(&mut sols);
-                let ctx = context(&*source, engine);
-                for sink in sinks.iter_mut() {
-                    sink.consumed(&ctx)?;
+                for (b, out) in branches.iter_mut().zip(&mut sols) {
+                    if !held.is_empty() {
+                        b.estimator.push_batch(&held, out);
+                    }
+                    source.annotate(out);
+                    let ctx = context(&*source, &*b.estimator);
+                    for sink in b.sinks.iter_mut() {
+                        sink.consumed(&ctx)?;
+                    }
+                    deliver(out, b.sinks, &ctx, &mut stats)?;
                 }
-                deliver(&mut sols, sinks, &ctx, &mut stats)?;
+                held.clear();
             }
             Step::Tick => {
-                let ctx = context(&*source, engine);
-                for sink in sinks.iter_mut() {
-                    sink.tick(&ctx)?;
+                for b in branches.iter_mut() {
+                    let ctx = context(&*source, &*b.estimator);
+                    for sink in b.sinks.iter_mut() {
+                        sink.tick(&ctx)?;
+                    }
                 }
             }
             Step::End => break,
         }
     }
     if source.ended_cleanly() {
-        engine.finish(&mut sols);
-        source.annotate(&mut sols);
-        let ctx = BatchContext {
-            consumed: &[],
-            ..context(&*source, engine)
-        };
-        deliver(&mut sols, sinks, &ctx, &mut stats)?;
+        for (b, out) in branches.iter_mut().zip(&mut sols) {
+            b.estimator.finish(out);
+            source.annotate(out);
+            let ctx = BatchContext {
+                consumed: &[],
+                ..context(&*source, &*b.estimator)
+            };
+            deliver(out, b.sinks, &ctx, &mut stats)?;
+        }
     }
     Ok(stats)
 }
 
-fn context<'a>(source: &'a dyn Source, engine: &'a Engine) -> BatchContext<'a> {
+/// Push the held samples into every branch (their solutions stay held) and clear them.
+fn push_held(held: &mut Vec<Sample>, branches: &mut [Branch<'_, '_>], sols: &mut [Vec<Solution>]) {
+    if held.is_empty() {
+        return;
+    }
+    for (b, out) in branches.iter_mut().zip(sols) {
+        b.estimator.push_batch(held, out);
+    }
+    held.clear();
+}
+
+fn context<'a>(source: &'a dyn Source, estimator: &'a dyn Estimate) -> BatchContext<'a> {
     BatchContext {
-        engine: Some(engine),
+        engine: estimator.engine(),
         device: source.device(),
         consumed: source.consumed(),
     }
@@ -318,163 +429,4 @@ pub fn finish_all(sinks: Vec<Box<dyn Sink + '_>>) -> Result<(), PipelineError> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use landfix_core::config::Config;
-    use landfix_core::{GnssFix, OdometerSpeed, SensorData};
-
-    /// Keeps what it is given, in batches.
-    struct Keep(std::rc::Rc<std::cell::RefCell<Vec<Vec<Solution>>>>);
-
-    impl Sink for Keep {
-        fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
-            self.0.borrow_mut().push(sols.to_vec());
-            Ok(())
-        }
-        fn finish(self: Box<Self>) -> Result<(), PipelineError> {
-            Ok(())
-        }
-    }
-
-    fn drive() -> Vec<Sample> {
-        let mut v = Vec::new();
-        for i in 0..100 {
-            let t = i as f64 * 0.05;
-            v.push(Sample::at(
-                t,
-                SensorData::Odometer(OdometerSpeed { speed_mps: 2.0 }),
-            ));
-            if i % 20 == 0 {
-                let fix = GnssFix::position(52.5, 13.4 + 1e-6 * i as f64, 40.0);
-                v.push(Sample::at(t, SensorData::Gnss(fix)));
-            }
-        }
-        v
-    }
-
-    #[test]
-    fn the_driver_gives_every_sink_what_a_hand_loop_gives() {
-        let samples = drive();
-        let mut engine = Engine::new(&Config::default()).unwrap();
-        let (mut by_hand, mut sols) = (Vec::new(), Vec::new());
-        for s in &samples {
-            engine.push(*s, &mut sols);
-            by_hand.append(&mut sols);
-        }
-        engine.finish(&mut sols);
-        by_hand.append(&mut sols);
-        assert!(!by_hand.is_empty());
-
-        let (a, b) = (Default::default(), Default::default());
-        let mut sinks: Vec<Box<dyn Sink>> = vec![
-            Box::new(Keep(std::rc::Rc::clone(&a))),
-            Box::new(Batched::new(vec![Box::new(Keep(std::rc::Rc::clone(&b)))])),
-        ];
-        let mut engine = Engine::new(&Config::default()).unwrap();
-        let stats = run(&mut SliceSource::new(&samples), &mut engine, &mut sinks).unwrap();
-        finish_all(sinks).unwrap();
-        assert_eq!(stats.samples, samples.len() as u64);
-        assert_eq!(stats.solutions, by_hand.len() as u64);
-        let streamed: Vec<Solution> = a.borrow().iter().flatten().copied().collect();
-        assert_eq!(streamed, by_hand);
-        let batches = b.borrow();
-        assert_eq!(batches.len(), 1, "Batched hands over one batch");
-        assert_eq!(batches[0], by_hand);
-    }
-
-    /// A batching source: the samples in batches of `per`, a tick after each batch.
-    struct Batches {
-        samples: Vec<Sample>,
-        pos: usize,
-        per: usize,
-        then: Option<Step>,
-        order: Vec<u32>,
-    }
-
-    impl Source for Batches {
-        fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
-            unreachable!("the driver asks for steps")
-        }
-        fn next_step(&mut self) -> Result<Step, PipelineError> {
-            if let Some(s) = self.then.take() {
-                return Ok(s);
-            }
-            let Some(s) = self.samples.get(self.pos).copied() else {
-                return Ok(Step::End);
-            };
-            if self.pos.is_multiple_of(self.per) {
-                self.order.clear();
-            }
-            self.pos += 1;
-            self.order.push(self.pos as u32);
-            if self.pos.is_multiple_of(self.per) || self.pos == self.samples.len() {
-                self.then = Some(Step::BatchEnd);
-            }
-            Ok(Step::Held(s))
-        }
-        fn consumed(&self) -> &[u32] {
-            &self.order
-        }
-    }
-
-    /// Logs the calls it gets: ("consumed", n reads), ("write", n solutions), ("tick", 0).
-    struct Log(std::rc::Rc<std::cell::RefCell<Vec<(&'static str, usize)>>>);
-
-    impl Sink for Log {
-        fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
-            self.0.borrow_mut().push(("write", sols.len()));
-            Ok(())
-        }
-        fn consumed(&mut self, ctx: &BatchContext<'_>) -> Result<(), PipelineError> {
-            self.0.borrow_mut().push(("consumed", ctx.consumed.len()));
-            Ok(())
-        }
-        fn tick(&mut self, _: &BatchContext<'_>) -> Result<(), PipelineError> {
-            self.0.borrow_mut().push(("tick", 0));
-            Ok(())
-        }
-        fn finish(self: Box<Self>) -> Result<(), PipelineError> {
-            Ok(())
-        }
-    }
-
-    #[test]
-    fn a_batching_source_delivers_once_per_batch_after_its_order() {
-        let samples = drive();
-        let mut engine = Engine::new(&Config::default()).unwrap();
-        let mut sols = Vec::new();
-        let mut by_hand = Vec::new();
-        for s in &samples {
-            engine.push(*s, &mut sols);
-        }
-        by_hand.append(&mut sols);
-        engine.finish(&mut sols);
-        by_hand.append(&mut sols);
-
-        let (a, log) = (Default::default(), Default::default());
-        let mut sinks: Vec<Box<dyn Sink>> = vec![
-            Box::new(Keep(std::rc::Rc::clone(&a))),
-            Box::new(Log(std::rc::Rc::clone(&log))),
-        ];
-        let mut src = Batches {
-            samples: samples.clone(),
-            pos: 0,
-            per: 7,
-            then: Some(Step::Tick),
-            order: Vec::new(),
-        };
-        let mut engine = Engine::new(&Config::default()).unwrap();
-        run(&mut src, &mut engine, &mut sinks).unwrap();
-        let streamed: Vec<Solution> = a.borrow().iter().flatten().copied().collect();
-        assert_eq!(streamed, by_hand, "batching changes no solution");
-        let log = log.borrow();
-        assert_eq!(log[0], ("tick", 0));
-        let batches = samples.len().div_ceil(7);
-        assert_eq!(log.iter().filter(|e| e.0 == "consumed").count(), batches);
-        for (i, e) in log.iter().enumerate() {
-            if e.0 == "write" && i + 1 < log.len() {
-                assert_eq!(log[i - 1].0, "consumed", "a batch's order comes first");
-            }
-        }
-    }
-}
+mod tests;
