@@ -43,6 +43,7 @@ pub mod run;
 pub mod score;
 pub mod simulated;
 pub mod solutions_csv;
+pub mod source;
 pub mod stream;
 
 pub use metrics::{EpochError, EvalOptions, OutageMetrics, RunMetrics, epoch_errors, evaluate};
@@ -80,6 +81,9 @@ pub enum EvalError {
     /// The estimator configuration was rejected.
     #[error("config: {0}")]
     Config(String),
+    /// The sample source (its file, a bad line) or a sink failed.
+    #[error(transparent)]
+    Pipeline(#[from] landfix_io::pipeline::PipelineError),
     /// I/O.
     #[error("{path}: {source}")]
     Io {

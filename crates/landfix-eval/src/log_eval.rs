@@ -1,28 +1,24 @@
-//! The evaluation pipeline of `landfix eval` and `landfix demo`: a sample source read in passes
-//! (a first pass to scan it, one for the calibration window, one for the runs), the outage plan
-//! (injected windows removed from the GNSS input, natural gaps found in it), the odometer
-//! calibration, and every run streamed chunk by chunk through [`StreamEval`] with each run's
-//! solutions to its CSV as they come. The sample log's reader and the output files are the
-//! caller's (the source is a [`SamplePasses`]; the CSVs are any `Write`).
-
-use std::io::Write;
+//! The evaluation of `landfix eval` and `landfix demo` over a sample log: the log read in passes
+//! (a first pass to scan it, one for the calibration window, one for the runs), each pass a fresh
+//! [`Source`]; the outage plan (injected windows removed from the GNSS input by
+//! [`RemoveOutages`], natural gaps found in it); the odometer calibration; and every run
+//! streamed through the pipeline driver by [`StreamEval::run`] (each run's solutions CSV is a
+//! sink the caller adds, [`StreamEval::add_sink`]). The sample log's reader and the output files
+//! are the caller's (the log is a [`SamplePasses`]).
 
 use landfix_core::{Sample, SensorData};
+use landfix_io::pipeline::{PipelineError, SliceSource, Source};
 
-use crate::run::{CHUNK_SAMPLES, StreamEval, StreamOutcome};
+use crate::run::{StreamEval, StreamOutcome};
 use crate::score::{RunScorer, SampleStats};
 use crate::solutions_csv::SolutionsCsv;
+use crate::source::RemoveOutages;
 use crate::{EvalError, EvalOptions, OutageWindow, Reference, Report, RunAllOptions};
 
 /// A sample log that can be read more than once, each pass in file order.
 pub trait SamplePasses {
-    /// The reader's error (also carries this crate's).
-    type Error: From<EvalError>;
-    /// Call `f` on every sample in file order; the first error stops the pass.
-    fn pass(
-        &mut self,
-        f: &mut dyn FnMut(&Sample) -> Result<(), Self::Error>,
-    ) -> Result<(), Self::Error>;
+    /// A fresh pass over the log, from its first sample.
+    fn open(&mut self) -> Result<Box<dyn Source + '_>, PipelineError>;
     /// The log's name in messages.
     fn name(&self) -> String;
 }
@@ -64,7 +60,7 @@ impl<P: SamplePasses> LogSource<P> {
 
     /// First pass: times, fixes, and whether the file is in arrival order (if not, `warn` is
     /// told and the log is read into memory and sorted).
-    pub fn scan(&mut self, warn: impl FnOnce(&str)) -> Result<Scan, P::Error> {
+    pub fn scan(&mut self, warn: impl FnOnce(&str)) -> Result<Scan, EvalError> {
         let mut sc = Scan {
             count: 0,
             t_min_s: f64::INFINITY,
@@ -73,7 +69,8 @@ impl<P: SamplePasses> LogSource<P> {
             usable_fix_t_s: Vec::new(),
         };
         let (mut sorted, mut last_arrival) = (true, f64::NEG_INFINITY);
-        self.log.pass(&mut |s| {
+        let mut src = self.log.open()?;
+        while let Some(s) = src.next_sample()? {
             sc.count += 1;
             let t = s.t_meas_s;
             sc.t_min_s = sc.t_min_s.min(t);
@@ -89,94 +86,62 @@ impl<P: SamplePasses> LogSource<P> {
             }
             sorted &= last_arrival.total_cmp(&s.t_arrival_s).is_le();
             last_arrival = s.t_arrival_s;
-            Ok(())
-        })?;
+        }
+        drop(src);
         if !sorted {
             warn(&format!(
                 "warning: {} is not in arrival order: read into memory and sorted (memory grows with the log)",
                 self.log.name()
             ));
             let mut v = Vec::with_capacity(sc.count);
-            self.log.pass(&mut |s| {
-                v.push(*s);
-                Ok(())
-            })?;
+            let mut src = self.log.open()?;
+            while let Some(s) = src.next_sample()? {
+                v.push(s);
+            }
+            drop(src);
             v.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
             self.in_memory = Some(v);
         }
         Ok(sc)
     }
 
-    /// Every sample in arrival order, injected outages removed, in chunks.
-    pub fn for_each_chunk(
+    /// A fresh pass, given to `f`: every sample in arrival order, injected outages removed.
+    pub fn with_pass<T>(
         &mut self,
-        mut f: impl FnMut(&[Sample]) -> Result<(), P::Error>,
-    ) -> Result<(), P::Error> {
-        let remove = std::mem::take(&mut self.remove);
-        let keep = |s: &Sample| !crate::removed_by_outage(s, &remove);
-        let res = if let Some(v) = &self.in_memory {
-            let kept: Vec<Sample> = v.iter().filter(|s| keep(s)).copied().collect();
-            kept.chunks(CHUNK_SAMPLES).try_for_each(&mut f)
-        } else {
-            let mut chunk = Vec::with_capacity(CHUNK_SAMPLES);
-            self.log
-                .pass(&mut |s| {
-                    if keep(s) {
-                        chunk.push(*s);
-                    }
-                    if chunk.len() == CHUNK_SAMPLES {
-                        f(&chunk)?;
-                        chunk.clear();
-                    }
-                    Ok(())
-                })
-                .and_then(|()| if chunk.is_empty() { Ok(()) } else { f(&chunk) })
+        f: impl FnOnce(&mut dyn Source) -> Result<T, EvalError>,
+    ) -> Result<T, EvalError> {
+        let (mut file, mut memory);
+        let inner: &mut dyn Source = match &self.in_memory {
+            Some(v) => {
+                memory = SliceSource::new(v);
+                &mut memory
+            }
+            None => {
+                file = self.log.open()?;
+                &mut *file
+            }
         };
-        self.remove = remove;
-        res
+        f(&mut RemoveOutages::new(inner, &self.remove))
     }
 
     /// The odometer and IMU samples of `[t0_s, t0_s + len_s]` (the calibration window).
-    pub fn calibration_window(&mut self, t0_s: f64, len_s: f64) -> Result<Vec<Sample>, P::Error> {
-        let mut window = Vec::new();
-        self.for_each_chunk(|c| {
-            window.extend(c.iter().copied().filter(|s| {
-                (t0_s..=t0_s + len_s).contains(&s.t_meas_s)
+    pub fn calibration_window(&mut self, t0_s: f64, len_s: f64) -> Result<Vec<Sample>, EvalError> {
+        self.with_pass(|src| {
+            let mut window = Vec::new();
+            while let Some(s) = src.next_sample()? {
+                if (t0_s..=t0_s + len_s).contains(&s.t_meas_s)
                     && matches!(s.data, SensorData::Odometer(_) | SensorData::Imu(_))
-            }));
-            Ok(())
-        })?;
-        Ok(window)
-    }
-
-    /// Every run of `st` over the samples, chunk by chunk; each run's solutions (in the order of
-    /// [`StreamEval::chunk_solutions`]) go to its writer in `csv` as CSV rows as they come
-    /// (`csv` empty: none written; the caller writes the headers and commits the files).
-    pub fn stream_runs<W: Write>(
-        &mut self,
-        mut st: StreamEval<'_>,
-        csv: &mut [W],
-        io_err: impl Fn(usize, std::io::Error) -> P::Error,
-    ) -> Result<StreamOutcome, P::Error> {
-        let mut row = String::new();
-        let mut write_chunk = |st: &StreamEval<'_>| -> Result<(), P::Error> {
-            for (i, (f, (_, sols))) in csv.iter_mut().zip(st.chunk_solutions()).enumerate() {
-                for s in sols {
-                    row.clear();
-                    s.write_csv_row(&mut row);
-                    row.push('\n');
-                    f.write_all(row.as_bytes()).map_err(|e| io_err(i, e))?;
+                {
+                    window.push(s);
                 }
             }
-            Ok(())
-        };
-        self.for_each_chunk(|c| {
-            st.push_chunk(c);
-            write_chunk(&st)
-        })?;
-        st.flush();
-        write_chunk(&st)?;
-        Ok(st.finish())
+            Ok(window)
+        })
+    }
+
+    /// Every run of `st` over a fresh pass ([`StreamEval::run`]).
+    pub fn run(&mut self, st: StreamEval<'_>) -> Result<StreamOutcome, EvalError> {
+        self.with_pass(|src| st.run(src))
     }
 }
 
@@ -259,7 +224,7 @@ pub fn evaluate_sim(
     let reference = simulated::reference_of(sim)?;
     let (opt, notes) = simulated::calibrated(sim, &reference, opt, notes);
     let outages = simulated::outages_of(sim);
-    let mut st = StreamEval::new(&reference, &outages, &opt, keep_solutions)?.with_plots(FUSED);
+    let st = StreamEval::new(&reference, &outages, &opt, keep_solutions)?.with_plots(FUSED);
     // The simulation's samples are in arrival order already (a stable sort keeps them so).
     let mut arrival = std::borrow::Cow::Borrowed(&sim.samples[..]);
     if !arrival_sorted(&arrival) {
@@ -267,10 +232,7 @@ pub fn evaluate_sim(
         v.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
         arrival = std::borrow::Cow::Owned(v);
     }
-    for c in arrival.chunks(CHUNK_SAMPLES) {
-        st.push_chunk(c);
-    }
-    let out = st.finish();
+    let out = st.run(&mut SliceSource::new(&arrival))?;
     let report = Report::new(out.metrics.clone(), notes);
     drop(outages);
     Ok((report, out, reference))

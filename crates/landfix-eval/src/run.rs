@@ -9,14 +9,15 @@
 //!
 //! times each one's fusion with the thread's CPU clock ([`crate::cpu`]), and evaluates all of them
 //! against the reference with the same outage windows. The work is done by
-//! [`crate::stream::StreamEval`], chunk by chunk; [`run_all`] feeds it a slice and keeps the
-//! solutions.
+//! [`crate::stream::StreamEval`] (every run a branch of the pipeline driver, chunk by chunk);
+//! [`run_all`] gives it a slice and keeps the solutions.
 
 use landfix_core::config::{Config, Mode};
 use landfix_core::{Sample, Solution};
+use landfix_io::pipeline::SliceSource;
 
 use crate::EvalError;
-pub use crate::stream::{Estimator, StreamEval, StreamOutcome};
+pub use crate::stream::{Estimator, StreamEval, StreamOutcome, Timed};
 
 use crate::full_ekf::FullEkfConfig;
 use crate::metrics::{EvalOptions, RunMetrics, evaluate};
@@ -96,8 +97,8 @@ pub fn run_engine(
     landfix_core::engine::run(&c, samples.iter()).map_err(|e| EvalError::Config(e.to_string()))
 }
 
-/// Samples per chunk of [`run_all`] (and the CLI's streaming reader): a few MB, and few enough
-/// clock reads that timing costs nothing.
+/// Samples per chunk of [`StreamEval::run`] (each run's fusion is timed chunk by chunk): a few
+/// MB, and few enough clock reads that timing costs nothing.
 pub const CHUNK_SAMPLES: usize = 16_384;
 
 /// Run everything and evaluate it. `samples` may be in any order; they are fed in arrival order.
@@ -112,11 +113,8 @@ pub fn run_all(
 ) -> Result<Evaluation, EvalError> {
     let mut arrival = samples.to_vec();
     arrival.sort_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s));
-    let mut st = StreamEval::new(reference, outages, opt, true)?;
-    for c in arrival.chunks(CHUNK_SAMPLES) {
-        st.push_chunk(c);
-    }
-    let out = st.finish();
+    let st = StreamEval::new(reference, outages, opt, true)?;
+    let out = st.run(&mut SliceSource::new(&arrival))?;
     Ok(Evaluation {
         report: Report::new(out.metrics, notes),
         runs: out.runs,

@@ -1,17 +1,20 @@
 //! `landfix eval`: evaluate every estimator and baseline on a sample log against a reference.
 //! Assembles the evaluation pipeline of `landfix_eval::log_eval` over the JSON Lines source of
-//! landfix-io, and writes the report, plots and solutions through `landfix_io::outfile`.
+//! landfix-io (each run a branch of the driver, its solutions CSV a `SolutionsWriter` sink), and
+//! writes the report and plots through `landfix_io::outfile`.
 
-use std::io::Write;
+use std::cell::RefCell;
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use anyhow::{Context, Result, bail};
-use landfix_core::{Sample, Solution};
 use landfix_eval::log_eval::{self, FUSED, LogSource, SamplePasses};
 use landfix_eval::run::StreamEval;
 use landfix_eval::{Reference, Report, RunAllOptions};
-use landfix_io::outfile::OutFile;
-use landfix_io::pipeline::jsonl::JsonlPasses;
+use landfix_io::pipeline::jsonl::JsonlSource;
+use landfix_io::pipeline::sinks::{SolutionFormat, SolutionsWriter};
+use landfix_io::pipeline::{PipelineError, Source};
 
 use super::eval_out::{load_config, write_outputs};
 
@@ -62,18 +65,26 @@ pub struct EvalArgs {
     pub write_solutions: bool,
 }
 
-/// The JSON Lines sample log, read in passes (a bad line is an error naming it).
-struct Log(JsonlPasses);
+/// The JSON Lines sample log, opened again for each pass (a bad line is an error naming it);
+/// a warning (an unknown field) is printed once over all passes.
+struct Log {
+    path: PathBuf,
+    warned: Rc<RefCell<HashSet<String>>>,
+}
 
 impl SamplePasses for Log {
-    type Error = anyhow::Error;
-
-    fn pass(&mut self, f: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
-        self.0.pass(f)
+    fn open(&mut self) -> Result<Box<dyn Source + '_>, PipelineError> {
+        let warned = Rc::clone(&self.warned);
+        let warn = Box::new(move |w: &str| {
+            if warned.borrow_mut().insert(w.to_string()) {
+                eprintln!("{w}");
+            }
+        });
+        Ok(Box::new(JsonlSource::open(&self.path, true, warn)?))
     }
 
     fn name(&self) -> String {
-        self.0.path().display().to_string()
+        self.path.display().to_string()
     }
 }
 
@@ -96,8 +107,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let reference = Reference::from_csv_reader(std::io::BufReader::new(f))
         .with_context(|| format!("in {}", a.reference.display()))?;
     let mut cfg = load_config(a.config.as_deref())?;
-    let warn = Box::new(|w: &str| eprintln!("{w}"));
-    let mut src = LogSource::new(Log(JsonlPasses::new(&a.samples, warn)?));
+    let mut src = LogSource::new(Log {
+        path: a.samples.clone(),
+        warned: Rc::default(),
+    });
     let scan = src.scan(|w| eprintln!("{w}"))?;
     if scan.count == 0 {
         bail!("{}: no samples", a.samples.display());
@@ -143,22 +156,18 @@ pub fn run(a: EvalArgs) -> Result<()> {
         st = st.with_plots(FUSED);
     }
     // With --write-solutions each run's solutions go to its CSV as they come.
-    let mut csv: Vec<OutFile> = Vec::new();
+    let mut paths = Vec::new();
     if a.write_solutions {
         std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-        for (name, _) in st.chunk_solutions() {
-            let mut f = OutFile::create(&a.out.join(format!("solutions_{name}.csv")))?;
-            writeln!(f, "{}", Solution::CSV_HEADER)?;
-            csv.push(f);
+        let names: Vec<String> = st.names().map(str::to_string).collect();
+        for name in names {
+            let p = a.out.join(format!("solutions_{name}.csv"));
+            let csv = SolutionsWriter::open(Some(&p), SolutionFormat::Csv)?;
+            st.add_sink(&name, Box::new(csv));
+            paths.push(p);
         }
     }
-    let paths: Vec<PathBuf> = csv.iter().map(|f| f.target().to_path_buf()).collect();
-    let out = src.stream_runs(st, &mut csv, |i, e| {
-        anyhow::Error::new(e).context(format!("writing {}", paths[i].display()))
-    })?;
-    for f in csv {
-        f.commit()?;
-    }
+    let out = src.run(st)?;
     let mut report = Report::new(out.metrics.clone(), notes);
     if let Some(p) = &a.solutions {
         let f = std::fs::File::open(p).with_context(|| format!("reading {}", p.display()))?;
