@@ -141,18 +141,18 @@ impl Estimate for Counting {
 #[test]
 fn every_branch_gets_every_sample_and_a_batch_as_one_push() {
     let samples = drive();
-    let configs = [
-        Config::default(),
-        Config {
-            mode: landfix_core::config::Mode::Extended,
-            ..Default::default()
-        },
-    ];
+    // Two estimators that differ: the default, and extended mode at half the output rate.
+    let mut other = Config {
+        mode: landfix_core::config::Mode::Extended,
+        ..Default::default()
+    };
+    other.engine.output_rate_hz /= 2.0;
+    let configs = [Config::default(), other];
     let by_hand: Vec<Vec<Solution>> = configs
         .iter()
         .map(|c| landfix_core::engine::run(c, samples.iter()).unwrap())
         .collect();
-    assert_ne!(by_hand[0], by_hand[1], "the two modes differ");
+    assert_ne!(by_hand[0], by_hand[1], "the two estimators differ");
 
     let mut est: Vec<Counting> = configs
         .iter()
