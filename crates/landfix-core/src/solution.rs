@@ -125,7 +125,8 @@ pub struct Solution {
     pub east_m: f64,
     /// North of the datum, m.
     pub north_m: f64,
-    /// Up of the datum, m (from the last GNSS height; dead reckoning is planar).
+    /// Up of the datum, m: the vertical channel's height (extended mode), the last GNSS height
+    /// (paper mode: its cascade is planar).
     pub up_m: f64,
     /// Latitude, degrees.
     pub lat_deg: f64,
@@ -155,6 +156,12 @@ pub struct Solution {
     pub cov_en_m2: f64,
     /// 1σ up, m.
     pub sigma_up_m: f64,
+    /// Climb rate, m/s (up positive), from the vertical channel (both modes).
+    #[serde(default)]
+    pub climb_mps: f64,
+    /// 1σ climb rate, m/s.
+    #[serde(default)]
+    pub sigma_climb_mps: f64,
     /// 1σ speed, m/s.
     pub sigma_speed_mps: f64,
     /// 1σ acceleration, m/s².
@@ -185,7 +192,7 @@ pub struct Solution {
 
 impl Solution {
     /// The floats that lead each CSV row, in column order (t_s … sigma_yaw_rate_radps).
-    fn leading_floats(&self) -> [f64; 22] {
+    fn leading_floats(&self) -> [f64; 24] {
         [
             self.t_s,
             self.east_m,
@@ -205,6 +212,8 @@ impl Solution {
             self.sigma_north_m,
             self.cov_en_m2,
             self.sigma_up_m,
+            self.climb_mps,
+            self.sigma_climb_mps,
             self.sigma_speed_mps,
             self.sigma_accel_mps2,
             self.sigma_yaw_rad,
@@ -227,7 +236,7 @@ impl Solution {
     }
 
     /// CSV header matching [`Solution::write_csv_row`].
-    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale,adapt_gnss_white_scale,adapt_gnss_corr_scale,adapt_gyro_arw_scale,adapt_gyro_bias_scale,adapt_odometer_noise_scale,adapt_accel_noise_scale";
+    pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,climb_mps,sigma_climb_mps,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale,adapt_gnss_white_scale,adapt_gnss_corr_scale,adapt_gyro_arw_scale,adapt_gyro_bias_scale,adapt_odometer_noise_scale,adapt_accel_noise_scale";
 
     /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting, so the
     /// text is bit-exact and deterministic.

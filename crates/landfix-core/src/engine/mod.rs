@@ -47,6 +47,7 @@ mod position;
 mod restore;
 mod speed;
 mod timeline;
+mod vertical;
 mod yaw_sin_cos;
 
 use crate::config::{Config, ConfigError};
@@ -63,6 +64,7 @@ use position::{DrMotion, PositionStage};
 use restore::Restore;
 use speed::{ScaleUpdate, SpeedStage};
 use timeline::Timeline;
+use vertical::VerticalStage;
 
 /// The estimator. Pure: no I/O, no clock; feed it samples, collect solutions.
 #[derive(Debug, Clone)]
@@ -78,6 +80,8 @@ pub struct Engine {
     position: PositionStage,
     /// IMU attitude and rate.
     imu: Attitude,
+    /// Height and climb rate (the vertical channel).
+    vertical: VerticalStage,
     /// Health, status, reject counters; assembles the solutions.
     monitor: Monitor,
     /// Adaptive noise estimation (extended mode with `adaptive.enabled`).
@@ -103,6 +107,7 @@ impl Engine {
             heading: HeadingStage::new(cfg),
             position: PositionStage::new(cfg),
             imu: Attitude::new(cfg),
+            vertical: VerticalStage::new(cfg),
             monitor: Monitor::new(cfg),
             adapt: Adapt::new(cfg),
             restore: Restore::new(cfg.odometer.stopped_speed_mps),
@@ -238,6 +243,7 @@ impl Engine {
             speed_error_density: self.speed.error_density(speed.var_v, v),
         };
         self.position.dead_reckon(t, dt, &motion);
+        self.vertical.predict(t, dt, v);
         let dead_reckoned = self.monitor.dead_reckoned(t, self.speed.imu_only_since_s());
         self.position.blend_step(dt, dead_reckoned);
         self.timeline.set_time(t);
@@ -291,10 +297,12 @@ impl Engine {
     /// The solution at grid time `t`, right after `predict_to(t)`: the monitor assembles what
     /// the stages report.
     fn solution(&mut self, t: f64) -> Solution {
+        let vertical = self.vertical.report();
         let reports = Reports {
             speed: self.speed.at(t),
             heading: self.heading.report(self.imu.rate_radps),
-            position: self.position.report(),
+            position: self.position.report(vertical.up),
+            vertical,
             imu: &self.imu,
             imu_only_since_s: self.speed.imu_only_since_s(),
             last_fix_s: self.position.last_fix_s(),
@@ -313,6 +321,8 @@ impl Engine {
         if let Some(s) = self.restore.due(v_raw_mps, self.position.is_initialised()) {
             let t_now = self.timeline.t_s();
             self.position.restore(t_now, &s);
+            let (up_m, sigma_up_m) = self.position.held_up();
+            self.vertical.initialise(up_m, sigma_up_m);
             self.heading.restore(t_now, &s);
             self.speed.restore(&s);
         }
@@ -333,6 +343,7 @@ impl Engine {
     /// IMU: attitude; along-track acceleration → speed stage; vertical rate → raw heading.
     fn on_imu(&mut self, t: f64, imu: &ImuSample) {
         let m = self.imu.on_sample(imu);
+        self.vertical.on_pitch(t, imu.pitch_rad);
         if m.pitch_missing {
             self.speed.disable_accel_bias();
         }
@@ -370,6 +381,9 @@ impl Engine {
             .position
             .on_fix(t_meas, t_now, fix, heading_known, &mut self.adapt);
         self.monitor.fixes_rejected(rejects);
+        if let Some((up_m, sigma_up_m)) = self.position.fix_up(fix) {
+            self.vertical.on_fix(t_meas, up_m, sigma_up_m, fix);
+        }
         if let Some((yaw, var)) = self.heading.course(fix, self.speed.v_mps()) {
             self.heading_measurement(t_meas, yaw, var, true);
         }

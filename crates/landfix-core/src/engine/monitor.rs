@@ -13,6 +13,7 @@ use super::imu::Attitude;
 use super::position::{FixRejects, PositionReport};
 use super::speed::SpeedAt;
 use super::timeline::Reject;
+use super::vertical::VerticalReport;
 
 /// Newest measurement time seen per sensor.
 #[derive(Debug, Clone, Copy)]
@@ -44,6 +45,7 @@ pub(super) struct Reports<'a> {
     pub speed: SpeedAt,
     pub heading: HeadingReport,
     pub position: PositionReport,
+    pub vertical: VerticalReport,
     pub imu: &'a Attitude,
     /// Since when the speed has come from the IMU alone.
     pub imu_only_since_s: Option<f64>,
@@ -257,6 +259,8 @@ impl Monitor {
             sigma_north_m: cov[(1, 1)].max(0.0).sqrt(),
             cov_en_m2: cov[(0, 1)],
             sigma_up_m: p.sigma_up_m,
+            climb_mps: r.vertical.climb_mps,
+            sigma_climb_mps: r.vertical.sigma_climb_mps,
             sigma_speed_mps: r.speed.var_v.max(0.0).sqrt(),
             sigma_accel_mps2: r.speed.var_a.max(0.0).sqrt(),
             sigma_yaw_rad: h.sigma_yaw_rad,

@@ -344,6 +344,23 @@ impl PositionStage {
         Matrix2::identity() * s * s
     }
 
+    /// A fix's height above the datum and its σ (the receiver's σ_U, else the horizontal σ of
+    /// [`PositionStage::gnss_r`] × 1.5), for the vertical channel; None before a datum.
+    pub fn fix_up(&self, fix: &GnssFix) -> Option<(f64, f64)> {
+        let d = self.datum.as_ref()?;
+        let up = d.geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.height_m)[2];
+        let sigma = match fix.sigma_u_m {
+            Some(s) if self.receiver_sigma && s > 0.0 => s,
+            _ => self.gnss_r(fix)[(0, 0)].sqrt() * SIGMA_UP_PER_HORIZONTAL,
+        };
+        Some((up, sigma))
+    }
+
+    /// The height above the datum and its σ held from the last accepted fix (or stored state).
+    pub fn held_up(&self) -> (f64, f64) {
+        (self.up_m, self.sigma_up_m)
+    }
+
     /// The vertical: taken from the fix (the cascade is 2-D).
     fn hold_vertical(&mut self, up_m: f64, fix: &GnssFix, r: &Matrix2<f64>) {
         self.up_m = up_m;
@@ -481,14 +498,17 @@ impl PositionStage {
         rejects
     }
 
-    /// The blended output position, its covariance and geodetic coordinates.
+    /// The blended output position, its covariance and geodetic coordinates. `vertical`: the
+    /// height above the datum and its σ from the vertical channel, when it gives the output
+    /// height (else the last fix's).
     #[inline]
-    pub fn report(&mut self) -> PositionReport {
+    pub fn report(&mut self, vertical: Option<(f64, f64)>) -> PositionReport {
         let blend = self.blend.offset;
         let e = self.kf.position() + blend;
         let p = self.kf.position_cov() + blend * blend.transpose();
+        let (up_m, sigma_up_m) = vertical.unwrap_or((self.up_m, self.sigma_up_m));
         let (lat, lon, h) = match &self.datum {
-            Some(d) => self.geodetic.to_geodetic(d, [e[0], e[1], self.up_m]),
+            Some(d) => self.geodetic.to_geodetic(d, [e[0], e[1], up_m]),
             None => (0.0, 0.0, 0.0),
         };
         PositionReport {
@@ -497,8 +517,8 @@ impl PositionStage {
             lat_deg: lat,
             lon_deg: lon,
             height_m: h,
-            up_m: self.up_m,
-            sigma_up_m: self.sigma_up_m,
+            up_m,
+            sigma_up_m,
             last_reset_m: self.last_reset_m,
             initialised: self.kf.is_initialised(),
             has_datum: self.datum.is_some(),
