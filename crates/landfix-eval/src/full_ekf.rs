@@ -623,6 +623,9 @@ impl FullEkf {
             sigma_north_m: p[(N, N)].max(0.0).sqrt(),
             cov_en_m2: p[(E, N)],
             sigma_up_m: 0.0,
+            // The baseline EKF is planar: no climb estimate.
+            climb_mps: 0.0,
+            sigma_climb_mps: 0.0,
             sigma_speed_mps: p[(V, V)].max(0.0).sqrt(),
             sigma_accel_mps2: p[(A, A)].max(0.0).sqrt(),
             sigma_yaw_rad: p[(PSI, PSI)].max(0.0).sqrt(),
