@@ -5,8 +5,9 @@
 //! the filter's history, behind a chi-square gate, with staged re-acquisition after a long outage
 //! and a rate-bounded blend that keeps the output continuous.
 //!
-//! The stage owns its filter, the datum, the vertical (taken from the fixes: the cascade is 2-D)
-//! and the output blend. It receives the other stages' couplings as values: the speed and yaw of
+//! The stage owns its filter, the datum, the held vertical (the last accepted fix's height, paper
+//! mode's output; extended mode outputs the vertical channel's, `vertical.rs`) and the output
+//! blend. It receives the other stages' couplings as values: the speed and yaw of
 //! each output step ([`DrMotion`]), the heading's [`Consider`] block and the scale's relative
 //! variance at each covariance step, the heading filter's I − KH and the scale's change factor.
 
