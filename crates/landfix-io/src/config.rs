@@ -50,7 +50,7 @@
 mod params;
 mod ros2;
 pub use params::{DAEMON_PARAMS, MAX_QUEUE, REGENERATE, ROS2_PARAMS, config_doc};
-pub use ros2::{MAX_DOMAIN_ID, Ros2Config, topic_name_problem};
+pub use ros2::{MAX_DOMAIN_ID, Ros2Config, TF_AUTO, TF_MAP, TF_ODOM, topic_name_problem};
 
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;

@@ -151,7 +151,10 @@ fn check_fix(f: &NavSatFix, s: &Solution) {
         f.position_covariance,
         [ee, en, 0.0, en, nn, 0.0, 0.0, 0.0, uu]
     );
-    assert_eq!((f.position_covariance_type, f.status.status), (3, 0));
+    // STATUS_FIX only while GNSS-aided; the dead-reckoned solution is STATUS_NO_FIX.
+    let want = if s.status == Status::GpsAided { 0 } else { -1 };
+    assert_eq!((f.position_covariance_type, f.status.status), (3, want));
+    assert_eq!(f.status.service, 0);
 }
 
 fn check_tf(m: &TfMessage, s: &Solution) {
@@ -190,7 +193,6 @@ fn exchange(tag: &str, networks: &[std::net::Ipv4Addr]) {
         odom_topic: format!("{ns}/odom"),
         fix_topic: format!("{ns}/fix"),
         tf_topic: format!("{ns}/tf"),
-        map_frame: "odom".into(),
         base_frame: "base_footprint".into(),
         networks: networks.to_vec(),
         ..Ros2Config::default()
@@ -364,6 +366,15 @@ fn the_daemon_announces_its_configured_topics() {
             format!("rt/landfix_test_{pid}_daemon/tf"),
             "tf2_msgs::msg::dds_::TFMessage_",
         ),
+        // parameter_events is advertised, so the parameter services answer too.
+        (
+            "rt/parameter_events".to_string(),
+            "rcl_interfaces::msg::dds_::ParameterEvent_",
+        ),
+        (
+            format!("rq/landfix_test_{pid}_daemon/landfix/list_parametersRequest"),
+            "rcl_interfaces::srv::dds_::ListParameters_Request_",
+        ),
     ];
     let t0 = Instant::now();
     loop {
@@ -389,4 +400,129 @@ fn the_daemon_announces_its_configured_topics() {
     stop.store(true, Ordering::Relaxed);
     let report = daemon.join().unwrap();
     assert!(report.solutions > 0);
+}
+
+/// `map_to_odom` against the planar formula written out: map → odom is the yaw difference
+/// and p − R(Δyaw)·t; a NaN or zero rotation, or a NaN translation, is refused.
+#[test]
+fn map_to_odom_composes_the_pose_with_the_inverse_odometry() {
+    let q = landfix_io::viz::yaw_quaternion;
+    let (yaw, yaw_o) = (1.1, 0.3);
+    let (t, q_out) =
+        dds::map_to_odom(([10.0, -4.0, 0.5], q(yaw)), ([1.0, 2.0, 0.25], q(yaw_o))).unwrap();
+    let d = yaw - yaw_o;
+    let want = [
+        10.0 - (d.cos() * 1.0 - d.sin() * 2.0),
+        -4.0 - (d.sin() * 1.0 + d.cos() * 2.0),
+        0.5 - 0.25,
+    ];
+    for k in 0..3 {
+        assert!((t[k] - want[k]).abs() < 1e-12, "{t:?} vs {want:?}");
+    }
+    let qd = q(d);
+    for k in 0..4 {
+        assert!((q_out[k] - qd[k]).abs() < 1e-12, "{q_out:?} vs {qd:?}");
+    }
+    // A non-normalised rotation is normalised first.
+    let (t2, _) = dds::map_to_odom(
+        ([10.0, -4.0, 0.5], q(yaw)),
+        ([1.0, 2.0, 0.25], q(yaw_o).map(|v| 3.0 * v)),
+    )
+    .unwrap();
+    assert!((t2[0] - want[0]).abs() < 1e-12);
+    let pose = ([0.0; 3], q(0.0));
+    assert!(dds::map_to_odom(pose, ([0.0; 3], [0.0; 4])).is_none());
+    assert!(dds::map_to_odom(pose, ([0.0; 3], [f64::NAN, 0.0, 0.0, 1.0])).is_none());
+    assert!(dds::map_to_odom(pose, ([f64::NAN, 0.0, 0.0], q(0.0))).is_none());
+}
+
+/// REP 105 with a base controller: while nothing else publishes `odom` → `base_footprint`,
+/// landfix does (above); once another participant publishes it on `/tf`, landfix publishes
+/// `map` → `odom` (with that node's transform) and its Odometry is in `map`.
+#[test]
+fn another_nodes_odometry_on_tf_switches_landfix_to_map_to_odom() {
+    let ns = format!("/landfix_test_{}_rep105", std::process::id());
+    let cfg = Ros2Config {
+        domain_id: unique_domain(),
+        node: "landfix_test".into(),
+        odom_topic: format!("{ns}/odom"),
+        fix_topic: format!("{ns}/fix"),
+        tf_topic: format!("{ns}/tf"),
+        base_frame: "base_footprint".into(),
+        ..Ros2Config::default()
+    };
+    let t0 = Instant::now();
+    let publisher = DdsPublisher::start(&cfg).unwrap();
+    let mut sub = subscriber(&cfg);
+    let q = dds::qos(dds::TF_DEPTH);
+    let topic = sub
+        ._node
+        .create_topic(
+            &Name::parse(&cfg.tf_topic).unwrap(),
+            MessageTypeName::new("tf2_msgs", "TFMessage"),
+            &q,
+        )
+        .unwrap();
+    let base_controller = sub
+        ._node
+        .create_publisher::<dds::CdrBody>(&topic, Some(q))
+        .unwrap();
+    let (s, t) = known_solutions()[0];
+    let (yaw_o, odo) = (0.3, [1.0, 2.0, 0.0]);
+    let rot = landfix_io::viz::yaw_quaternion(yaw_o);
+    let ext = landfix_io::viz::cdr::transform_message(t, "odom", "base_footprint", odo, rot);
+    let (mut odom_before, mut map_odom, mut odom_frame_after) = (false, None, None);
+    let mut next = Instant::now();
+    while map_odom.is_none() || odom_frame_after.is_none() {
+        assert!(
+            t0.elapsed() < DEADLINE,
+            "after {DEADLINE:?}: odom -> base seen {odom_before}, map -> odom {map_odom:?}"
+        );
+        if Instant::now() >= next {
+            publisher.publish(&s, t);
+            if odom_before {
+                base_controller
+                    .publish(dds::CdrBody::of_message(ext.clone()))
+                    .unwrap();
+            }
+            next += Duration::from_millis(50);
+        }
+        while let Some((m, info)) = sub.tf.take().unwrap() {
+            let tr = &m.transforms[0];
+            match (tr.header.frame_id.as_str(), tr.child_frame_id.as_str()) {
+                ("odom", "base_footprint") if info.publisher_gid() != base_controller.gid() => {
+                    odom_before = true;
+                }
+                ("map", "odom") => {
+                    let p = &tr.transform.translation;
+                    map_odom = Some(([p.x, p.y, p.z], yaw_of(&tr.transform.rotation)));
+                }
+                _ => {}
+            }
+        }
+        while let Some((o, _)) = sub.odom.take().unwrap() {
+            if map_odom.is_some() {
+                odom_frame_after = Some(o.header.frame_id);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (published, dropped, errors) = publisher.finish();
+    eprintln!(
+        "map -> odom after {:?}; {published} published",
+        t0.elapsed()
+    );
+    assert_eq!((dropped, errors), (0, 0));
+    assert_eq!(odom_frame_after.as_deref(), Some("map"));
+    let (got, yaw_got) = map_odom.unwrap();
+    let d = s.yaw_rad - yaw_o;
+    let want = [
+        s.east_m - (d.cos() * odo[0] - d.sin() * odo[1]),
+        s.north_m - (d.sin() * odo[0] + d.cos() * odo[1]),
+        s.up_m,
+    ];
+    for k in 0..3 {
+        assert!((got[k] - want[k]).abs() < 1e-9, "{got:?} vs {want:?}");
+    }
+    assert!((yaw_got - d).abs() < 1e-9);
 }

@@ -98,8 +98,10 @@ pub const ROS2_PARAMS: &[Param] = &[
     rule("ros2.odom_topic", Value::Str("/landfix/odom"), "a ROS 2 topic name", Both, "`nav_msgs/msg/Odometry` topic"),
     rule("ros2.fix_topic", Value::Str("/landfix/fix"), "a ROS 2 topic name, not the odometry's", Both, "`sensor_msgs/msg/NavSatFix` topic"),
     rule("ros2.tf_topic", Value::Str("/tf"), "a ROS 2 topic name, not another's when `tf`", Both, "`tf2_msgs/msg/TFMessage` topic"),
-    switch("ros2.tf", true, Both, "publish the `map_frame` → `base_frame` transform"),
-    rule("ros2.map_frame", Value::Str("map"), "non-empty, no whitespace, no leading `/`", Both, "frame of the ENU datum"),
+    switch("ros2.tf", true, Both, "publish a transform on `tf_topic` (which: `tf_parent`)"),
+    Param { key: "ros2.tf_parent", default: Value::Str("auto"), range: Range::OneOf(&["auto", "odom", "map"]), unit: "", modes: Both, doc: "`odom`: `odom_frame` → `base_frame`; `map`: `map_frame` → `odom_frame` (another node publishes odom → base); `auto`: odom until another node's is seen on `tf_topic`" },
+    rule("ros2.map_frame", Value::Str("map"), "non-empty, no whitespace, no leading `/`", Both, "frame of the ENU datum (REP 105 `map`)"),
+    rule("ros2.odom_frame", Value::Str("odom"), "as `map_frame`, different from both", Both, "REP 105 odometry frame; Odometry's frame when `tf_parent` is `odom`"),
     rule("ros2.base_frame", Value::Str("base_link"), "as `map_frame`, and different from it", Both, "frame of the vehicle"),
     rule("ros2.networks", Value::Text("[]"), "IPv4 addresses", Both, "local interface addresses DDS discovery may use; [] = all"),
 ];

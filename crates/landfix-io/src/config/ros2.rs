@@ -7,9 +7,13 @@
 //! namespace = "/"                   # node namespace; relative topic names resolve under it
 //! odom_topic = "/landfix/odom"      # nav_msgs/msg/Odometry
 //! fix_topic = "/landfix/fix"        # sensor_msgs/msg/NavSatFix
-//! tf_topic = "/tf"                  # tf2_msgs/msg/TFMessage (one map -> base_link transform)
-//! tf = true                         # false: no transform (another node owns map -> base_link)
-//! map_frame = "map"                 # frame of the ENU datum
+//! tf_topic = "/tf"                  # tf2_msgs/msg/TFMessage
+//! tf = true                         # false: no transform at all
+//! tf_parent = "auto"                # "odom": odom -> base_link; "map": map -> odom (another
+//!                                   # node publishes odom -> base_link); "auto": odom until
+//!                                   # another node's odom -> base_link is seen on tf_topic
+//! map_frame = "map"                 # frame of the ENU datum (REP 105 `map`)
+//! odom_frame = "odom"               # REP 105 `odom`
 //! base_frame = "base_link"          # frame of the vehicle
 //! networks = []                     # IPv4 addresses of the local interfaces DDS discovery may
 //!                                   # use (multicast and advertised locators); [] = all
@@ -19,6 +23,15 @@
 //! name is tokens of `[A-Za-z0-9_]` separated by `/`, each token starting with a letter or
 //! `_`, no `__`, no empty token, no trailing `/`; absolute when it starts with `/`. Frame ids
 //! are non-empty, without whitespace and without a leading `/` (tf2 refuses those).
+//!
+//! Frames (REP 105): with `tf_parent = "odom"` landfix is the robot's only odometry: `/tf` is
+//! `odom_frame` → `base_frame` and the Odometry's `header.frame_id` is `odom_frame` (which
+//! then coincides with the ENU datum). With `"map"` another node (a base controller, a local
+//! EKF) owns `odom` → `base_link`; landfix publishes `map_frame` → `odom_frame` = (its pose of
+//! the base in the map) ∘ (that node's latest `odom` → `base_link`)⁻¹, as robot_localization's
+//! global instance does, and its Odometry is in `map_frame`. `"auto"` starts as `"odom"` and
+//! switches for good to `"map"` at the first `odom_frame` → `base_frame` transform on
+//! `tf_topic` from another participant (logged).
 
 use serde::{Deserialize, Serialize};
 use std::net::Ipv4Addr;
@@ -26,6 +39,13 @@ use std::net::Ipv4Addr;
 /// Largest DDS domain id whose RTPS ports (7400 + 250·domain + offsets) fit a u16, as ROS 2
 /// documents it for Linux.
 pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// `tf_parent`: odom → base_link until another node's is seen, then map → odom.
+pub const TF_AUTO: &str = "auto";
+/// `tf_parent`: odom → base_link (landfix is the only odometry).
+pub const TF_ODOM: &str = "odom";
+/// `tf_parent`: map → odom (another node publishes odom → base_link).
+pub const TF_MAP: &str = "map";
 
 /// Live ROS 2 topics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,12 +69,18 @@ pub struct Ros2Config {
     /// `tf2_msgs/msg/TFMessage` topic.
     #[serde(default = "default_tf_topic")]
     pub tf_topic: String,
-    /// Publish the `map_frame` → `base_frame` transform.
+    /// Publish a transform on `tf_topic` (which one: `tf_parent`).
     #[serde(default = "yes")]
     pub tf: bool,
+    /// `auto`, `odom` or `map` (module doc).
+    #[serde(default = "default_tf_parent")]
+    pub tf_parent: String,
     /// Frame of the ENU datum.
     #[serde(default = "default_map_frame")]
     pub map_frame: String,
+    /// REP 105 odometry frame.
+    #[serde(default = "default_odom_frame")]
+    pub odom_frame: String,
     /// Frame of the vehicle.
     #[serde(default = "default_base_frame")]
     pub base_frame: String,
@@ -73,7 +99,9 @@ impl Default for Ros2Config {
             fix_topic: default_fix_topic(),
             tf_topic: default_tf_topic(),
             tf: true,
+            tf_parent: default_tf_parent(),
             map_frame: default_map_frame(),
+            odom_frame: default_odom_frame(),
             base_frame: default_base_frame(),
             networks: Vec::new(),
         }
@@ -97,6 +125,12 @@ fn default_tf_topic() -> String {
 }
 fn default_map_frame() -> String {
     crate::viz::MAP_FRAME.into()
+}
+fn default_tf_parent() -> String {
+    TF_AUTO.into()
+}
+fn default_odom_frame() -> String {
+    "odom".into()
 }
 fn default_base_frame() -> String {
     crate::viz::BASE_FRAME.into()
@@ -162,8 +196,16 @@ impl Ros2Config {
                 return bad(key, name, why);
             }
         }
+        if ![TF_AUTO, TF_ODOM, TF_MAP].contains(&self.tf_parent.as_str()) {
+            return bad(
+                "tf_parent",
+                &self.tf_parent,
+                "one of \"auto\", \"odom\", \"map\"",
+            );
+        }
         for (key, frame) in [
             ("map_frame", &self.map_frame),
+            ("odom_frame", &self.odom_frame),
             ("base_frame", &self.base_frame),
         ] {
             if frame.is_empty()
@@ -175,6 +217,13 @@ impl Ros2Config {
         }
         if self.map_frame == self.base_frame {
             return bad("base_frame", &self.base_frame, "must differ from map_frame");
+        }
+        if self.odom_frame == self.map_frame || self.odom_frame == self.base_frame {
+            return bad(
+                "odom_frame",
+                &self.odom_frame,
+                "must differ from map_frame and base_frame",
+            );
         }
         // One DDS topic cannot carry two message types.
         let resolve = |name: &str| {
@@ -220,7 +269,13 @@ mod tests {
         assert_eq!(with(|_| {}), Ok(()));
         assert_eq!(with(|c| c.odom_topic = "odom".into()), Ok(()));
         assert_eq!(with(|c| c.namespace = "/car_1".into()), Ok(()));
-        let cases: [(&str, Edit); 11] = [
+        let cases: [(&str, Edit); 14] = [
+            ("tf_parent", Box::new(|c| c.tf_parent = "base".into())),
+            ("odom_frame", Box::new(|c| c.odom_frame = "map".into())),
+            (
+                "odom_frame",
+                Box::new(|c| c.odom_frame = "odom frame".into()),
+            ),
             ("domain_id", Box::new(|c| c.domain_id = 233)),
             (
                 "fix_topic",

@@ -14,6 +14,7 @@
 
 use super::{Frames, NOT_ESTIMATED_VAR, enu_covariance, sec_nsec, yaw_quaternion};
 use landfix_core::Solution;
+use landfix_core::solution::Status;
 
 /// CDR little-endian writer.
 #[derive(Debug, Default)]
@@ -81,7 +82,7 @@ fn header(w: &mut CdrWriter, unix_ns: u64, frame_id: &str) {
     w.string(frame_id);
 }
 
-/// `geometry_msgs/Point` (or `Vector3`) of the ENU position, then the yaw `Quaternion`.
+/// `geometry_msgs/Point` of the ENU position, then the yaw `Quaternion`.
 fn position_and_yaw(w: &mut CdrWriter, s: &Solution) {
     for v in [s.east_m, s.north_m, s.up_m] {
         w.f64(v);
@@ -131,18 +132,37 @@ fn var_or_unknown(sigma: f64) -> f64 {
     if v.is_finite() { v } else { NOT_ESTIMATED_VAR }
 }
 
+/// `sensor_msgs/msg/NavSatStatus` STATUS_NO_FIX.
+pub const STATUS_NO_FIX: i8 = -1;
 /// `sensor_msgs/msg/NavSatStatus` STATUS_FIX.
 pub const STATUS_FIX: i8 = 0;
-/// `sensor_msgs/msg/NavSatStatus` SERVICE_UNKNOWN (the solution does not say which systems).
+/// `sensor_msgs/msg/NavSatStatus` SERVICE_UNKNOWN: landfix's inputs (NMEA GGA, NovAtel
+/// BESTPOS, UBX NAV-PVT, `gnss` samples) reach the estimator as positions without the list of
+/// constellations used, so no solution knows its service.
 pub const SERVICE_UNKNOWN: u16 = 0;
 
-/// `sensor_msgs/msg/NavSatFix` of a solution (frame `frames.base`; status FIX for every
-/// solution written, aided or dead reckoning: the covariance says how good it is, the solution
-/// JSON says which).
+/// The `NavSatStatus.status` of a solution: `STATUS_FIX` only while it is `gps_aided` (an
+/// accepted GNSS fix within `engine.outage_after_s`); `STATUS_NO_FIX` for `dead_reckoning`,
+/// `degraded` and `invalid`. NavSatFix consumers (navsat_transform, loggers, fleet tools) read
+/// `STATUS_FIX` as "a GNSS fix" and fuse it as one, so a dead-reckoned or degraded position —
+/// however good its covariance — is not labelled a fix; it still carries the estimate and its
+/// covariance (the odometry topic is the place to use it). `degraded` is `NO_FIX` even right
+/// after a fix, because a sensor the dead reckoning needs is missing or the heading is not
+/// observable yet, and the solution JSON is the place for those details. (Invalid solutions are
+/// not published at all: [`super::has_pose`].)
+pub fn nav_sat_status(status: Status) -> i8 {
+    match status {
+        Status::GpsAided => STATUS_FIX,
+        Status::DeadReckoning | Status::Degraded | Status::Invalid => STATUS_NO_FIX,
+    }
+}
+
+/// `sensor_msgs/msg/NavSatFix` of a solution (frame `frames.base`; status by
+/// [`nav_sat_status`], service [`SERVICE_UNKNOWN`]).
 pub fn nav_sat_fix(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
     let mut w = CdrWriter::new();
     header(&mut w, unix_ns, frames.base);
-    w.i8(STATUS_FIX);
+    w.i8(nav_sat_status(s.status));
     w.u16(SERVICE_UNKNOWN);
     w.f64(s.lat_deg);
     w.f64(s.lon_deg);
@@ -157,10 +177,26 @@ pub fn nav_sat_fix(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
 /// `tf2_msgs/msg/TFMessage` with one `geometry_msgs/TransformStamped`: `frames.map` →
 /// `frames.base` (translation = ENU position, rotation = yaw about Up), stamped with the epoch.
 pub fn tf_message(s: &Solution, unix_ns: u64, frames: Frames) -> Vec<u8> {
+    let translation = [s.east_m, s.north_m, s.up_m];
+    let rotation = yaw_quaternion(s.yaw_rad);
+    transform_message(unix_ns, frames.map, frames.base, translation, rotation)
+}
+
+/// `tf2_msgs/msg/TFMessage` with one transform `parent` → `child` (translation in m,
+/// rotation a unit quaternion `[x, y, z, w]`).
+pub fn transform_message(
+    unix_ns: u64,
+    parent: &str,
+    child: &str,
+    translation: [f64; 3],
+    rotation: [f64; 4],
+) -> Vec<u8> {
     let mut w = CdrWriter::new();
     w.u32(1); // transforms: sequence of one
-    header(&mut w, unix_ns, frames.map);
-    w.string(frames.base);
-    position_and_yaw(&mut w, s);
+    header(&mut w, unix_ns, parent);
+    w.string(child);
+    for v in translation.into_iter().chain(rotation) {
+        w.f64(v);
+    }
     w.into_bytes()
 }

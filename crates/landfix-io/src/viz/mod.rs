@@ -31,6 +31,10 @@
 //! Which solutions: only those with a status other than `invalid` and a finite position and yaw
 //! produce the six view messages; the solution JSON is written for every solution.
 //!
+//! Status: NavSatFix's `status` is `STATUS_FIX` (0) only for `gps_aided` solutions and
+//! `STATUS_NO_FIX` (−1) for dead-reckoned and degraded ones ([`cdr::nav_sat_status`]; service
+//! unknown); LocationFix carries the same in its `metadata` (`status`, `fix`) and its colour.
+//!
 //! Times: every message carries the solution epoch as Unix time (`unix_ns` argument, built by the
 //! caller from the measurement time axis); the monotonic epoch stays in the solution JSON
 //! (`t_s`).
@@ -243,10 +247,28 @@ fn json_bytes(v: &serde_json::Value) -> Vec<u8> {
     serde_json::to_vec(v).unwrap_or_default()
 }
 
-/// foxglove.LocationFix of a solution.
+/// The map colour of a status (RGBA): green aided, amber dead reckoning, red degraded or
+/// invalid.
+pub fn status_colour(status: Status) -> [f64; 4] {
+    match status {
+        Status::GpsAided => [0.1, 0.7, 0.2, 1.0],
+        Status::DeadReckoning => [1.0, 0.6, 0.0, 1.0],
+        Status::Degraded | Status::Invalid => [0.9, 0.1, 0.1, 1.0],
+    }
+}
+
+/// foxglove.LocationFix of a solution. LocationFix has no status field: the status goes into
+/// `metadata` (`status` = the solution's status name, `fix` = `fix` / `no_fix` by the NavSatFix
+/// rule [`cdr::nav_sat_status`]) and into the map colour ([`status_colour`]).
 pub fn location_fix(s: &Solution, unix_ns: u64) -> Vec<u8> {
     let v = finite_or(s.speed_mps, 0.0);
     let (sy, cy) = s.yaw_rad.sin_cos();
+    let [r, g, b, a] = status_colour(s.status);
+    let fix = if cdr::nav_sat_status(s.status) == cdr::STATUS_FIX {
+        "fix"
+    } else {
+        "no_fix"
+    };
     json_bytes(&json!({
         "timestamp": time_json(unix_ns),
         "frame_id": BASE_FRAME,
@@ -257,6 +279,11 @@ pub fn location_fix(s: &Solution, unix_ns: u64) -> Vec<u8> {
         "position_covariance_type": COVARIANCE_TYPE_KNOWN,
         "heading": finite_or(s.heading_deg, 0.0).to_radians(),
         "velocity": {"x": v * cy, "y": v * sy, "z": 0.0},
+        "color": {"r": r, "g": g, "b": b, "a": a},
+        "metadata": [
+            {"key": "status", "value": landfix_core::solution::status_name(s.status)},
+            {"key": "fix", "value": fix},
+        ],
     }))
 }
 

@@ -46,7 +46,7 @@ pub fn init_logging() {
 }
 
 /// The log filter without `RUST_LOG`.
-pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=off,ros2_client=warn";
 
 pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
