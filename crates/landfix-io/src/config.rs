@@ -106,7 +106,7 @@ pub struct SerialDevice {
     #[serde(default)]
     pub path: PathBuf,
     /// A raw capture of the device's bytes, in place of `path` (read offline, to the end;
-    /// `landfix replay --devices` resolves it against the TOML file's folder).
+    /// relative paths resolve against the TOML file's folder: [`DaemonConfig::resolve_paths`]).
     #[serde(default)]
     pub file: Option<PathBuf>,
     /// Arrival-time sidecar of the capture (default: `<stem>.arrivals.csv` beside it, when
@@ -173,7 +173,7 @@ pub enum CanSource {
     /// An slcan (Lawicel ASCII) adapter on a serial device (`path`, `baud`).
     Slcan,
     /// A candump `-L` log file (`file`), replayed at `log_rate` × real time (0 = as fast as
-    /// possible). For tests and bench runs.
+    /// possible; `landfix run` paces it by `--speed` instead). For tests and bench runs.
     CandumpLog,
 }
 
@@ -479,6 +479,41 @@ impl DaemonConfig {
         ];
         text.parse::<toml::Table>()
             .is_ok_and(|t| t.keys().any(|k| DAEMON_TABLES.contains(&k.as_str())))
+    }
+
+    /// Resolve every relative path of the file against `base_dir`, the folder of the file:
+    /// device paths, captures, arrival sidecars, DBC files, `[state] file` and `[record] path`
+    /// (an empty path stays empty, an absolute one as it is). `run`, `config check` and
+    /// `replay --devices` read the same files whatever the working directory.
+    pub fn resolve_paths(&mut self, base_dir: &std::path::Path) {
+        let fix = |p: &mut PathBuf| {
+            if !p.as_os_str().is_empty() && p.is_relative() {
+                *p = base_dir.join(&*p);
+            }
+        };
+        for d in &mut self.serial {
+            fix(&mut d.path);
+            d.file.iter_mut().chain(d.arrivals.iter_mut()).for_each(fix);
+        }
+        for d in &mut self.can {
+            fix(&mut d.dbc);
+            d.path
+                .iter_mut()
+                .chain(&mut d.file)
+                .chain(&mut d.arrivals)
+                .for_each(fix);
+        }
+        self.state.iter_mut().for_each(|s| fix(&mut s.file));
+        self.record.iter_mut().for_each(|r| fix(&mut r.path));
+    }
+
+    /// True when every source is a capture (a serial `file` or a regular file as `path`, a
+    /// candump log): the run ends when they have been played.
+    pub fn no_live_source(&self) -> bool {
+        let file = |p: &std::path::Path| std::fs::metadata(p).is_ok_and(|m| m.is_file());
+        self.n_sources() > 0
+            && self.serial.iter().all(|d| file(d.source_path()))
+            && self.can.iter().all(|d| d.source == CanSource::CandumpLog)
     }
 
     /// What would stop `run` from producing anything: no sources, device paths, log files or DBC

@@ -282,7 +282,7 @@ pub fn candump_log_reader(ctx: ReaderContext, text: String, rate: f64) {
 }
 
 /// The `(sec.frac)` time stamp at the start of a candump line.
-fn candump_time_s(line: &str) -> Option<f64> {
+pub(crate) fn candump_time_s(line: &str) -> Option<f64> {
     let rest = line.trim_start().strip_prefix('(')?;
     let end = rest.find(')')?;
     rest[..end].parse().ok()

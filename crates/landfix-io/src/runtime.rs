@@ -19,6 +19,7 @@
 //!   time-out, the estimator flushes its reorder buffer, the recorder closes the file cleanly.
 
 mod outputs;
+pub mod playback;
 
 use crate::IoError;
 use crate::config::{CanSource, DaemonConfig};
@@ -63,6 +64,10 @@ pub struct RunOptions {
     /// Fault injection: while set, the estimator thread consumes nothing (a stalled estimator;
     /// tests use it to show that readers and the recorder carry on).
     pub stall: Option<Arc<AtomicBool>>,
+    /// Play captures (`file =` sources, candump logs) at their recorded pace × this speed
+    /// ([`playback`]; 0 = as fast as the estimator takes them). `None`: serial captures are read
+    /// as fast as possible and candump logs at their `log_rate`.
+    pub playback: Option<f64>,
 }
 
 impl RunOptions {
@@ -77,6 +82,7 @@ impl RunOptions {
             config_text,
             observer: None,
             stall: None,
+            playback: None,
         }
     }
 }
@@ -152,7 +158,8 @@ pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
         counters: &counters,
         stop: reader_stop.clone(),
     };
-    let threads = spawn_readers(cfg, shared)?;
+    let plan = opts.playback.map(|x| playback::plan(cfg, x, clock));
+    let threads = spawn_readers(cfg, shared, plan.transpose()?.unwrap_or_default())?;
     if let Some(o) = &opts.observer {
         let _ = o.send(counters.clone());
     }
@@ -420,9 +427,24 @@ impl ReaderShared<'_> {
 fn spawn_readers(
     cfg: &DaemonConfig,
     shared: ReaderShared<'_>,
+    plan: Vec<playback::Planned>,
 ) -> Result<Vec<std::thread::JoinHandle<()>>, IoError> {
     let mut threads = Vec::new();
+    let names = shared.names;
+    let mut played = vec![false; names.len()];
+    for p in plan {
+        let (i, pace) = (p.index, p.pace());
+        let c = shared.ctx(i, true);
+        played[i] = true;
+        let h = spawn_named(format!("rd-{}", names[i]), move || {
+            playback::play(c, p.played, pace)
+        })?;
+        threads.push(h);
+    }
     for (i, d) in cfg.serial.iter().enumerate() {
+        if played[i] {
+            continue;
+        }
         let spec = SerialSpec {
             path: d.source_path().to_path_buf(),
             baud: d.baud,
@@ -440,6 +462,9 @@ fn spawn_readers(
     }
     for (j, d) in cfg.can.iter().enumerate() {
         let i = cfg.serial.len() + j;
+        if played[i] {
+            continue;
+        }
         let h = match d.source {
             CanSource::Socketcan => {
                 let c = shared.ctx(i, false);

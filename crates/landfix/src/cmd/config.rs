@@ -76,7 +76,8 @@ pub fn load_or_default(path: Option<&std::path::Path>) -> Result<Config> {
 /// sources exist.
 fn check_daemon(file: &std::path::Path, text: &str) -> Result<()> {
     let in_file = || format!("in {}", file.display());
-    let d = landfix_io::config::DaemonConfig::from_toml_str(text).with_context(in_file)?;
+    let mut d = landfix_io::config::DaemonConfig::from_toml_str(text).with_context(in_file)?;
+    d.resolve_paths(file.parent().unwrap_or(std::path::Path::new("")));
     landfix_io::pipeline::estimator_config(&d).with_context(in_file)?;
     d.ignored_key_warnings()
         .iter()

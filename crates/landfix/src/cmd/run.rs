@@ -1,4 +1,7 @@
-//! `landfix run CONFIG.toml [--record FILE.mcap]`: the live daemon (serial + CAN in, UDP out).
+//! `landfix run CONFIG.toml [--record FILE.mcap] [--speed X]`: the live daemon (serial + CAN in,
+//! UDP out). Captures (`file =` sources, candump logs) are played at their recorded pace × `--speed`
+//! (`landfix_io::runtime::playback`); when every source is a capture, their end ends the run with
+//! a summary. Relative paths in CONFIG resolve against its folder.
 //!
 //! Stops cleanly on SIGINT or SIGTERM: readers stop, the estimator flushes, the recording is
 //! closed with its summary. Logs go to stderr (`RUST_LOG` filters, default `info`).
@@ -28,6 +31,19 @@ pub struct RunArgs {
     /// enumerate); without it, `run` fails at once when no source can be opened.
     #[arg(long)]
     pub wait_for_devices: bool,
+    /// Play captures (`file =` sources, candump logs) at this multiple of their recorded pace
+    /// (arrival sidecars, candump stamps); 0 = as fast as the estimator takes them.
+    #[arg(long, default_value_t = 1.0, value_parser = speed)]
+    pub speed: f64,
+}
+
+/// `--speed`: finite, in [0, 1000].
+fn speed(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if !(0.0..=1000.0).contains(&v) {
+        return Err("must be in [0, 1000] (0 = as fast as possible)".into());
+    }
+    Ok(v)
 }
 
 /// Install the `tracing` subscriber (stderr, `RUST_LOG` or `info`; the DDS stack's own
@@ -48,12 +64,38 @@ pub fn init_logging() {
 /// The log filter without `RUST_LOG`.
 pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=off,ros2_client=warn";
 
+/// The end of a run on captures: how long it played, what each source gave, the statuses.
+fn summarise_playback(r: &landfix_io::runtime::RunReport, wall: Duration, speed: f64) {
+    tracing::info!(
+        wall_s = format!("{:.1}", wall.as_secs_f64()),
+        speed,
+        solutions = r.solutions,
+        reads = r.reads_consumed,
+        last_status = r
+            .last
+            .map_or("none", |s| landfix_core::solution::status_name(s.status)),
+        "playback ended"
+    );
+    for s in &r.sources {
+        let h = &s.health;
+        tracing::info!(
+            source = %h.name,
+            samples = h.samples,
+            checksum_errors = h.checksum_errors,
+            resyncs = h.resyncs,
+            max_gap_s = format!("{:.3}", h.max_gap_s),
+            "capture"
+        );
+    }
+}
+
 pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
     let text = std::fs::read_to_string(&a.config)
         .with_context(|| format!("reading {}", a.config.display()))?;
-    let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
+    let mut cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", a.config.display()))?;
+    cfg.resolve_paths(a.config.parent().unwrap_or(std::path::Path::new("")));
     if cfg.n_sources() == 0 {
         anyhow::bail!(
             "{}: no [[serial]] or [[can]] source: nothing to read",
@@ -94,7 +136,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.record = a.record;
     opts.status_every = Duration::from_secs_f64(a.status_every_s.max(0.1));
     opts.max_duration = a.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+    opts.playback = Some(a.speed);
+    let started = std::time::Instant::now();
     let report = landfix_io::runtime::run(&cfg, opts)?;
+    if cfg.no_live_source() {
+        summarise_playback(&report, started.elapsed(), a.speed);
+    }
     tracing::info!(
         solutions = report.solutions,
         packets = report.packets_sent,
