@@ -526,3 +526,117 @@ fn another_nodes_odometry_on_tf_switches_landfix_to_map_to_odom() {
     }
     assert!((yaw_got - d).abs() < 1e-9);
 }
+
+/// An independent DDS stack: Eclipse Cyclone DDS (Python binding `cyclonedds`, installed by
+/// `.ci/run`), with types written from the `.msg` files in `tests/cyclone/sub_outputs.py`,
+/// receives the three topics; stamps, frames (REP 105 default: `odom` → base), positions and
+/// the NavSatFix status (FIX, NO_FIX for the dead-reckoned one, FIX) are checked here. Skipped,
+/// with the reason printed, only when the binding cannot be imported.
+#[test]
+fn cyclone_dds_receives_odometry_navsatfix_and_tf() {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let probe = Command::new("python3")
+        .args(["-c", "import cyclonedds.domain"])
+        .output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        let why = probe.map_or_else(
+            |e| e.to_string(),
+            |o| String::from_utf8_lossy(&o.stderr).into_owned(),
+        );
+        eprintln!("SKIPPED: python3 cannot import cyclonedds ({})", why.trim());
+        return;
+    }
+    let ns = format!("/landfix_test_{}_cyclone", std::process::id());
+    let cfg = Ros2Config {
+        domain_id: unique_domain(),
+        odom_topic: format!("{ns}/odom"),
+        fix_topic: format!("{ns}/fix"),
+        tf_topic: format!("{ns}/tf"),
+        tf_parent: "odom".into(),
+        ..Ros2Config::default()
+    };
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cyclone/sub_outputs.py");
+    let known = known_solutions();
+    let mut child = Command::new("python3")
+        .args([
+            script,
+            &cfg.domain_id.to_string(),
+            &ns,
+            &known.len().to_string(),
+            &DEADLINE.as_secs().to_string(),
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lines = std::sync::mpsc::channel::<String>();
+    let stdout = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        for l in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = lines.0.send(l);
+        }
+    });
+    let publisher = DdsPublisher::start(&cfg).unwrap();
+    let t0 = Instant::now();
+    let (mut k, mut got) = (0, Vec::new());
+    // Volatile: cycle through the solutions until the subscriber has them all (or gave up).
+    while child.try_wait().unwrap().is_none() && t0.elapsed() < DEADLINE + Duration::from_secs(5) {
+        let (s, t) = &known[k % known.len()];
+        publisher.publish(s, *t);
+        k += 1;
+        std::thread::sleep(Duration::from_millis(50));
+        got.extend(lines.1.try_iter());
+    }
+    let status = child.wait().unwrap();
+    reader.join().unwrap();
+    got.extend(lines.1.try_iter());
+    publisher.finish();
+    assert!(
+        status.success(),
+        "cyclone subscriber: {status}; got {got:?}"
+    );
+    let by_stamp: BTreeMap<u64, Solution> = known.iter().map(|(s, t)| (*t, *s)).collect();
+    let mut checked = BTreeSet::new();
+    for l in &got {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        if v["done"] == true {
+            eprintln!(
+                "cyclone: first message after {} s, all after {} s",
+                v["first_s"], v["all_s"]
+            );
+            continue;
+        }
+        let topic = v["topic"].as_str().unwrap().to_string();
+        let stamp = v["stamp_ns"].as_u64().unwrap();
+        let s = &by_stamp[&stamp];
+        match topic.as_str() {
+            "fix" => {
+                let want = if s.status == Status::GpsAided { 0 } else { -1 };
+                assert_eq!(v["status"], want, "{l}");
+                assert_eq!(
+                    (v["service"].as_i64(), v["cov_type"].as_i64()),
+                    (Some(0), Some(3))
+                );
+                assert_eq!(v["frame"], "base_link");
+                assert_eq!(v["lat"].as_f64(), Some(s.lat_deg));
+                assert_eq!(v["lon"].as_f64(), Some(s.lon_deg));
+            }
+            _ => {
+                assert_eq!(
+                    (v["frame"].as_str(), v["child"].as_str()),
+                    (Some("odom"), Some("base_link")),
+                    "{l}"
+                );
+                assert_eq!(
+                    [v["x"].as_f64(), v["y"].as_f64(), v["z"].as_f64()],
+                    [Some(s.east_m), Some(s.north_m), Some(s.up_m)]
+                );
+            }
+        }
+        checked.insert((topic, stamp));
+    }
+    assert_eq!(checked.len(), 3 * known.len(), "{checked:?}");
+}
