@@ -5,9 +5,14 @@
 //! an input: [`refuse_same_file`] (same path or same inode) and [`refuse_inputs_in`] (an input
 //! inside the output folder under a name the command writes) refuse before anything is written.
 //!
-//! - [`OutFile`]: one file (seekable, so an MCAP writer can patch its header).
+//! - [`OutFile`]: one file (seekable, so an MCAP writer can patch its header). A target that
+//!   exists and is a character device (`/dev/null`, a terminal) or a FIFO is written directly,
+//!   not staged: there is no file to replace, and the node is never replaced by a regular file.
+//!   Any other target that exists and is not a regular file (a block device, a socket) is refused.
 //! - [`Output`]: standard output or an [`OutFile`].
 //! - [`StagingDir`] / [`staged`]: a folder of outputs written by a library.
+//! - [`RunFiles`]: the one registry of a run's inputs and outputs that every output is checked
+//!   against before anything is written (canonical path, and device + inode).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -50,7 +55,36 @@ fn parent_of(target: &Path) -> &Path {
 /// A file being written; becomes `target` on [`OutFile::commit`], vanishes when dropped before.
 pub struct OutFile {
     target: PathBuf,
-    file: Option<BufWriter<tempfile::NamedTempFile>>,
+    file: Option<Sink>,
+}
+
+/// Where an [`OutFile`]'s bytes go.
+enum Sink {
+    /// A temporary file beside the target, renamed over it at commit.
+    Staged(BufWriter<tempfile::NamedTempFile>),
+    /// An existing character device or FIFO, written in place.
+    Direct(BufWriter<File>),
+}
+
+/// What an existing non-regular target is: `Some(true)` written directly (character device,
+/// FIFO), `Some(false)` refused (block device, socket), `None` a regular file, a directory or
+/// nothing there.
+#[cfg(unix)]
+fn special_target(target: &Path) -> Option<bool> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = std::fs::metadata(target).ok()?.file_type();
+    if t.is_char_device() || t.is_fifo() {
+        Some(true)
+    } else if t.is_block_device() || t.is_socket() {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+#[cfg(not(unix))]
+fn special_target(_: &Path) -> Option<bool> {
+    None
 }
 
 impl OutFile {
@@ -68,13 +102,32 @@ impl OutFile {
                 target.display()
             )));
         }
+        match special_target(target) {
+            Some(true) => {
+                let f = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(target)
+                    .map_err(io("opening", target))?;
+                return Ok(Self {
+                    target: target.to_path_buf(),
+                    file: Some(Sink::Direct(BufWriter::new(f))),
+                });
+            }
+            Some(false) => {
+                return Err(OutFileError::Refused(format!(
+                    "writing {}: a block device or socket, not a file",
+                    target.display()
+                )));
+            }
+            None => {}
+        }
         let tmp = tempfile::Builder::new()
             .prefix(".landfix-")
             .tempfile_in(parent_of(target))
             .map_err(io("creating", target))?;
         Ok(Self {
             target: target.to_path_buf(),
-            file: Some(BufWriter::new(tmp)),
+            file: Some(Sink::Staged(BufWriter::new(tmp))),
         })
     }
 
@@ -85,8 +138,10 @@ impl OutFile {
 
     /// Flush, sync and rename over the target.
     pub fn commit(mut self) -> Result<(), OutFileError> {
-        let Some(f) = self.file.take() else {
-            return Ok(());
+        let f = match self.file.take() {
+            None => return Ok(()),
+            Some(Sink::Direct(mut f)) => return f.flush().map_err(io("writing", &self.target)),
+            Some(Sink::Staged(f)) => f,
         };
         let tmp = f
             .into_inner()
@@ -105,14 +160,16 @@ impl OutFile {
 impl Write for OutFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         match &mut self.file {
-            Some(f) => f.write(buf),
+            Some(Sink::Staged(f)) => f.write(buf),
+            Some(Sink::Direct(f)) => f.write(buf),
             None => Err(std::io::Error::other("file already committed")),
         }
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
         match &mut self.file {
-            Some(f) => f.flush(),
+            Some(Sink::Staged(f)) => f.flush(),
+            Some(Sink::Direct(f)) => f.flush(),
             None => Ok(()),
         }
     }
@@ -122,7 +179,8 @@ impl Write for OutFile {
 impl std::io::Seek for OutFile {
     fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
         match &mut self.file {
-            Some(f) => f.seek(pos),
+            Some(Sink::Staged(f)) => f.seek(pos),
+            Some(Sink::Direct(f)) => f.seek(pos),
             None => Err(std::io::Error::other("file already committed")),
         }
     }
@@ -183,6 +241,120 @@ pub fn refuse_inputs_in(
         }
     }
     Ok(())
+}
+
+/// One file's identity: its canonical path (for a path that does not exist yet: its folder's
+/// canonical path and its name) and, when it exists, its device and inode (hard links).
+#[derive(Debug, Clone)]
+struct FileId {
+    path: PathBuf,
+    node: Option<(u64, u64)>,
+    /// An existing folder (every existing file inside it is an input).
+    dir: bool,
+    /// A character device (`/dev/null`): written in place, nothing to replace or mix.
+    chardev: bool,
+}
+
+impl FileId {
+    fn of(p: &Path) -> Self {
+        let meta = std::fs::metadata(p).ok();
+        let path = p
+            .canonicalize()
+            .ok()
+            .or_else(|| Some(parent_of(p).canonicalize().ok()?.join(p.file_name()?)))
+            .unwrap_or_else(|| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf()));
+        Self {
+            path,
+            node: meta.as_ref().and_then(node_of),
+            dir: meta.as_ref().is_some_and(std::fs::Metadata::is_dir),
+            chardev: meta.as_ref().is_some_and(is_chardev),
+        }
+    }
+
+    fn same(&self, other: &Self) -> bool {
+        self.path == other.path || (self.node.is_some() && self.node == other.node)
+    }
+}
+
+#[cfg(unix)]
+fn node_of(m: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn node_of(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
+#[cfg(unix)]
+fn is_chardev(m: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::FileTypeExt;
+    m.file_type().is_char_device()
+}
+
+#[cfg(not(unix))]
+fn is_chardev(_: &std::fs::Metadata) -> bool {
+    false
+}
+
+/// The one registry of a run's files: every file the run reads is declared an [`input`]
+/// (a folder, such as a ROS 2 bag folder, declares every file inside it), and every output is
+/// declared with [`output`] before anything is written, which refuses an output that is an input
+/// (same canonical path, or same device and inode: hard links, symlinks) or the same file as an
+/// earlier output (two writers mixed into one file). Character devices (`/dev/null`) are written
+/// in place ([`OutFile`]) and never clash.
+///
+/// [`input`]: RunFiles::input
+/// [`output`]: RunFiles::output
+#[derive(Debug, Default)]
+pub struct RunFiles {
+    inputs: Vec<(PathBuf, FileId)>,
+    outputs: Vec<(PathBuf, FileId)>,
+}
+
+impl RunFiles {
+    /// An empty registry.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Declare a file (or folder) the run reads.
+    pub fn input(&mut self, p: &Path) -> &mut Self {
+        self.inputs.push((p.to_path_buf(), FileId::of(p)));
+        self
+    }
+
+    /// Declare an output: an error when it is an input, lies inside an input folder and exists,
+    /// or is the same file as an output declared before.
+    pub fn output(&mut self, p: &Path) -> Result<&mut Self, OutFileError> {
+        let id = FileId::of(p);
+        if id.chardev {
+            return Ok(self);
+        }
+        let exists = id.node.is_some();
+        for (q, i) in &self.inputs {
+            let inside = i.dir && exists && id.path.starts_with(&i.path) && id.path != i.path;
+            if id.same(i) || inside {
+                return Err(OutFileError::Refused(format!(
+                    "output {} is the input {}{}: refusing to overwrite it",
+                    p.display(),
+                    q.display(),
+                    if inside { " (a file inside it)" } else { "" }
+                )));
+            }
+        }
+        if let Some((q, _)) = self.outputs.iter().find(|(_, o)| id.same(o)) {
+            return Err(OutFileError::Refused(format!(
+                "output {} is also the output {}: two outputs would be mixed into one file; \
+                 refusing to overwrite it",
+                p.display(),
+                q.display()
+            )));
+        }
+        self.outputs.push((p.to_path_buf(), id));
+        Ok(self)
+    }
 }
 
 #[cfg(unix)]
@@ -369,5 +541,54 @@ mod tests {
         write(&target, "new").unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
         assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn the_registry_refuses_inputs_folders_and_doubled_outputs() {
+        let base = tempfile::tempdir().unwrap();
+        let bag = base.path().join("bag");
+        std::fs::create_dir_all(&bag).unwrap();
+        std::fs::write(bag.join("metadata.yaml"), "x").unwrap();
+        std::fs::write(base.path().join("in.jsonl"), "x").unwrap();
+        let mut files = RunFiles::new();
+        files.input(&bag).input(&base.path().join("in.jsonl"));
+        // A file inside the input folder, the input itself through `..`, a symlink to it.
+        let e = files.output(&bag.join("metadata.yaml")).unwrap_err();
+        assert!(e.to_string().contains("refusing to overwrite"), "{e}");
+        assert!(files.output(&bag.join("../in.jsonl")).is_err());
+        #[cfg(unix)]
+        {
+            let link = base.path().join("link.csv");
+            std::os::unix::fs::symlink(base.path().join("in.jsonl"), &link).unwrap();
+            assert!(files.output(&link).is_err());
+        }
+        // A new file in the bag folder is no input; the same new path twice is refused.
+        files.output(&bag.join("new.csv")).unwrap();
+        let out = base.path().join("out.csv");
+        files.output(&out).unwrap();
+        let e = files
+            .output(&base.path().join(".").join("out.csv"))
+            .unwrap_err();
+        assert!(e.to_string().contains("mixed into one file"), "{e}");
+        // A character device is written in place, however often.
+        files.output(Path::new("/dev/zero")).unwrap();
+        files.output(Path::new("/dev/zero")).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_character_device_is_written_in_place_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        // `/dev/zero` discards writes like `/dev/null` (which some machines have lost to a
+        // regular file already).
+        let dev = Path::new("/dev/zero");
+        if !std::fs::metadata(dev).is_ok_and(|m| m.file_type().is_char_device()) {
+            return;
+        }
+        let mut f = OutFile::create(dev).unwrap();
+        f.write_all(b"gone").unwrap();
+        f.commit().unwrap();
+        let t = std::fs::metadata(dev).unwrap().file_type();
+        assert!(t.is_char_device(), "{} is still a device", dev.display());
     }
 }
