@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use landfix_io::outfile::refuse_same_file;
+use landfix_io::outfile::RunFiles;
 use landfix_io::pipeline::mcap_sink::{McapOut, unix_s_to_ns};
 use landfix_io::pipeline::sinks::{SolutionFormat, SolutionsWriter};
 
@@ -61,27 +61,29 @@ pub struct ReplayArgs {
     pub t0_unix_s: Option<f64>,
 }
 
-/// Refuse outputs that are inputs (`-o` = the input or the config, or an export file).
+/// Refuse outputs that are inputs (the input — every file of a bag folder —, the config) or the
+/// same file as another output (`-o`, `--mcap`, `--ros2-mcap`, the export files), through the
+/// run's one registry of files ([`RunFiles`]).
 pub fn check_outputs(a: &ReplayArgs) -> Result<()> {
-    let mut inputs: Vec<&std::path::Path> = vec![&a.input];
+    let mut files = RunFiles::new();
+    files.input(&a.input);
     if let Some(c) = &a.config {
-        inputs.push(c);
+        files.input(c);
     }
-    if let Some(o) = &a.output {
-        refuse_same_file(o, &inputs)?;
-    }
-    for m in a.mcap.iter().chain(&a.ros2_mcap) {
-        refuse_same_file(m, &inputs)?;
-        if let Some(o) = &a.output {
-            refuse_same_file(m, &[o])?;
-        }
-    }
-    if let (Some(m), Some(r)) = (&a.mcap, &a.ros2_mcap) {
-        refuse_same_file(m, &[r])?;
+    check_outputs_against(a, files)
+}
+
+/// Declare every output of `a` in `files` (whose inputs are declared): the first clash is an error.
+pub fn check_outputs_against(a: &ReplayArgs, mut files: RunFiles) -> Result<()> {
+    for o in a.output.iter().chain(&a.mcap).chain(&a.ros2_mcap) {
+        files.output(o)?;
     }
     if let Some(d) = &a.export {
+        if d.exists() && !d.is_dir() {
+            anyhow::bail!("--export {}: exists and is not a directory", d.display());
+        }
         for ext in ["geojson", "kml", "gpx"] {
-            refuse_same_file(&d.join(format!("replay.{ext}")), &inputs)?;
+            files.output(&d.join(format!("replay.{ext}")))?;
         }
     }
     Ok(())

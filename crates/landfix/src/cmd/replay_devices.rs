@@ -10,10 +10,10 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use landfix_io::capture::{CaptureOptions, CaptureReport, CaptureSource, TimeSource};
 use landfix_io::config::DaemonConfig;
-use landfix_io::outfile::refuse_same_file;
+use landfix_io::outfile::RunFiles;
 use landfix_io::pipeline::{self, Sink};
 
-use super::replay_args::{ReplayArgs, open_mcap, solutions_writer};
+use super::replay_args::{ReplayArgs, check_outputs_against, open_mcap, solutions_writer};
 
 pub fn run(a: &ReplayArgs) -> Result<()> {
     if a.config.is_some() || a.export.is_some() {
@@ -22,25 +22,16 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         );
     }
     let toml_path = &a.input;
-    let text = std::fs::read_to_string(toml_path)
-        .with_context(|| format!("reading {}", toml_path.display()))?;
+    let text = landfix_io::config::read_config_text(toml_path)?;
     let cfg = DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", toml_path.display()))?;
     let base = toml_path.parent().unwrap_or(Path::new("."));
-    if let Some(o) = &a.output {
-        let mut inputs: Vec<std::path::PathBuf> = vec![toml_path.clone()];
-        inputs.extend(cfg.serial.iter().map(|d| base.join(d.source_path())));
-        inputs.extend(
-            cfg.can
-                .iter()
-                .filter_map(|d| d.file.as_ref().map(|f| base.join(f))),
-        );
-        let refs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
-        refuse_same_file(o, &refs)?;
+    let mut files = RunFiles::new();
+    files.input(toml_path);
+    for p in cfg.input_files(base) {
+        files.input(&p);
     }
-    for m in a.mcap.iter().chain(&a.ros2_mcap) {
-        refuse_same_file(m, &[toml_path.as_path()])?;
-    }
+    check_outputs_against(a, files)?;
     // The device source (raw captures → decoders → converters) → engine → sinks.
     let ctx = || format!("replaying the captures of {}", toml_path.display());
     let (mut src, mut engine) =
@@ -52,11 +43,12 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     sinks.push(Box::new(solutions_writer(a)?));
     let stats = pipeline::run(&mut src, &mut engine, &mut sinks).with_context(ctx)?;
     let report = src.report(&engine, stats);
-    pipeline::finish_all(sinks)?;
     print_summary(&report);
     if report.samples == 0 {
-        bail!("the captures gave no sample (wrong `format`?); only a header was written");
+        bail!("the captures gave no sample (wrong `format`?); nothing written");
     }
+    // Committed only now that the run succeeded: a failed one replaces no existing output.
+    pipeline::finish_all(sinks)?;
     Ok(())
 }
 

@@ -50,12 +50,15 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         }
         None => None,
     };
+    // The verdict first: a replay that is not the live run bit for bit fails, and a failed run
+    // replaces no existing output (the staged outputs are dropped).
+    report_mcap(&o).context("nothing written")?;
     // Commit the exports, then the MCAP, then the solutions file, as always.
     let mut done: Vec<Box<dyn Sink>> = export.into_iter().collect();
     done.extend(mcap.map(|m| Box::new(m) as Box<dyn Sink>));
     done.extend(out);
     pipeline::finish_all(done)?;
-    report_mcap(&o)
+    Ok(())
 }
 
 /// The exports' time base of a recording: solutions are on the daemon's monotonic clock

@@ -25,10 +25,6 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let mut engine = Engine::new(&cfg)?;
     // All solutions reach the sinks in one batch (the export thins the whole track at once).
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    let origin = landfix_io::pipeline::mcap_sink::unix_s_to_ns(bag.t0_unix_s() as f64);
-    if let Some(m) = open_mcap_at(a, origin)? {
-        sinks.push(Box::new(m));
-    }
     if let Some(dir) = &a.export {
         let time = TrackTime::utc(
             bag.t0_unix_s() as f64,
@@ -42,6 +38,12 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
             time,
             Box::new(|n: &str| eprintln!("{n}")),
         )));
+    }
+    // After the exports, whose finishing (writing three files) is the likeliest to fail: the
+    // sinks are committed in this order, so a failed export commits neither MCAP nor solutions.
+    let origin = landfix_io::pipeline::mcap_sink::unix_s_to_ns(bag.t0_unix_s() as f64);
+    if let Some(m) = open_mcap_at(a, origin)? {
+        sinks.push(Box::new(m));
     }
     sinks.push(Box::new(solutions_writer(a)?));
     let mut batched: Vec<Box<dyn Sink>> = vec![Box::new(Batched::new(sinks))];
