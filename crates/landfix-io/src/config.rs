@@ -8,7 +8,7 @@
 //! name = "gps"
 //! path = "/dev/serial/by-id/usb-NovAtel-if00"
 //! baud = 115200
-//! format = "novatel_binary"        # a landfix-proto format name
+//! format = "novatel"               # a landfix-proto format name
 //! init = ["log bestposb ontime 0.05", "log bestvelb ontime 0.05"]
 //! # file = "gps.bin"               # a raw capture in place of `path` (replay --devices)
 //! latency_s = 0.0                  # transport latency subtracted from arrival time
@@ -361,6 +361,41 @@ pub enum ConfigError {
     /// A value that parses but cannot work.
     #[error("daemon config: {0}")]
     Invalid(String),
+    /// The file could not be read, or is too large to be a configuration ([`read_config_text`]).
+    #[error("{0}")]
+    Read(String),
+}
+
+/// Largest configuration file read, bytes (one with every key and comment is ≈ 10 KB).
+pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
+
+/// The text of a configuration file (daemon or estimator), bounded: a file larger than
+/// [`MAX_CONFIG_BYTES`] is refused after a `stat` (a sparse 1.5 GB file is not read), and a FIFO
+/// or device is read up to the same cap. The error names the path.
+pub fn read_config_text(path: &std::path::Path) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let err = |why: String| ConfigError::Read(format!("reading {}: {why}", path.display()));
+    let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let meta = f.metadata().map_err(|e| err(e.to_string()))?;
+    if meta.is_dir() {
+        return Err(err("is a directory".into()));
+    }
+    let too_big = || {
+        err(format!(
+            "larger than {MAX_CONFIG_BYTES} bytes: not a configuration file"
+        ))
+    };
+    if meta.len() > MAX_CONFIG_BYTES {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    f.take(MAX_CONFIG_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| err(e.to_string()))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(too_big());
+    }
+    String::from_utf8(bytes).map_err(|e| err(format!("not UTF-8 text ({e})")))
 }
 
 impl DaemonConfig {
@@ -392,6 +427,10 @@ impl DaemonConfig {
                     "serial {:?}: give exactly one of `path` and `file`",
                     d.name
                 ));
+            }
+            // `run` parses it when it opens the device: refused here, `config check` says so.
+            if let Err(e) = d.format.parse::<landfix_proto::Format>() {
+                return bad(format!("serial {:?} format: {e}", d.name));
             }
         }
         for d in &self.can {
@@ -529,6 +568,36 @@ impl DaemonConfig {
         !(serial || can)
     }
 
+    /// Every file this configuration makes a run read, relative paths resolved against `base`
+    /// (the TOML file's folder for `replay --devices`, `.` for `run`): captures and device
+    /// paths, their arrival sidecars (given, or the default `<stem>.arrivals.csv`), candump logs,
+    /// slcan devices, DBC files and the state file. Outputs are checked against these
+    /// ([`crate::outfile::RunFiles`]).
+    pub fn input_files(&self, base: &std::path::Path) -> Vec<PathBuf> {
+        let mut v = Vec::new();
+        let mut capture = |file: &std::path::Path, arrivals: Option<&PathBuf>| {
+            let file = base.join(file);
+            v.push(match arrivals {
+                Some(a) => base.join(a),
+                None => crate::sidecar::default_path(&file),
+            });
+            v.push(file);
+        };
+        for d in &self.serial {
+            capture(d.source_path(), d.arrivals.as_ref());
+        }
+        for d in &self.can {
+            if let Some(f) = &d.file {
+                capture(f, d.arrivals.as_ref());
+            }
+        }
+        for d in &self.can {
+            v.extend(d.path.iter().chain([&d.dbc]).map(|p| base.join(p)));
+        }
+        v.extend(self.state.iter().map(|s| base.join(&s.file)));
+        v
+    }
+
     /// Number of input sources (serial + CAN); source ids are serial first, then CAN.
     pub fn n_sources(&self) -> usize {
         self.serial.len() + self.can.len()
@@ -545,7 +614,7 @@ mod tests {
 [[serial]]
 name = "gps"
 path = "/dev/ttyUSB0"
-format = "novatel_binary"
+format = "novatel"
 init = ["log bestposb ontime 0.05"]
 
 [[can]]

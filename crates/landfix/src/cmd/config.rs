@@ -24,8 +24,7 @@ pub fn run(c: ConfigCmd) -> Result<()> {
             Ok(())
         }
         ConfigCmd::Check { file } => {
-            let text = std::fs::read_to_string(&file)
-                .with_context(|| format!("reading {}", file.display()))?;
+            let text = landfix_io::config::read_config_text(&file)?;
             if landfix_io::config::DaemonConfig::looks_like_daemon(&text) {
                 return check_daemon(&file, &text);
             }
@@ -52,7 +51,7 @@ pub fn load_with_ros(path: Option<&Path>) -> Result<(Config, RosConfig)> {
     let Some(p) = path else {
         return Ok((Config::default(), RosConfig::default()));
     };
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    let text = landfix_io::config::read_config_text(p)?;
     warn_ignored(p, &text);
     let (core, ros) =
         landfix_ros::split_ros_table(&text).with_context(|| format!("in {}", p.display()))?;

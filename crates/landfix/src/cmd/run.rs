@@ -50,8 +50,7 @@ pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
 
 pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
-    let text = std::fs::read_to_string(&a.config)
-        .with_context(|| format!("reading {}", a.config.display()))?;
+    let text = landfix_io::config::read_config_text(&a.config)?;
     let cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", a.config.display()))?;
     if cfg.n_sources() == 0 {
