@@ -77,6 +77,12 @@ pub enum StateFileError {
         /// What the parser said (cut to 200 characters).
         why: String,
     },
+    /// A FIFO, device or folder where the state file should be.
+    #[error("state file {}: {NOT_REGULAR}", path.display())]
+    NotAFile {
+        /// The path.
+        path: PathBuf,
+    },
     /// A state, but not a usable one.
     #[error("state file {path}: {source}")]
     Unusable {
@@ -89,6 +95,21 @@ pub enum StateFileError {
 
 /// Largest state file read (a real one is about 1 KB).
 const MAX_STATE_FILE_BYTES: u64 = 64 * 1024;
+
+/// Why a FIFO, device or folder is not used as the state file.
+const NOT_REGULAR: &str =
+    "not a regular file (a FIFO, device or folder): not read, and never replaced by a save";
+
+/// Error when `path` exists and is not a regular file: a save would rename a file over a FIFO
+/// or device node, and a load would block on a FIFO or read a device without end.
+pub fn check_target(path: &Path) -> Result<(), StateFileError> {
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() => Err(StateFileError::NotAFile {
+            path: path.to_path_buf(),
+        }),
+        _ => Ok(()),
+    }
+}
 
 /// Wall-clock now, Unix seconds.
 pub fn unix_now_s() -> f64 {
@@ -112,13 +133,33 @@ pub fn load(
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(io(e)),
     };
+    if !meta.is_file() {
+        // A FIFO would block the start (and `--duration-s`) until a writer came; a device reads
+        // without end.
+        return Err(StateFileError::NotAFile {
+            path: path.to_path_buf(),
+        });
+    }
     if meta.len() > MAX_STATE_FILE_BYTES {
         return Err(StateFileError::Corrupt {
             path: path.to_path_buf(),
             why: format!("{} bytes, a state is about 1 KB", meta.len()),
         });
     }
-    let bytes = std::fs::read(path).map_err(io)?;
+    // Bounded even if the file grows between the stat and the read.
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| {
+            use std::io::Read;
+            f.take(MAX_STATE_FILE_BYTES + 1).read_to_end(&mut bytes)
+        })
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_STATE_FILE_BYTES {
+        return Err(StateFileError::Corrupt {
+            path: path.to_path_buf(),
+            why: format!("over {MAX_STATE_FILE_BYTES} bytes, a state is about 1 KB"),
+        });
+    }
     let state: StoredState =
         serde_json::from_slice(&bytes).map_err(|e| StateFileError::Corrupt {
             path: path.to_path_buf(),
@@ -139,6 +180,7 @@ pub fn save(path: &Path, state: &StoredState) -> Result<(), StateFileError> {
         path: path.to_path_buf(),
         source,
     };
+    check_target(path)?;
     let mut text = serde_json::to_vec_pretty(state).map_err(|e| io(std::io::Error::other(e)))?;
     text.push(b'\n');
     let mut tmp = path.as_os_str().to_owned();
@@ -169,6 +211,8 @@ pub struct StateSaver {
 impl StateSaver {
     /// Start the saver for `path`.
     pub fn spawn(path: PathBuf) -> std::io::Result<Self> {
+        check_target(&path)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))?;
         let (tx, rx) = crossbeam_channel::bounded::<StoredState>(1);
         let p = path.clone();
         let thread = std::thread::Builder::new()
