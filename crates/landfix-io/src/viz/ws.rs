@@ -11,6 +11,13 @@
 //! The estimator never waits on a viewer: [`WsServer::publish`] offers each solution's messages
 //! to a bounded queue per client with `try_send`; a slow client loses messages (counted), a
 //! client whose socket stalls for [`WRITE_TIMEOUT`] is dropped.
+//!
+//! Memory is bounded whatever clients send: at most [`MAX_CLIENTS`] at once (a further
+//! connection is closed at once, counted), a client message or frame over [`MAX_CLIENT_MESSAGE`]
+//! closes that client (a `subscribe` is a few hundred bytes; unfinished 60 MB messages are not
+//! buffered), and a client's unsent output is capped at [`MAX_CLIENT_WRITE_BUFFER`]. The total is
+//! [`MAX_CLIENTS`] × ([`MAX_CLIENT_MESSAGE`] + the read buffer + [`MAX_CLIENT_WRITE_BUFFER`] +
+//! [`CLIENT_QUEUE`] solutions) ≈ 16 MiB.
 
 use crate::IoError;
 use crate::viz::{CHANNELS, VIEWS, View, encode_all, schema_text};
@@ -29,6 +36,16 @@ pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 pub const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
 /// Messages queued per client (≈ 2 s of 100 Hz solutions).
 pub const CLIENT_QUEUE: usize = 200;
+/// Clients served at once; a further connection is closed at once (and counted).
+pub const MAX_CLIENTS: usize = 8;
+/// Largest message (and frame) a client may send, bytes: its `subscribe` requests are a few
+/// hundred bytes; a larger one closes the client instead of being buffered.
+pub const MAX_CLIENT_MESSAGE: usize = 64 * 1024;
+/// Largest output buffered for one client, bytes (≈ 2 s of every channel at 100 Hz); a client
+/// that does not read is closed when it is reached.
+pub const MAX_CLIENT_WRITE_BUFFER: usize = 1 << 20;
+/// Read buffer per client, bytes.
+const READ_BUFFER: usize = 16 * 1024;
 /// How often the accept loop and the client loops look at their stop flag and queue.
 const POLL: Duration = Duration::from_millis(10);
 
@@ -42,6 +59,8 @@ pub struct WsStats {
     pub clients: AtomicU64,
     /// Batches a client's full queue did not take.
     pub dropped: AtomicU64,
+    /// Connections closed at once because [`MAX_CLIENTS`] were being served.
+    pub refused: AtomicU64,
 }
 
 /// A running server; stops (and joins its threads) when dropped.
@@ -135,6 +154,13 @@ fn accept_loop(
     while !stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, peer)) => {
+                threads.retain(|h: &std::thread::JoinHandle<()>| !h.is_finished());
+                if threads.len() >= MAX_CLIENTS {
+                    stats.refused.fetch_add(1, Ordering::Relaxed);
+                    tracing::warn!(%peer, "foxglove client refused: {MAX_CLIENTS} already served");
+                    drop(stream);
+                    continue;
+                }
                 let (tx, rx) = crossbeam_channel::bounded(CLIENT_QUEUE);
                 match std::thread::Builder::new()
                     .name("landfix-foxglove-client".into())
@@ -226,12 +252,20 @@ fn serve_client(
             }
         }
     };
-    let mut ws = tungstenite::accept_hdr(stream, callback).map_err(|e| match e {
-        tungstenite::HandshakeError::Failure(e) => e,
-        tungstenite::HandshakeError::Interrupted(_) => {
-            tungstenite::Error::Io(std::io::ErrorKind::TimedOut.into())
-        }
-    })?;
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .read_buffer_size(READ_BUFFER)
+        .write_buffer_size(64 * 1024)
+        .max_message_size(Some(MAX_CLIENT_MESSAGE))
+        .max_frame_size(Some(MAX_CLIENT_MESSAGE))
+        .max_write_buffer_size(MAX_CLIENT_WRITE_BUFFER);
+    let mut ws = tungstenite::accept_hdr_with_config(stream, callback, Some(config)).map_err(
+        |e| match e {
+            tungstenite::HandshakeError::Failure(e) => e,
+            tungstenite::HandshakeError::Interrupted(_) => {
+                tungstenite::Error::Io(std::io::ErrorKind::TimedOut.into())
+            }
+        },
+    )?;
     ws.get_ref().set_read_timeout(Some(POLL))?;
     let info = serde_json::json!({
         "op": "serverInfo",
@@ -309,4 +343,96 @@ pub fn is_read_timeout(e: &tungstenite::Error) -> bool {
         io.kind(),
         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Read, Write};
+    use std::time::Instant;
+
+    /// Read until the server closes (EOF or reset) within `limit`; false on a time-out.
+    fn closed_within(s: &mut TcpStream, limit: Duration) -> bool {
+        let t0 = Instant::now();
+        let mut buf = [0u8; 4096];
+        while t0.elapsed() < limit {
+            match s.read(&mut buf) {
+                Ok(0) => return true,
+                Ok(_) => {}
+                Err(e) if is_timeout(&e) => {}
+                Err(_) => return true,
+            }
+        }
+        false
+    }
+
+    fn is_timeout(e: &std::io::Error) -> bool {
+        matches!(
+            e.kind(),
+            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+        )
+    }
+
+    /// The WebSocket upgrade by hand; true when the server answered 101.
+    fn handshake(s: &mut TcpStream) -> bool {
+        let req = "GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+                   Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\
+                   Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n";
+        if s.write_all(req.as_bytes()).is_err() {
+            return false;
+        }
+        let mut got = Vec::new();
+        let mut b = [0u8; 1];
+        let t0 = Instant::now();
+        while !got.ends_with(b"\r\n\r\n") && got.len() < 4096 {
+            match s.read(&mut b) {
+                Ok(1) => got.push(b[0]),
+                Err(e) if is_timeout(&e) && t0.elapsed() < Duration::from_secs(5) => {}
+                _ => return false,
+            }
+        }
+        got.starts_with(b"HTTP/1.1 101")
+    }
+
+    /// 20 clients: 8 are served, 12 closed at once; each served one announcing a 60 MB binary
+    /// message (and sending 256 KiB of it) is closed instead of buffered.
+    #[test]
+    fn twenty_clients_with_unfinished_60_mb_messages_are_bounded() {
+        let server = WsServer::start("127.0.0.1:0".parse().unwrap()).unwrap();
+        let mut served = Vec::new();
+        for _ in 0..20 {
+            let mut s = TcpStream::connect(server.local_addr()).unwrap();
+            s.set_read_timeout(Some(Duration::from_millis(200)))
+                .unwrap();
+            if handshake(&mut s) {
+                served.push(s);
+            } else {
+                assert!(
+                    closed_within(&mut s, Duration::from_secs(3)),
+                    "refused: closed"
+                );
+            }
+        }
+        assert_eq!(served.len(), MAX_CLIENTS);
+        assert_eq!(
+            server.stats.clients.load(Ordering::Relaxed),
+            MAX_CLIENTS as u64
+        );
+        assert_eq!(
+            server.stats.refused.load(Ordering::Relaxed),
+            20 - MAX_CLIENTS as u64
+        );
+        for s in &mut served {
+            // FIN + binary, masked, 64-bit length 60,000,000, mask, then 256 KiB of payload.
+            let mut frame = vec![0x82, 0x80 | 127];
+            frame.extend_from_slice(&60_000_000u64.to_be_bytes());
+            frame.extend_from_slice(&[1, 2, 3, 4]);
+            let _ = s.write_all(&frame);
+            let _ = s.write_all(&vec![0u8; 256 * 1024]);
+            assert!(
+                closed_within(s, Duration::from_secs(3)),
+                "a 60 MB message closes its client"
+            );
+        }
+    }
 }
