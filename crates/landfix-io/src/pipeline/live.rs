@@ -57,6 +57,8 @@ pub struct LiveSource {
     buf: Vec<Sample>,
     pos: usize,
     reads_consumed: u64,
+    /// Reader threads that panicked (their names): the run ends with an error.
+    dead: Vec<String>,
 }
 
 impl LiveSource {
@@ -78,6 +80,7 @@ impl LiveSource {
             buf: Vec::with_capacity(16),
             pos: 0,
             reads_consumed: 0,
+            dead: Vec::new(),
         }
     }
 
@@ -114,7 +117,10 @@ impl LiveSource {
     fn stop_readers(&mut self) {
         self.ctl.reader_stop.store(true, Ordering::Relaxed);
         for t in self.ctl.readers.drain(..) {
-            let _ = t.join();
+            let name = t.thread().name().unwrap_or("reader").to_string();
+            if t.join().is_err() {
+                self.dead.push(name);
+            }
         }
         self.phase = Phase::Draining;
     }
@@ -172,6 +178,12 @@ impl Source for LiveSource {
                 // the live output stay one story.
                 match self.rx.try_recv() {
                     Ok(c) => self.open_batch(c),
+                    Err(_) if !self.dead.is_empty() => {
+                        return Err(PipelineError::Input(format!(
+                            "reader thread {} panicked: the run is incomplete",
+                            self.dead.join(", ")
+                        )));
+                    }
                     Err(_) => return Ok(Step::End),
                 }
                 continue;
