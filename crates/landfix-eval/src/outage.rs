@@ -62,14 +62,22 @@ pub fn parse_outage_spec(spec: &str, t0_s: f64) -> Result<Vec<OutageWindow>, Eva
                 "`{item}`: start must be ≥ 0 and duration > 0 (seconds)"
             )));
         }
+        if out.len() == MAX_WINDOWS {
+            return Err(EvalError::Outage(format!(
+                "more than {MAX_WINDOWS} outage windows in --outages"
+            )));
+        }
         out.push(OutageWindow::new(t0_s + start, dur, "injected"));
     }
     sort_and_check(&mut out)?;
     Ok(out)
 }
 
-/// Most windows [`generate_outages`] gives (a million: 8 h with one every 29 ms).
-pub const MAX_GENERATED: usize = 1_000_000;
+/// Most windows a schedule may hold ([`generate_outages`], [`parse_outage_spec`]): 10,000 is a
+/// 30 s outage every minute for a week of driving. Every GNSS sample is tested against every
+/// window and each window is scored and reported, so a schedule of one window every 0.5 ms
+/// (millions) would cost minutes and gigabytes; it is refused instead.
+pub const MAX_WINDOWS: usize = 10_000;
 
 /// Periodic windows of `len_s` every `every_s` seconds over `[t0_s, t1_s]`; the first window starts
 /// one period after `t0_s` (so the filter has converged), and none runs past `t1_s`.
@@ -85,9 +93,11 @@ pub fn generate_outages(
         )));
     }
     // A hostile time span (1e308 s) would ask for windows without end.
-    if (t1_s - t0_s) / every_s > MAX_GENERATED as f64 {
+    let n_windows = (t1_s - t0_s) / every_s;
+    if !(n_windows.is_finite() && n_windows <= MAX_WINDOWS as f64) {
         return Err(EvalError::Outage(format!(
-            "--outage-every {every_s} over {:.3e} s would give more than {MAX_GENERATED} windows",
+            "--outage-every {every_s} s over {:.3e} s of samples would give more than \
+             {MAX_WINDOWS} windows: choose a longer period",
             t1_s - t0_s
         )));
     }
@@ -203,6 +213,15 @@ mod tests {
         let starts: Vec<f64> = w.iter().map(|w| w.start_s).collect();
         assert_eq!(starts, vec![60.0, 120.0]);
         assert!(generate_outages(0.0, 200.0, 60.0, 30.0).is_err());
+        // One window every 0.5 ms over an hour: 7.2 million, refused at once.
+        let e = generate_outages(0.0, 3600.0, 0.0001, 0.0005).unwrap_err();
+        assert!(e.to_string().contains("more than 10000 windows"), "{e}");
+        // The largest schedule allowed is generated.
+        let w = generate_outages(0.0, 10_000.0, 0.5, 1.0).unwrap();
+        assert_eq!(w.len(), 9_999);
+        let spec: Vec<String> = (0..=MAX_WINDOWS).map(|k| format!("{k}:0.5")).collect();
+        assert!(parse_outage_spec(&spec.join(","), 0.0).is_err());
+        assert!(parse_outage_spec(&spec[..MAX_WINDOWS].join(","), 0.0).is_ok());
     }
 
     #[test]
