@@ -107,6 +107,12 @@ impl Datum {
 /// first order (with the exact Jacobian) within [`GeodeticTrack::REFRESH_M`] of it. The neglected
 /// second-order term is ≈ d²/(2R) ≈ 0.2 mm at 50 m; the exact conversion costs ~1000
 /// instructions and runs at the output rate otherwise.
+///
+/// Near the poles the longitude term is d²/(2ρ), ρ the distance from the Earth's axis, and a
+/// first-order latitude can pass ±90° (a track over the pole): beyond
+/// [`GeodeticTrack::MAX_FAST_LAT_DEG`] (ρ ≥ 1100 km, ≤ 1.1 mm at 50 m) every conversion is exact,
+/// so the latitude stays in [−90°, 90°]. The longitude is always wrapped into (−180°, 180°]
+/// (a track over the antimeridian).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GeodeticTrack {
     reference: Option<TrackReference>,
@@ -118,14 +124,18 @@ type TrackReference = ([f64; 3], [f64; 3], [[f64; 3]; 3]);
 impl GeodeticTrack {
     /// Distance from the reference beyond which the conversion is redone exactly, m.
     pub const REFRESH_M: f64 = 50.0;
+    /// Latitude beyond which (north or south) every conversion is exact, °.
+    pub const MAX_FAST_LAT_DEG: f64 = 80.0;
 
     /// ENU (about `datum`) → (lat_deg, lon_deg, height_m).
     pub fn to_geodetic(&mut self, datum: &Datum, enu_m: [f64; 3]) -> (f64, f64, f64) {
-        if let Some((enu0, geo0, j)) = &self.reference {
+        if let Some((enu0, geo0, j)) = &self.reference
+            && geo0[0].abs() <= Self::MAX_FAST_LAT_DEG
+        {
             let d = [enu_m[0] - enu0[0], enu_m[1] - enu0[1], enu_m[2] - enu0[2]];
             if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= Self::REFRESH_M * Self::REFRESH_M {
                 let f = |r: usize| geo0[r] + j[r][0] * d[0] + j[r][1] * d[1] + j[r][2] * d[2];
-                return (f(0), f(1), f(2));
+                return (f(0), wrap_lon_deg(f(1)), f(2));
             }
         }
         let (lat, lon, h) = datum.enu_to_geodetic(enu_m);
@@ -158,6 +168,18 @@ impl GeodeticTrack {
         }
         self.reference = Some((enu_m, [lat, lon, h], j));
         (lat, lon, h)
+    }
+}
+
+/// A longitude in (−180°, 180°]: unchanged when it is there already (bit for bit), else moved by
+/// one turn (a first-order step over the antimeridian is a small fraction of one).
+pub fn wrap_lon_deg(lon_deg: f64) -> f64 {
+    if lon_deg > 180.0 {
+        lon_deg - 360.0
+    } else if lon_deg <= -180.0 {
+        lon_deg + 360.0
+    } else {
+        lon_deg
     }
 }
 
@@ -246,6 +268,37 @@ mod tests {
         assert_abs_diff_eq!(heading_deg_to_yaw(270.0), std::f64::consts::PI); // West
         assert_abs_diff_eq!(wrap_pi(3.0 * std::f64::consts::PI), std::f64::consts::PI);
         assert_abs_diff_eq!(wrap_pi(-std::f64::consts::PI), std::f64::consts::PI);
+    }
+
+    /// A track over the north pole (from a stored state at 89.9995°) and one over the
+    /// antimeridian: latitudes never pass 90°, longitudes stay in (−180°, 180°], and every point
+    /// is the exact conversion's within 1 mm.
+    #[test]
+    fn geodetic_track_over_the_pole_and_the_antimeridian() {
+        // (datum, step, sign of the last longitude: over the pole to 180°, over the antimeridian
+        // to −179.99…°)
+        for (lat, lon, step, sign) in [
+            (89.9995, 0.0, [0.0, 10.0], 1.0),
+            (10.0, 179.9999, [10.0, 0.0], -1.0),
+        ] {
+            let d = Datum::new(lat, lon, 0.0);
+            let mut track = GeodeticTrack::default();
+            let mut last_lon = 0.0;
+            for k in 0..40 {
+                let p = [step[0] * f64::from(k), step[1] * f64::from(k), 0.0];
+                let (la, lo, h) = track.to_geodetic(&d, p);
+                last_lon = lo;
+                assert!((-90.0..=90.0).contains(&la), "lat {la} at {p:?}");
+                assert!(lo > -180.0 && lo <= 180.0, "lon {lo} at {p:?}");
+                let back = d.geodetic_to_enu(la, lo, h);
+                let err = (0..3).map(|i| (back[i] - p[i]).abs()).fold(0.0, f64::max);
+                assert!(err < 1e-3, "{err} m at {p:?}");
+            }
+            assert!(last_lon * sign > 179.0, "crossed: {last_lon}");
+        }
+        assert_eq!(wrap_lon_deg(180.0), 180.0);
+        assert_eq!(wrap_lon_deg(-180.0), 180.0);
+        assert_eq!(wrap_lon_deg(180.25), 180.25 - 360.0);
     }
 
     proptest! {
