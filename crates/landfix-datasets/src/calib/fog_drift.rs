@@ -51,9 +51,14 @@ impl FogDrift {
                 g.sigma_degps
             );
         }
+        let spread = if self.spread_degps.is_finite() {
+            format!("{:.6} deg/s", self.spread_degps)
+        } else {
+            "n/a (one segment)".to_string()
+        };
         s += &format!(
-            "# spread over segments: {:.6} deg/s\n[fog]\nstatic_drift_degps = {:.6}\n",
-            self.spread_degps, self.mean_degps
+            "# spread over segments: {spread}\n[fog]\nstatic_drift_degps = {:.6}\n",
+            self.mean_degps
         );
         s
     }

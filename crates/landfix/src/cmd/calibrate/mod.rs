@@ -7,10 +7,13 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use landfix_core::{Sample, SensorData};
+use landfix_core::SensorData;
 use landfix_datasets::calib::{Series, fog_drift, odometer, speed_noise};
 use landfix_datasets::comma2k19;
 use std::path::PathBuf;
+
+mod check;
+use check::read_samples;
 
 /// Subcommands.
 #[derive(Debug, Subcommand)]
@@ -75,16 +78,6 @@ pub struct NoiseArgs {
     /// Odometer coefficient applied before comparing (from `calibrate odometer`).
     #[arg(long, default_value_t = 1.0, value_parser = super::flags::odometer_scale)]
     pub odometer_scale: f64,
-}
-
-fn read_samples(p: &std::path::Path) -> Result<Vec<Sample>> {
-    let mut out = landfix_io::pipeline::jsonl::JsonlSource::read_all(
-        p,
-        true,
-        Box::new(|w| eprintln!("{w}")),
-    )?;
-    out.sort_by(|a: &Sample, b: &Sample| a.t_meas_s.total_cmp(&b.t_meas_s));
-    Ok(out)
 }
 
 /// The reference's speed column, read by the same reader as `eval --reference` (so `sim`'s
@@ -154,8 +147,12 @@ pub fn run(c: CalibrateCmd) -> Result<()> {
     Ok(())
 }
 
-/// The TOML snippet of one calibration.
+/// The TOML snippet of one calibration, validated as `config check` would ([`check::validated`]).
 pub fn snippet(c: CalibrateCmd) -> Result<String> {
+    check::validated(raw_snippet(c)?)
+}
+
+fn raw_snippet(c: CalibrateCmd) -> Result<String> {
     Ok(match c {
         CalibrateCmd::FogDrift(a) => {
             let s = read_samples(&a.samples)?;

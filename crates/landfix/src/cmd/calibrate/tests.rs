@@ -1,6 +1,7 @@
 //! Tests of `landfix calibrate`.
 
 use super::*;
+use landfix_core::Sample;
 
 #[test]
 fn fog_drift_snippet_from_a_sample_log() {
