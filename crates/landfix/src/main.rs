@@ -58,26 +58,37 @@ fn main() -> std::process::ExitCode {
 /// Words longer than this in an error message are cut (a 10 MB config value must not be echoed
 /// whole into the terminal).
 const MAX_ECHOED_WORD: usize = 120;
+/// Lines longer than this are cut too (a value that is a list of short words, such as a
+/// 50,000-frame transform chain, is as long as one long word).
+const MAX_ECHOED_LINE: usize = 480;
 
 /// Cut every whitespace-separated word longer than [`MAX_ECHOED_WORD`] characters to its first 80,
-/// saying how much was left out.
+/// and every line longer than [`MAX_ECHOED_LINE`] to its first 400, saying how much was left out.
 fn cut_long_words(msg: &str) -> String {
     let mut out = String::with_capacity(msg.len().min(4096));
     for (i, line) in msg.split('\n').enumerate() {
         if i > 0 {
             out.push('\n');
         }
+        let mut cut = String::new();
         for (j, word) in line.split(' ').enumerate() {
             if j > 0 {
-                out.push(' ');
+                cut.push(' ');
             }
             let n = word.chars().count();
             if n > MAX_ECHOED_WORD {
-                out.extend(word.chars().take(80));
-                out.push_str(&format!("… ({} more characters)", n - 80));
+                cut.extend(word.chars().take(80));
+                cut.push_str(&format!("… ({} more characters)", n - 80));
             } else {
-                out.push_str(word);
+                cut.push_str(word);
             }
+        }
+        let n = cut.chars().count();
+        if n > MAX_ECHOED_LINE {
+            out.extend(cut.chars().take(400));
+            out.push_str(&format!("… ({} more characters)", n - 400));
+        } else {
+            out.push_str(&cut);
         }
     }
     out
