@@ -21,7 +21,7 @@ use landfix_ros::{RosConfig, read_bag_bytes};
 pub type Body = fn(&[u8]);
 
 /// Every target, by name (the folder names under corpus/, seeds/, regressions/).
-pub const TARGETS: [(&str, Body); 18] = [
+pub const TARGETS: [(&str, Body); 19] = [
     ("novatel", novatel),
     ("nmea", nmea),
     ("ubx", ubx),
@@ -33,6 +33,7 @@ pub const TARGETS: [(&str, Body); 18] = [
     ("jsonl_sample", jsonl_sample),
     ("config_core", config_core),
     ("config_daemon", config_daemon),
+    ("sidecar", sidecar),
     ("dbc", dbc),
     ("detect", detect),
     ("mcap_replay", mcap_replay),
@@ -192,14 +193,77 @@ pub fn config_core(data: &[u8]) {
 
 /// Fuzz the daemon configuration: TOML → `landfix_io::config::DaemonConfig` → `validate`, and
 /// the estimator table of a valid one. No panic.
+///
+/// A file that validates is one `landfix run` can start from: every period converts to a
+/// `Duration` (a 1e300 s heartbeat panics that conversion), every queue is within
+/// [`landfix_io::config::MAX_QUEUE`] (allocated up front), every serial format parses and every
+/// gyro sign is ±1; the files it names ([`DaemonConfig::input_files`]) are listed without panic.
 pub fn config_daemon(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    if let Ok(c) = DaemonConfig::from_toml_str(text)
-        && c.validate().is_ok()
-    {
-        let _ = landfix_io::pipeline::estimator_config(&c);
+    let Ok(c) = DaemonConfig::from_toml_str(text) else {
+        return;
+    };
+    assert!(c.validate().is_ok(), "from_toml_str validates");
+    let _ = landfix_io::pipeline::estimator_config(&c);
+    let _ = c.input_files(std::path::Path::new("base"));
+    let period = |what: &str, s: f64| {
+        assert!(
+            std::time::Duration::try_from_secs_f64(s).is_ok(),
+            "{what} = {s} passed validation but is no duration"
+        );
+    };
+    period("udp.heartbeat_s", c.udp.heartbeat_s);
+    c.record.iter().for_each(|r| period("record.flush_s", r.flush_s));
+    c.state.iter().for_each(|s| period("state.save_every_s", s.save_every_s));
+    for d in &c.serial {
+        period("serial.timeout_s", d.timeout_s);
+        period("serial.latency_s", d.latency_s);
+        period("serial.batch_s", d.batch_s);
+        d.sample_period_s.iter().for_each(|&p| period("serial.sample_period_s", p));
+        assert!(d.format.parse::<Format>().is_ok(), "format {:?}", d.format);
+        assert!(d.gyro_sign == 1.0 || d.gyro_sign == -1.0, "gyro_sign {}", d.gyro_sign);
+        assert!(d.baud > 0);
+    }
+    for d in &c.can {
+        period("can.timeout_s", d.timeout_s);
+        period("can.latency_s", d.latency_s);
+        assert!(d.log_rate.is_finite() && d.log_rate >= 0.0);
+    }
+    let max = landfix_io::config::MAX_QUEUE as usize;
+    assert!((1..=max).contains(&c.queues.estimator) && (1..=max).contains(&c.queues.recorder));
+    assert!(c.udp.rate_hz.is_finite() && c.udp.rate_hz > 0.0);
+}
+
+/// Fuzz the arrival sidecar parser: the first 4 bytes (LE, modulo 2²⁰) are the capture's length,
+/// the rest the sidecar's text. A sidecar that parses covers the capture exactly — reads in file
+/// order, contiguous, non-empty, from byte 0 to the end — with arrival times that never step
+/// back; anything else is an error. No panic.
+pub fn sidecar(data: &[u8]) {
+    if data.len() < 4 {
+        return;
+    }
+    let file_len = (u32::from_le_bytes([data[0], data[1], data[2], data[3]]) % (1 << 20)) as usize;
+    let Ok(text) = std::str::from_utf8(&data[4..]) else {
+        return;
+    };
+    let Ok(s) = landfix_io::sidecar::parse(text, file_len, "fuzz") else {
+        return;
+    };
+    if file_len == 0 {
+        assert!(s.reads.is_empty(), "an empty capture has no reads");
+        return;
+    }
+    assert!(!s.reads.is_empty(), "a {file_len} B capture with no reads");
+    assert_eq!(s.reads[0].start, 0, "the first read starts at byte 0");
+    assert_eq!(s.reads.last().unwrap().end, file_len, "the last read ends the file");
+    for r in &s.reads {
+        assert!(r.start < r.end, "empty read {r:?}");
+    }
+    for w in s.reads.windows(2) {
+        assert_eq!(w[0].end, w[1].start, "contiguous: {w:?}");
+        assert!(w[0].t_arrival_ns <= w[1].t_arrival_ns, "time steps back: {w:?}");
     }
 }
 

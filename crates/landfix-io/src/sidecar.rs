@@ -97,6 +97,13 @@ pub fn parse(text: &str, file_len: usize, name: &str) -> Result<Sidecar, IoError
         last_t = Some(t_ns);
         rows.push((off, t_ns));
     }
+    if rows.is_empty() && file_len > 0 {
+        // Found by the `sidecar` fuzz target: the capture's bytes would be read at no time.
+        return Err(IoError::Source(
+            name.into(),
+            format!("arrival sidecar has no rows for the capture's {file_len} B"),
+        ));
+    }
     for (k, &(off, t_ns)) in rows.iter().enumerate() {
         let start = if k == 0 { 0 } else { off };
         let end = rows.get(k + 1).map_or(file_len, |r| r.0);
