@@ -215,15 +215,25 @@ pub fn config_daemon(data: &[u8]) {
         );
     };
     period("udp.heartbeat_s", c.udp.heartbeat_s);
-    c.record.iter().for_each(|r| period("record.flush_s", r.flush_s));
-    c.state.iter().for_each(|s| period("state.save_every_s", s.save_every_s));
+    c.record
+        .iter()
+        .for_each(|r| period("record.flush_s", r.flush_s));
+    c.state
+        .iter()
+        .for_each(|s| period("state.save_every_s", s.save_every_s));
     for d in &c.serial {
         period("serial.timeout_s", d.timeout_s);
         period("serial.latency_s", d.latency_s);
         period("serial.batch_s", d.batch_s);
-        d.sample_period_s.iter().for_each(|&p| period("serial.sample_period_s", p));
+        d.sample_period_s
+            .iter()
+            .for_each(|&p| period("serial.sample_period_s", p));
         assert!(d.format.parse::<Format>().is_ok(), "format {:?}", d.format);
-        assert!(d.gyro_sign == 1.0 || d.gyro_sign == -1.0, "gyro_sign {}", d.gyro_sign);
+        assert!(
+            d.gyro_sign == 1.0 || d.gyro_sign == -1.0,
+            "gyro_sign {}",
+            d.gyro_sign
+        );
         assert!(d.baud > 0);
     }
     for d in &c.can {
@@ -257,13 +267,20 @@ pub fn sidecar(data: &[u8]) {
     }
     assert!(!s.reads.is_empty(), "a {file_len} B capture with no reads");
     assert_eq!(s.reads[0].start, 0, "the first read starts at byte 0");
-    assert_eq!(s.reads.last().unwrap().end, file_len, "the last read ends the file");
+    assert_eq!(
+        s.reads.last().unwrap().end,
+        file_len,
+        "the last read ends the file"
+    );
     for r in &s.reads {
         assert!(r.start < r.end, "empty read {r:?}");
     }
     for w in s.reads.windows(2) {
         assert_eq!(w[0].end, w[1].start, "contiguous: {w:?}");
-        assert!(w[0].t_arrival_ns <= w[1].t_arrival_ns, "time steps back: {w:?}");
+        assert!(
+            w[0].t_arrival_ns <= w[1].t_arrival_ns,
+            "time steps back: {w:?}"
+        );
     }
 }
 
