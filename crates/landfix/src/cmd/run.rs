@@ -91,8 +91,7 @@ fn summarise_playback(r: &landfix_io::runtime::RunReport, wall: Duration, speed:
 
 pub fn run(a: RunArgs) -> Result<()> {
     init_logging();
-    let text = std::fs::read_to_string(&a.config)
-        .with_context(|| format!("reading {}", a.config.display()))?;
+    let text = landfix_io::config::read_config_text(&a.config)?;
     let mut cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", a.config.display()))?;
     cfg.resolve_paths(a.config.parent().unwrap_or(std::path::Path::new("")));
