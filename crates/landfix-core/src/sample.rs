@@ -23,6 +23,9 @@
 
 use serde::{Deserialize, Serialize};
 
+mod line;
+pub use line::{SampleLine, SampleLineParser};
+
 /// One sensor sample with its measurement epoch and arrival time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
@@ -369,142 +372,6 @@ pub struct HeadingSample {
     /// 1σ, rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_rad: Option<f64>,
-}
-
-/// What one line of a JSON Lines sample log holds ([`SampleLineParser::parse`]).
-#[derive(Debug)]
-pub enum SampleLine {
-    /// Blank or a `#` comment.
-    Skip,
-    /// A sample.
-    Sample(Box<Sample>),
-    /// Not a sample: why.
-    Bad(String),
-}
-
-/// The one parser of JSON Lines sample logs (sans-IO: one line of bytes in, a [`SampleLine`]
-/// out): blank lines and `#` comments skipped, bytes that are not UTF-8 a bad line (not a fatal
-/// error), unknown fields reported once per field name. Callers own the reading and the
-/// numbering of lines.
-#[derive(Debug, Default)]
-pub struct SampleLineParser {
-    /// Per sensor, the field names known to be part of the format.
-    known: std::collections::HashMap<String, std::collections::HashSet<String>>,
-    /// Unknown field names already reported.
-    reported: std::collections::HashSet<String>,
-}
-
-impl SampleLineParser {
-    /// Parse one line (with or without its `\n`). `unknown(field, sensor)` is called the first
-    /// time a field name the format does not know is met.
-    pub fn parse(&mut self, bytes: &[u8], unknown: impl FnMut(&str, &str)) -> SampleLine {
-        let text = match std::str::from_utf8(bytes) {
-            Ok(t) => t.trim(),
-            Err(e) => return SampleLine::Bad(format!("not valid UTF-8 ({e})")),
-        };
-        if text.is_empty() || text.starts_with('#') {
-            return SampleLine::Skip;
-        }
-        let s: Sample = match serde_json::from_str(text) {
-            Ok(s) => s,
-            Err(e) => return SampleLine::Bad(e.to_string()),
-        };
-        self.check_fields(text, &s, unknown);
-        SampleLine::Sample(Box::new(s))
-    }
-
-    fn check_fields(&mut self, text: &str, s: &Sample, mut unknown: impl FnMut(&str, &str)) {
-        use std::collections::BTreeMap;
-        // The line's fields, without building their values (as strict as parsing them).
-        let Ok(keys) = serde_json::from_str::<BTreeMap<String, FieldShape>>(text) else {
-            return;
-        };
-        let sensor = keys
-            .get("sensor")
-            .and_then(|v| v.text.as_deref())
-            .unwrap_or("");
-        let mut own: Option<serde_json::Map<String, serde_json::Value>> = None;
-        for (k, v) in &keys {
-            if v.null || self.known.get(sensor).is_some_and(|f| f.contains(k)) {
-                continue;
-            }
-            let own = own.get_or_insert_with(|| match serde_json::to_value(s) {
-                Ok(serde_json::Value::Object(m)) => m,
-                _ => serde_json::Map::new(),
-            });
-            if own.contains_key(k) {
-                self.known
-                    .entry(sensor.to_string())
-                    .or_default()
-                    .insert(k.clone());
-            } else if self.reported.insert(k.clone()) {
-                unknown(k, sensor);
-            }
-        }
-    }
-}
-
-/// What [`SampleLineParser`] needs of a field's value: whether it is `null`, and its text when
-/// it is a string. Parsed as strictly as a `serde_json::Value` (every nested value is visited),
-/// without building it.
-#[derive(Debug, Default)]
-struct FieldShape {
-    null: bool,
-    text: Option<String>,
-}
-
-impl<'de> serde::Deserialize<'de> for FieldShape {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(FieldShapeVisitor)
-    }
-}
-
-struct FieldShapeVisitor;
-
-impl<'de> serde::de::Visitor<'de> for FieldShapeVisitor {
-    type Value = FieldShape;
-
-    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        f.write_str("any JSON value")
-    }
-    fn visit_unit<E>(self) -> Result<FieldShape, E> {
-        Ok(FieldShape {
-            null: true,
-            text: None,
-        })
-    }
-    fn visit_none<E>(self) -> Result<FieldShape, E> {
-        Ok(FieldShape {
-            null: true,
-            text: None,
-        })
-    }
-    fn visit_bool<E>(self, _: bool) -> Result<FieldShape, E> {
-        Ok(FieldShape::default())
-    }
-    fn visit_i64<E>(self, _: i64) -> Result<FieldShape, E> {
-        Ok(FieldShape::default())
-    }
-    fn visit_u64<E>(self, _: u64) -> Result<FieldShape, E> {
-        Ok(FieldShape::default())
-    }
-    fn visit_f64<E>(self, _: f64) -> Result<FieldShape, E> {
-        Ok(FieldShape::default())
-    }
-    fn visit_str<E>(self, v: &str) -> Result<FieldShape, E> {
-        Ok(FieldShape {
-            null: false,
-            text: Some(v.to_string()),
-        })
-    }
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<FieldShape, A::Error> {
-        while a.next_element::<FieldShape>()?.is_some() {}
-        Ok(FieldShape::default())
-    }
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut a: A) -> Result<FieldShape, A::Error> {
-        while a.next_entry::<String, FieldShape>()?.is_some() {}
-        Ok(FieldShape::default())
-    }
 }
 
 #[cfg(test)]
