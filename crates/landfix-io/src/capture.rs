@@ -259,8 +259,10 @@ enum Mode {
 /// pieces (source, stamp, next byte, end, piece length).
 struct Sidecars {
     reports: Vec<CaptureSourceReport>,
-    reads: Vec<Vec<sidecar::Read>>,
-    next: Vec<usize>,
+    /// Per source its sidecar, read as the replay goes (memory flat in its length), and the
+    /// read it will give next.
+    reads: Vec<sidecar::Reads<std::io::BufReader<std::fs::File>>>,
+    next: Vec<Option<sidecar::Read>>,
     cur: Option<(usize, u64, usize, usize, usize)>,
 }
 
@@ -373,7 +375,7 @@ impl Source for CaptureSource {
                 }
                 self.buf.clear();
                 self.pos = 0;
-                if !sc.next_piece(&self.sources, &self.opts, &mut self.dev, &mut self.buf) {
+                if !sc.next_piece(&self.sources, &self.opts, &mut self.dev, &mut self.buf)? {
                     break None;
                 }
             },
@@ -403,30 +405,31 @@ fn source_report(s: &Capture, timing: String, held_back: u64) -> CaptureSourceRe
 }
 
 impl Sidecars {
-    /// Every source has a sidecar: its rows are the reads, merged by arrival stamp.
+    /// Every source has a sidecar: its rows are the reads, merged by arrival stamp. Each sidecar
+    /// is checked whole here (one pass, nothing kept), so a bad row fails before any output as
+    /// it always did, then read again row by row as the replay goes.
     fn load(sources: &[Capture]) -> Result<Self, IoError> {
         let mut reads = Vec::with_capacity(sources.len());
         let mut reports = Vec::with_capacity(sources.len());
+        let mut next = Vec::with_capacity(sources.len());
         for s in sources {
             let p = s.sidecar.as_deref().unwrap_or(Path::new(""));
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| IoError::Open(p.display().to_string(), e))?;
-            let sc = sidecar::parse(
-                &text,
-                s.bytes.len(),
-                &format!("{} ({})", s.name, p.display()),
-            )?;
+            let name = format!("{} ({})", s.name, p.display());
+            let mut check = sidecar::Reads::open(p, s.bytes.len(), &name)?;
+            while check.next_read()?.is_some() {}
             reports.push(source_report(
                 s,
                 format!("sidecar {}", p.display()),
-                sc.held_back,
+                check.held_back(),
             ));
-            reads.push(sc.reads);
+            let mut r = sidecar::Reads::open(p, s.bytes.len(), &name)?;
+            next.push(r.next_read()?);
+            reads.push(r);
         }
         Ok(Self {
             reports,
-            next: vec![0; reads.len()],
             reads,
+            next,
             cur: None,
         })
     }
@@ -438,7 +441,7 @@ impl Sidecars {
         opts: &CaptureOptions,
         dev: &mut DeviceDecoder,
         out: &mut Vec<Sample>,
-    ) -> bool {
+    ) -> Result<bool, IoError> {
         loop {
             if let Some((i, t_ns, at, end, step)) = &mut self.cur
                 && *at < *end
@@ -446,18 +449,17 @@ impl Sidecars {
                 let piece_end = at.saturating_add(*step).min(*end);
                 dev.decode_read(*i, *t_ns, &sources[*i].bytes[*at..piece_end], out);
                 *at = piece_end;
-                return true;
+                return Ok(true);
             }
             // Linear scan over a handful of sources beats a heap here.
-            let (reads, next) = (&self.reads, &self.next);
-            let Some(i) = (0..sources.len())
-                .filter(|&i| next[i] < reads[i].len())
-                .min_by_key(|&i| (reads[i][next[i]].t_arrival_ns, i))
+            let next = &self.next;
+            let Some((i, r)) = (0..sources.len())
+                .filter_map(|i| next[i].map(|r| (i, r)))
+                .min_by_key(|&(i, r)| (r.t_arrival_ns, i))
             else {
-                return false;
+                return Ok(false);
             };
-            let r = self.reads[i][self.next[i]];
-            self.next[i] += 1;
+            self.next[i] = self.reads[i].next_read()?;
             let step = match opts.split_rows_bytes {
                 0 => r.end - r.start,
                 n => n,

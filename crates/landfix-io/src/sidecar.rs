@@ -44,71 +44,188 @@ const MAX_ARRIVAL_S: f64 = 1.0e10;
 
 /// Parse a sidecar for a capture of `file_len` bytes; `name` labels errors.
 pub fn parse(text: &str, file_len: usize, name: &str) -> Result<Sidecar, IoError> {
-    let bad =
-        |line: usize, m: String| IoError::Source(name.to_string(), format!("line {line}: {m}"));
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let Some((hl, header)) = lines.next() else {
-        return Err(IoError::Source(name.into(), "empty arrival sidecar".into()));
-    };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col = |c: &str| {
-        cols.iter()
-            .position(|h| *h == c)
-            .ok_or_else(|| bad(hl, format!("no `{c}` column in header {:.80?}", header)))
-    };
-    let (i_off, i_t) = (col("offset_bytes")?, col("t_arrival_s")?);
+    let mut reads = Reads::new(text.as_bytes(), file_len, name)?;
     let mut out = Sidecar::default();
-    let mut rows: Vec<(usize, u64)> = Vec::new();
-    let mut last_t: Option<u64> = None;
-    for (ln, l) in lines {
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        let get = |i: usize| f.get(i).copied().unwrap_or("");
-        let off: usize = get(i_off).parse().map_err(|_| {
-            bad(
-                ln,
-                format!("offset_bytes {:.80?} is not a byte offset", get(i_off)),
-            )
-        })?;
-        let t: f64 = get(i_t)
-            .parse()
-            .map_err(|_| bad(ln, format!("t_arrival_s {:.80?} is not a number", get(i_t))))?;
-        if !(0.0..MAX_ARRIVAL_S).contains(&t) {
-            return Err(bad(ln, format!("t_arrival_s {t} not in [0, 1e10) s")));
+    while let Some(r) = reads.next_read()? {
+        out.reads.push(r);
+    }
+    out.held_back = reads.held_back();
+    Ok(out)
+}
+
+/// A sidecar read row by row into [`Read`]s (memory flat in its length): the same reads and
+/// errors as [`parse`], one at a time (a read's end is the next row's offset, so one row is held).
+#[derive(Debug)]
+pub struct Reads<R> {
+    rows: Rows<R>,
+    /// The row after the last read given (offset, stamp), and whether it is the first row.
+    pending: Option<(usize, u64, bool)>,
+    started: bool,
+}
+
+impl Reads<std::io::BufReader<std::fs::File>> {
+    /// The sidecar file `path` (errors reading it name the path, as [`std::fs::read_to_string`]'s
+    /// would); `name` labels format errors.
+    pub fn open(path: &Path, file_len: usize, name: &str) -> Result<Self, IoError> {
+        let label = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|e| IoError::Open(label.clone(), e))?;
+        let input = std::io::BufReader::with_capacity(1 << 16, file);
+        Ok(Self {
+            rows: Rows::new(input, file_len, name, label)?,
+            pending: None,
+            started: false,
+        })
+    }
+}
+
+impl<R: std::io::BufRead> Reads<R> {
+    /// Read the header; `name` labels errors, `file_len` is the capture's length.
+    pub fn new(input: R, file_len: usize, name: &str) -> Result<Self, IoError> {
+        Ok(Self {
+            rows: Rows::new(input, file_len, name, name.to_string())?,
+            pending: None,
+            started: false,
+        })
+    }
+
+    /// Rows so far whose arrival time stepped back and was held at the previous one.
+    pub fn held_back(&self) -> u64 {
+        self.rows.held_back
+    }
+
+    /// The next read, `None` after the last.
+    pub fn next_read(&mut self) -> Result<Option<Read>, IoError> {
+        if !self.started {
+            self.started = true;
+            self.pending = self.rows.next_row()?.map(|(o, t)| (o, t, true));
         }
-        if off > file_len || rows.last().is_some_and(|&(o, _)| off < o) {
-            return Err(bad(
-                ln,
-                format!(
-                    "offset_bytes {off} beyond the capture ({file_len} B) or before the previous row"
-                ),
-            ));
+        while let Some((off, t_ns, first)) = self.pending.take() {
+            let next = self.rows.next_row()?;
+            let start = if first { 0 } else { off };
+            let end = next.map_or(self.rows.file_len, |r| r.0);
+            self.pending = next.map(|(o, t)| (o, t, false));
+            if end > start {
+                return Ok(Some(Read {
+                    t_arrival_ns: t_ns,
+                    start,
+                    end,
+                }));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// The rows of a sidecar (offset, stamp ns), checked one by one.
+#[derive(Debug)]
+struct Rows<R> {
+    input: R,
+    name: String,
+    /// What errors reading the input name.
+    path: String,
+    file_len: usize,
+    line: String,
+    line_no: usize,
+    i_off: usize,
+    i_t: usize,
+    last: Option<(usize, u64)>,
+    held_back: u64,
+}
+
+impl<R: std::io::BufRead> Rows<R> {
+    fn new(input: R, file_len: usize, name: &str, path: String) -> Result<Self, IoError> {
+        let mut rows = Self {
+            input,
+            name: name.to_string(),
+            path,
+            file_len,
+            line: String::new(),
+            line_no: 0,
+            i_off: 0,
+            i_t: 0,
+            last: None,
+            held_back: 0,
+        };
+        if !rows.next_line()? {
+            return Err(IoError::Source(name.into(), "empty arrival sidecar".into()));
+        }
+        let header = rows.line.trim();
+        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+        let col = |c: &str| {
+            cols.iter()
+                .position(|h| *h == c)
+                .ok_or_else(|| rows.bad(format!("no `{c}` column in header {:.80?}", header)))
+        };
+        let (i_off, i_t) = (col("offset_bytes")?, col("t_arrival_s")?);
+        (rows.i_off, rows.i_t) = (i_off, i_t);
+        Ok(rows)
+    }
+
+    fn bad(&self, m: String) -> IoError {
+        IoError::Source(self.name.clone(), format!("line {}: {m}", self.line_no))
+    }
+
+    /// The next line that is neither blank nor a `#` comment into `self.line`; false at the end.
+    fn next_line(&mut self) -> Result<bool, IoError> {
+        loop {
+            self.line.clear();
+            let n = self
+                .input
+                .read_line(&mut self.line)
+                .map_err(|e| IoError::Open(self.path.clone(), e))?;
+            if n == 0 {
+                return Ok(false);
+            }
+            self.line_no += 1;
+            let l = self.line.trim();
+            if !l.is_empty() && !l.starts_with('#') {
+                return Ok(true);
+            }
+        }
+    }
+
+    fn next_row(&mut self) -> Result<Option<(usize, u64)>, IoError> {
+        if !self.next_line()? {
+            return Ok(None);
+        }
+        let (off, t) = {
+            let (mut off_s, mut t_s) = ("", "");
+            let last = self.i_off.max(self.i_t);
+            for (i, v) in self.line.trim().split(',').take(last + 1).enumerate() {
+                if i == self.i_off {
+                    off_s = v.trim();
+                }
+                if i == self.i_t {
+                    t_s = v.trim();
+                }
+            }
+            let off: usize = off_s
+                .parse()
+                .map_err(|_| self.bad(format!("offset_bytes {off_s:.80?} is not a byte offset")))?;
+            let t: f64 = t_s
+                .parse()
+                .map_err(|_| self.bad(format!("t_arrival_s {t_s:.80?} is not a number")))?;
+            (off, t)
+        };
+        if !(0.0..MAX_ARRIVAL_S).contains(&t) {
+            return Err(self.bad(format!("t_arrival_s {t} not in [0, 1e10) s")));
+        }
+        let file_len = self.file_len;
+        if off > file_len || self.last.is_some_and(|(o, _)| off < o) {
+            return Err(self.bad(format!(
+                "offset_bytes {off} beyond the capture ({file_len} B) or before the previous row"
+            )));
         }
         let mut t_ns = (t * 1e9).round() as u64;
-        if let Some(p) = last_t
+        if let Some((_, p)) = self.last
             && t_ns < p
         {
             t_ns = p;
-            out.held_back += 1;
+            self.held_back += 1;
         }
-        last_t = Some(t_ns);
-        rows.push((off, t_ns));
+        self.last = Some((off, t_ns));
+        Ok(Some((off, t_ns)))
     }
-    for (k, &(off, t_ns)) in rows.iter().enumerate() {
-        let start = if k == 0 { 0 } else { off };
-        let end = rows.get(k + 1).map_or(file_len, |r| r.0);
-        if end > start {
-            out.reads.push(Read {
-                t_arrival_ns: t_ns,
-                start,
-                end,
-            });
-        }
-    }
-    Ok(out)
 }
 
 /// The default sidecar of a capture: `<stem>.arrivals.csv` beside it (`gps.bin` →
