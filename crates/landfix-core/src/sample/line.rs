@@ -512,9 +512,12 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A path's answer: the sample (or error) as text, and the unknown fields it reported.
+    type Answer = (String, Vec<String>);
+
     /// Both paths on fresh parsers: the fast one's answer (if it gives one) and the exact one's,
     /// each with the unknown fields it reported.
-    fn both(text: &str) -> (Option<(String, Vec<String>)>, (String, Vec<String>)) {
+    fn both(text: &str) -> (Option<Answer>, Answer) {
         let mut seen = Vec::new();
         let fast = SampleLineParser::default()
             .parse_fast(text, |k: &str, s: &str| seen.push(format!("{s}.{k}")))
