@@ -482,9 +482,24 @@ pub fn walk_bytes<E>(
 /// [`Limits::max_record`] and the bytes left. `f` returns `Ok(false)` to stop; it never sees an
 /// [`Event::Corrupt`].
 pub fn walk_stream<E>(
+    src: impl Read,
+    len: u64,
+    limits: &Limits,
+    f: impl FnMut(Event<'_>) -> Result<bool, E>,
+) -> Result<(), Stop<E>> {
+    let mut budget = limits.max_inflated_total;
+    walk_stream_budget(src, len, limits, &mut budget, f)
+}
+
+/// [`walk_stream`] charging every decompressed chunk against `budget` (bytes left, shared by
+/// the caller across inputs: the storage files of one split bag inflate to at most `budget`
+/// in all, not each to its own [`Limits::max_inflated_total`]); `budget` is left at what
+/// remains. `limits.max_inflated_total` is not used.
+pub fn walk_stream_budget<E>(
     mut src: impl Read,
     len: u64,
     limits: &Limits,
+    budget: &mut u64,
     mut f: impl FnMut(Event<'_>) -> Result<bool, E>,
 ) -> Result<(), Stop<E>> {
     let mcap = |e: McapError| Stop::Mcap(e);
@@ -493,7 +508,6 @@ pub fn walk_stream<E>(
     if len < 8 || src.read_exact(&mut magic).is_err() || &magic != MAGIC {
         return Err(mcap(McapError::NotMcap));
     }
-    let mut budget = limits.max_inflated_total;
     let mut pos = 8u64;
     let mut records = 0u64;
     let mut footer_seen = false;
@@ -532,7 +546,7 @@ pub fn walk_stream<E>(
         if op == op::FOOTER {
             footer_seen = true;
         }
-        match top_record(op, &body, pos, limits, &mut budget, &mut f) {
+        match top_record(op, &body, pos, limits, budget, &mut f) {
             Ok(true) => {}
             Ok(false) => return Ok(()),
             Err(Ok(why)) => return Err(corrupt(format!("chunk (record {records}): {why}"))),

@@ -68,14 +68,23 @@ impl Bag {
             .collect()
     }
 
-    /// "name (type, n messages)" for every topic, for error messages.
+    /// "name (type, n messages)" for every topic, for error messages (cut to
+    /// [`crate::MAX_ECHOED_CHARS`]).
     pub fn topic_list(&self) -> String {
-        let v: Vec<String> = self
-            .topics
-            .iter()
-            .map(|t| format!("{} ({}, {})", t.name, t.type_name, t.count))
-            .collect();
-        v.join(", ")
+        let mut out = String::new();
+        for t in &self.topics {
+            if out.len() > 4 * crate::MAX_ECHOED_CHARS {
+                break;
+            }
+            if !out.is_empty() {
+                out.push_str(", ");
+            }
+            out.push_str(&format!("{} ({}, {})", t.name, t.type_name, t.count));
+        }
+        if self.topics.len() > 1 {
+            out.push_str(&format!(" [{} topics]", self.topics.len()));
+        }
+        crate::cut(&out)
     }
 }
 
@@ -87,10 +96,14 @@ pub(crate) struct Collector {
     messages: Vec<Message>,
     undecodable: u64,
     first_undecodable: Option<String>,
+    /// Decompressed bytes left of the bag's [`crate::inflate_budget`] (all chunks of all
+    /// storage files).
+    pub(crate) inflate_left: u64,
 }
 
 impl Collector {
-    pub(crate) fn new(path: &Path) -> Self {
+    /// A collector for a bag of `stored_bytes` (all its storage files).
+    pub(crate) fn new(path: &Path, stored_bytes: u64) -> Self {
         Self {
             path: path.display().to_string(),
             topics: Vec::new(),
@@ -98,6 +111,7 @@ impl Collector {
             messages: Vec::new(),
             undecodable: 0,
             first_undecodable: None,
+            inflate_left: crate::inflate_budget(stored_bytes),
         }
     }
 
@@ -108,7 +122,12 @@ impl Collector {
             if crate::msgs::normalise_type(known) != crate::msgs::normalise_type(type_name) {
                 return Err(RosError::Corrupt {
                     path: self.path.clone(),
-                    what: format!("topic {name} declared as {known} and as {type_name}"),
+                    what: format!(
+                        "topic {} declared as {} and as {}",
+                        crate::cut(name),
+                        crate::cut(known),
+                        crate::cut(type_name)
+                    ),
                 });
             }
             return Ok(i);
@@ -141,8 +160,12 @@ impl Collector {
             Err(e) => {
                 self.undecodable += 1;
                 if self.first_undecodable.is_none() {
-                    self.first_undecodable =
-                        Some(format!("topic {}, message {}: {e}", t.name, t.count));
+                    self.first_undecodable = Some(format!(
+                        "topic {}, message {}: {}",
+                        crate::cut(&t.name),
+                        t.count,
+                        crate::cut(&e.to_string())
+                    ));
                 }
             }
         }
@@ -216,21 +239,45 @@ fn read_up_to(f: &mut std::fs::File, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
+/// Largest `metadata.yaml` read (rosbag2 writes a few KiB; it is stat-ed before it is read).
+pub const MAX_METADATA_BYTES: u64 = 1 << 20;
+/// Most storage files of one bag directory (a split bag of 1 GiB files: 4 TiB).
+pub const MAX_STORAGE_FILES: usize = 4096;
+
 /// The storage files of a ROS 2 bag directory: those `metadata.yaml` lists under
 /// `relative_file_paths` (a plain line scan; nothing else in it is needed), else every `.mcap` /
-/// `.db3` in the directory, in name order.
+/// `.db3` in the directory, in name order. `metadata.yaml` must be a regular file of at most
+/// [`MAX_METADATA_BYTES`] (stat-ed first); each storage file must be listed once, be a regular
+/// file in the directory itself (no path, no `..`, no symbolic link out of it), at most
+/// [`MAX_STORAGE_FILES`] of them.
 fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
     let io = |source| RosError::Io {
         path: dir.display().to_string(),
         source,
     };
+    let refuse = |what: String| RosError::Format(format!("{}: {what}", dir.display()));
     let meta = dir.join("metadata.yaml");
     let mut names: Vec<String> = Vec::new();
-    if meta.is_file() {
-        let text = std::fs::read_to_string(&meta).map_err(|source| RosError::Io {
-            path: meta.display().to_string(),
-            source,
-        })?;
+    if let Ok(m) = std::fs::metadata(&meta) {
+        if !m.is_file() || m.len() > MAX_METADATA_BYTES {
+            return Err(refuse(format!(
+                "metadata.yaml is not a regular file of at most {MAX_METADATA_BYTES} bytes \
+                 ({} bytes{})",
+                m.len(),
+                if m.is_file() {
+                    ""
+                } else {
+                    ", not a regular file"
+                }
+            )));
+        }
+        let mut text = String::new();
+        std::fs::File::open(&meta)
+            .and_then(|f| f.take(MAX_METADATA_BYTES).read_to_string(&mut text))
+            .map_err(|source| RosError::Io {
+                path: meta.display().to_string(),
+                source,
+            })?;
         let mut in_list = false;
         for line in text.lines() {
             let t = line.trim();
@@ -241,27 +288,41 @@ fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
             } else if in_list && !t.is_empty() {
                 in_list = false;
             }
+            if names.len() > MAX_STORAGE_FILES {
+                return Err(refuse(format!(
+                    "metadata.yaml lists more than {MAX_STORAGE_FILES} storage files"
+                )));
+            }
         }
     } else {
         for e in std::fs::read_dir(dir).map_err(io)? {
             let e = e.map_err(io)?;
-            names.push(e.file_name().to_string_lossy().into_owned());
+            let n = e.file_name().to_string_lossy().into_owned();
+            if n.ends_with(".mcap") || n.ends_with(".db3") || n.ends_with(".bag") {
+                names.push(n);
+            }
+            if names.len() > MAX_STORAGE_FILES {
+                return Err(refuse(format!(
+                    "more than {MAX_STORAGE_FILES} storage files in the directory"
+                )));
+            }
         }
         names.sort();
     }
+    let canon_dir = dir.canonicalize().map_err(io)?;
+    let mut seen = std::collections::HashSet::new();
     let mut out = Vec::new();
     for n in names {
-        if n.contains('/') || n.contains("..") {
-            return Err(RosError::Format(format!(
-                "{}: metadata.yaml lists {n:?} outside the bag directory",
-                dir.display()
+        let shown = crate::cut(&n);
+        if n.is_empty() || n.contains(['/', '\\', '\0']) || n.contains("..") {
+            return Err(refuse(format!(
+                "metadata.yaml lists {shown:?} outside the bag directory"
             )));
         }
         let p = dir.join(&n);
         if n.ends_with(".zstd") {
-            return Err(RosError::Format(format!(
-                "{}: {n} is a compressed bag file; decompress it first (`ros2 bag decompress`)",
-                dir.display()
+            return Err(refuse(format!(
+                "{shown} is a compressed bag file; decompress it first (`ros2 bag decompress`)"
             )));
         }
         let f = match p.extension().and_then(|e| e.to_str()) {
@@ -270,10 +331,24 @@ fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
             Some("bag") => BagFormat::Ros1,
             _ => continue,
         };
-        if !p.is_file() {
-            return Err(RosError::Format(format!(
-                "{}: metadata.yaml lists {n}, which is missing",
-                dir.display()
+        let Ok(m) = std::fs::metadata(&p) else {
+            return Err(refuse(format!(
+                "metadata.yaml lists {shown}, which is missing"
+            )));
+        };
+        if !m.is_file() {
+            return Err(refuse(format!("{shown} is not a regular file")));
+        }
+        let canon = p.canonicalize().map_err(io)?;
+        if canon.parent() != Some(canon_dir.as_path()) {
+            return Err(refuse(format!(
+                "{shown} leads outside the bag directory (to {})",
+                crate::cut(&canon.display().to_string())
+            )));
+        }
+        if !seen.insert(canon) {
+            return Err(refuse(format!(
+                "metadata.yaml lists {shown} twice (each storage file is read once)"
             )));
         }
         out.push((p, f));
@@ -301,7 +376,15 @@ pub fn read_bag(path: &Path) -> Result<Bag, RosError> {
         };
         vec![(path.to_path_buf(), fmt)]
     };
-    let mut c = Collector::new(path);
+    let mut stored = 0u64;
+    for (f, _) in &files {
+        let m = std::fs::metadata(f).map_err(|source| RosError::Io {
+            path: f.display().to_string(),
+            source,
+        })?;
+        stored = stored.saturating_add(m.len());
+    }
+    let mut c = Collector::new(path, stored);
     for (f, fmt) in &files {
         c.path = f.display().to_string();
         match fmt {
@@ -331,7 +414,7 @@ pub fn read_bag_bytes(name: &str, data: &[u8]) -> Result<Bag, RosError> {
         )));
     };
     let path = Path::new(name);
-    let mut c = Collector::new(path);
+    let mut c = Collector::new(path, data.len() as u64);
     match fmt {
         BagFormat::Ros1 => {
             ros1::read_from(&mut std::io::Cursor::new(data), data.len() as u64, &mut c)?;

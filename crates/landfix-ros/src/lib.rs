@@ -62,5 +62,37 @@ pub enum RosError {
     Config { key: String, what: String },
 }
 
+/// Longest value echoed in an error or a note, characters (README: long values are cut to 80).
+pub const MAX_ECHOED_CHARS: usize = 80;
+
+/// `s` cut to [`MAX_ECHOED_CHARS`] characters, saying how many were left out: a name, a list
+/// or a `/tf_static` chain taken from a bag is echoed at most this long (a 50,000-frame chain
+/// must not make a 260,000-character error).
+pub fn cut(s: &str) -> String {
+    let n = s.chars().count();
+    if n <= MAX_ECHOED_CHARS {
+        return s.to_string();
+    }
+    let mut out: String = s.chars().take(MAX_ECHOED_CHARS).collect();
+    out.push_str(&format!("… ({} more characters)", n - MAX_ECHOED_CHARS));
+    out
+}
+
+/// Decompressed bytes one bag may inflate to in all, every chunk of every storage file
+/// together (each chunk is also capped by [`MAX_CHUNK_BYTES`]): [`MAX_INFLATE_RATIO`] × the
+/// bag's stored bytes, at least [`MIN_INFLATE_BUDGET_BYTES`]. Real ROS bags compress 1.5–5×
+/// with lz4 / bz2 / zstd; a 1.35 MB lz4 bomb of 1 GiB is refused at 32 MiB. What a bag holds
+/// in memory (its decoded messages) is bounded by this too.
+pub fn inflate_budget(stored_bytes: u64) -> u64 {
+    stored_bytes
+        .saturating_mul(MAX_INFLATE_RATIO)
+        .max(MIN_INFLATE_BUDGET_BYTES)
+}
+
+/// See [`inflate_budget`].
+pub const MAX_INFLATE_RATIO: u64 = 16;
+/// See [`inflate_budget`].
+pub const MIN_INFLATE_BUDGET_BYTES: u64 = 32 << 20;
+
 /// Largest chunk or record accepted (ROS 1 chunks are typically 768 KiB, MCAP chunks a few MiB).
 pub const MAX_CHUNK_BYTES: u64 = 256 << 20;

@@ -152,7 +152,7 @@ impl Mount {
         let m = Self {
             r_base_imu: snap(r),
             lever_arm_m: t,
-            source: format!("/tf_static {}", path.join(" → ")),
+            source: format!("/tf_static {}", crate::cut(&path.join(" → "))),
         };
         Some((m, frame))
     }

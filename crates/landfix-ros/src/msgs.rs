@@ -144,10 +144,16 @@ fn header(c: &mut Cursor<'_>) -> Result<Header, RosError> {
     })
 }
 
-/// Decode one message of type `ty`.
+/// Decode one message of type `ty`; the message must be consumed exactly
+/// ([`Cursor::finish`]).
 pub fn decode(ty: MsgType, data: &[u8], enc: Encoding) -> Result<Msg, RosError> {
     let mut c = Cursor::new(data, enc)?;
-    let c = &mut c;
+    let msg = decode_fields(ty, &mut c)?;
+    c.finish()?;
+    Ok(msg)
+}
+
+fn decode_fields(ty: MsgType, c: &mut Cursor<'_>) -> Result<Msg, RosError> {
     Ok(match ty {
         MsgType::Imu => {
             let header = header(c)?;

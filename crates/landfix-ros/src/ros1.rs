@@ -97,7 +97,7 @@ pub(crate) fn read_from<R: Read + Seek>(
         if hlen > MAX_HEADER_BYTES || u64::from(hlen) + 8 > end - pos {
             return Err(cut(
                 c,
-                &format!("header of {hlen} bytes, {} left", end - pos),
+                &format!("header of {hlen} bytes, {} left (file cut off?)", end - pos),
             ));
         }
         let mut h = vec![0u8; hlen as usize];
@@ -138,7 +138,8 @@ pub(crate) fn read_from<R: Read + Seek>(
             _ if index_pos.is_none() => return Err(cut(c, "first record is not the bag header")),
             Some(OP_CHUNK) => {
                 let raw = read_data(r, dlen).map_err(|_| cut(c, "chunk data cut off"))?;
-                let data = decompress(&fields, &raw).map_err(|e| cut(c, &e))?;
+                let data =
+                    decompress(&fields, &raw, &mut c.inflate_left).map_err(|e| cut(c, &e))?;
                 chunk_records(&data, &mut conn_topic, c)
                     .map_err(|e| c.corrupt(format!("chunk {chunks} (at byte {at}): {e}")))?;
                 chunks += 1;
@@ -152,7 +153,9 @@ pub(crate) fn read_from<R: Read + Seek>(
         pos += dlen;
     }
     if index_pos.is_none() {
-        return Err(c.corrupt("no bag header record"));
+        return Err(c.corrupt(format!(
+            "no bag header record (the file ends at byte {len}: cut off?)"
+        )));
     }
     Ok(())
 }
@@ -167,8 +170,10 @@ fn read_data<R: Read>(r: &mut R, n: u64) -> std::io::Result<Vec<u8>> {
     Ok(v)
 }
 
-/// A chunk's data, decompressed to exactly its `size` (≤ [`MAX_CHUNK_BYTES`]).
-fn decompress(fields: &Fields, raw: &[u8]) -> Result<Vec<u8>, String> {
+/// A chunk's data, decompressed to exactly its `size` (≤ [`MAX_CHUNK_BYTES`]), charged against
+/// `budget`, the decompressed bytes left of the whole bag ([`crate::inflate_budget`]): a
+/// compressed chunk claiming more than is left is refused before it is inflated.
+fn decompress(fields: &Fields, raw: &[u8], budget: &mut u64) -> Result<Vec<u8>, String> {
     let size = field_u32(fields, "size");
     let Some(size) = size.filter(|&s| u64::from(s) <= MAX_CHUNK_BYTES) else {
         return Err(format!(
@@ -182,6 +187,17 @@ fn decompress(fields: &Fields, raw: &[u8]) -> Result<Vec<u8>, String> {
         ));
     }
     let compression = fields.get("compression").map(Vec::as_slice);
+    if compression != Some(b"none") {
+        if u64::from(size) > *budget {
+            return Err(format!(
+                "chunk of {size} decompressed bytes beyond the {budget} left of the bag's \
+                 decompression budget ({}× its stored size, at least {} bytes; a bomb?)",
+                crate::MAX_INFLATE_RATIO,
+                crate::MIN_INFLATE_BUDGET_BYTES
+            ));
+        }
+        *budget -= u64::from(size);
+    }
     // Read one byte past the claimed size: more output than claimed is an error, not a bomb.
     let limit = u64::from(size) + 1;
     let mut out = Vec::new();

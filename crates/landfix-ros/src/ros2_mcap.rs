@@ -12,7 +12,7 @@
 use crate::RosError;
 use crate::bag::Collector;
 use crate::wire::Encoding;
-use landfix_proto::mcap::{Event, Limits, Stop, walk_stream};
+use landfix_proto::mcap::{Event, Limits, Stop, walk_stream_budget};
 use mcap::records::Record;
 use std::collections::HashMap;
 use std::io::Read;
@@ -28,17 +28,18 @@ pub fn record_limit(len: u64) -> usize {
 }
 
 /// Feed the records read from `src` (`len` bytes, named `name` in errors) to `f` until it
-/// returns `false` or the source ends.
+/// returns `false` or the source ends; decompressed chunks are charged against `budget`.
 fn each_record(
     name: &str,
     (src, len): (impl Read, u64),
+    budget: &mut u64,
     mut f: impl FnMut(Record<'_>) -> Result<bool, RosError>,
 ) -> Result<(), RosError> {
     let corrupt = |what: String| RosError::Corrupt {
         path: name.to_string(),
         what,
     };
-    walk_stream(src, len, &Limits::streamed(len), |ev| {
+    walk_stream_budget(src, len, &Limits::streamed(len), budget, |ev| {
         let Event::Record { op, body, at } = ev else {
             return Ok(true); // a strict walk reports no skipped damage
         };
@@ -78,7 +79,8 @@ pub(crate) fn is_ros2_from(name: &str, src: (impl Read, u64)) -> bool {
     let mut verdict = None;
     // A damaged file before any verdict is not claimed here; the MCAP recording reader
     // reports its damage.
-    let _ = each_record(name, src, |rec| {
+    let mut budget = crate::inflate_budget(src.1);
+    let _ = each_record(name, src, &mut budget, |rec| {
         match rec {
             Record::Header(h) if !h.profile.is_empty() => verdict = Some(h.profile == "ros2"),
             Record::Channel(ch) => verdict = Some(ch.message_encoding == "cdr"),
@@ -99,7 +101,8 @@ pub(crate) fn read_from(src: (impl Read, u64), c: &mut Collector) -> Result<(), 
     let name = c.path().to_string();
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Option<usize>> = HashMap::new();
-    each_record(&name, src, |rec| {
+    let mut budget = c.inflate_left;
+    let r = each_record(&name, src, &mut budget, |rec| {
         match rec {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -134,5 +137,7 @@ pub(crate) fn read_from(src: (impl Read, u64), c: &mut Collector) -> Result<(), 
             _ => {}
         }
         Ok(true)
-    })
+    });
+    c.inflate_left = budget;
+    r
 }

@@ -2,6 +2,13 @@
 //! library). The schema rosbag2 writes: `topics(id, name, type, serialization_format, ...)` and
 //! `messages(id, topic_id, timestamp, data)`. Opened read-only; SQLite reports a damaged file
 //! as an error (`SQLITE_CORRUPT`, `SQLITE_NOTADB`), never a crash.
+//!
+//! The schema is checked before any query ([`check_schema`]): `topics` and `messages` must be
+//! plain tables (`sqlite_master.type = 'table'`, not a view, not a virtual table) with the
+//! expected columns of the expected declared types, none generated: a view named `messages` is
+//! arbitrary SQL (an 8 KB file whose recursive view never ends). What a query may return is
+//! bounded: at most [`MAX_TOPICS`] topics, at most one row per 4 bytes of the file, and no
+//! message larger than [`crate::MAX_CHUNK_BYTES`].
 
 use crate::RosError;
 use crate::bag::Collector;
@@ -18,7 +25,13 @@ pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
         OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
     )
     .map_err(|e| c.corrupt(format!("sqlite: {e}")))?;
-    read_conn(&conn, c)
+    let len = std::fs::metadata(path)
+        .map_err(|source| RosError::Io {
+            path: c.path().to_string(),
+            source,
+        })?
+        .len();
+    read_conn(&conn, len, c)
 }
 
 /// [`read`] of a database image in memory (SQLite's `sqlite3_deserialize`, read-only: the
@@ -28,22 +41,109 @@ pub(crate) fn read_bytes(data: &[u8], c: &mut Collector) -> Result<(), RosError>
     let mut conn = Connection::open_in_memory().map_err(db)?;
     conn.deserialize_read_exact(rusqlite::MAIN_DB, data, data.len(), true)
         .map_err(db)?;
-    read_conn(&conn, c)
+    read_conn(&conn, data.len() as u64, c)
 }
 
-fn read_conn(conn: &Connection, c: &mut Collector) -> Result<(), RosError> {
+/// Most topics read from a `.db3`.
+pub const MAX_TOPICS: i64 = 65_536;
+
+/// The columns each table must have: (name, declared type).
+const TOPICS_COLUMNS: [(&str, &str); 4] = [
+    ("id", "INTEGER"),
+    ("name", "TEXT"),
+    ("type", "TEXT"),
+    ("serialization_format", "TEXT"),
+];
+const MESSAGES_COLUMNS: [(&str, &str); 4] = [
+    ("id", "INTEGER"),
+    ("topic_id", "INTEGER"),
+    ("timestamp", "INTEGER"),
+    ("data", "BLOB"),
+];
+
+/// `table` is a plain table (not a view or a virtual table) with `columns` of their declared
+/// types, none of them generated; only `sqlite_master` and `table_xinfo` are read for it.
+fn check_table(conn: &Connection, table: &str, columns: &[(&str, &str)]) -> Result<(), String> {
+    let entry: Option<(String, String)> = conn
+        .query_row(
+            "SELECT type, coalesce(sql, '') FROM sqlite_master WHERE name = ?1 LIMIT 1",
+            [table],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .map(Some)
+        .or_else(|e| match e {
+            rusqlite::Error::QueryReturnedNoRows => Ok(None),
+            e => Err(format!("sqlite: {e}")),
+        })?;
+    let Some((kind, sql)) = entry else {
+        return Err(format!("no table `{table}` (not a rosbag2 sqlite3 bag)"));
+    };
+    let virtual_table = sql
+        .trim_start()
+        .get(..14)
+        .is_some_and(|h| h.eq_ignore_ascii_case("CREATE VIRTUAL"));
+    if kind != "table" || virtual_table {
+        return Err(format!(
+            "`{table}` is a {}{kind}, not a table: refused (it would run the file's own SQL)",
+            if virtual_table { "virtual " } else { "" }
+        ));
+    }
+    let mut st = conn
+        .prepare("SELECT name, type, hidden FROM pragma_table_xinfo(?1) LIMIT 1000")
+        .map_err(|e| format!("sqlite: {e}"))?;
+    let rows = st
+        .query_map([table], |r| {
+            Ok((
+                r.get::<_, String>(0)?,
+                r.get::<_, String>(1)?,
+                r.get::<_, i64>(2)?,
+            ))
+        })
+        .map_err(|e| format!("sqlite: {e}"))?;
+    let mut have = Vec::new();
+    for r in rows {
+        have.push(r.map_err(|e| format!("sqlite: {e}"))?);
+    }
+    for (name, ty) in columns {
+        let Some((_, declared, hidden)) = have.iter().find(|c| c.0 == *name) else {
+            return Err(format!("table `{table}` has no column `{name}`"));
+        };
+        if !declared.eq_ignore_ascii_case(ty) || *hidden != 0 {
+            return Err(format!(
+                "column `{table}.{name}` is {:?}{}, not {ty}",
+                crate::cut(declared),
+                if *hidden != 0 { " (generated)" } else { "" }
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The rosbag2 schema, checked before any query touches the tables ([`check_table`]).
+fn check_schema(conn: &Connection) -> Result<(), String> {
+    check_table(conn, "topics", &TOPICS_COLUMNS)?;
+    check_table(conn, "messages", &MESSAGES_COLUMNS)
+}
+
+fn read_conn(conn: &Connection, len: u64, c: &mut Collector) -> Result<(), RosError> {
+    check_schema(conn).map_err(|e| c.corrupt(e))?;
     let db = |e: rusqlite::Error| c.corrupt(format!("sqlite: {e}"));
     let mut topics: Vec<(i64, String, String, String)> = Vec::new();
     {
         let mut st = conn
-            .prepare("SELECT id, name, type, serialization_format FROM topics ORDER BY id")
+            .prepare("SELECT id, name, type, serialization_format FROM topics ORDER BY id LIMIT ?1")
             .map_err(db)?;
         let rows = st
-            .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
+            .query_map([MAX_TOPICS + 1], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+            })
             .map_err(db)?;
         for r in rows {
             topics.push(r.map_err(db)?);
         }
+    }
+    if topics.len() as i64 > MAX_TOPICS {
+        return Err(c.corrupt(format!("more than {MAX_TOPICS} topics")));
     }
     let mut index: HashMap<i64, usize> = HashMap::new();
     for (id, name, ty, ser) in &topics {
@@ -51,11 +151,16 @@ fn read_conn(conn: &Connection, c: &mut Collector) -> Result<(), RosError> {
             index.insert(*id, c.topic(name, ty)?);
         }
     }
+    // A row takes more than 4 bytes of the file: more rows than that is not this file's data.
+    let max_rows = i64::try_from(len / 4 + 1).unwrap_or(i64::MAX);
     let mut st = conn
-        .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
+        .prepare(
+            "SELECT topic_id, timestamp, data, length(data) FROM messages \
+             ORDER BY timestamp, id LIMIT ?1",
+        )
         .map_err(|e| c.corrupt(format!("sqlite: {e}")))?;
     let mut rows = st
-        .query([])
+        .query([max_rows])
         .map_err(|e| c.corrupt(format!("sqlite: {e}")))?;
     loop {
         let row = match rows.next() {
@@ -70,6 +175,13 @@ fn read_conn(conn: &Connection, c: &mut Collector) -> Result<(), RosError> {
         let Some(&i) = index.get(&tid) else {
             continue;
         };
+        let n: i64 = row.get(3).unwrap_or(i64::MAX);
+        if n as u64 > crate::MAX_CHUNK_BYTES {
+            return Err(c.corrupt(format!(
+                "message of {n} bytes (beyond {})",
+                crate::MAX_CHUNK_BYTES
+            )));
+        }
         let data = row
             .get_ref(2)
             .and_then(|v| v.as_blob().map_err(rusqlite::Error::from))

@@ -43,8 +43,50 @@ pub struct RosSamples {
     pub gnss: bool,
     /// Heading samples were emitted.
     pub heading: bool,
+    /// Messages rejected before they became samples: a non-finite or implausible value
+    /// (`landfix_core::Sample::is_plausible`, the core's limits) in any sample made from it.
+    pub rejected: u64,
     /// One line per choice (topics, mounting, time axis), for the user.
     pub notes: Vec<String>,
+}
+
+/// The one plausibility stage of the core: finite and within the core's limits.
+fn plausible(s: &Sample) -> bool {
+    s.is_finite() && s.is_plausible()
+}
+
+/// A yaw rate within the core's limits (those of an IMU's `gyro_up_radps`), checked before it
+/// is integrated: one NaN or 1e308 would poison every later angle.
+fn plausible_rate(t_s: f64, w_radps: f64) -> bool {
+    plausible(&Sample::at(
+        t_s,
+        SensorData::Imu(ImuSample {
+            accel_fwd_mps2: 0.0,
+            accel_left_mps2: 0.0,
+            accel_up_mps2: 0.0,
+            gyro_fwd_radps: 0.0,
+            gyro_left_radps: 0.0,
+            gyro_up_radps: w_radps,
+            pitch_rad: None,
+            roll_rad: None,
+        }),
+    ))
+}
+
+/// What the plausibility stage rejected: a count and the first case, for the notes.
+#[derive(Default)]
+struct Rejects {
+    n: u64,
+    first: Option<String>,
+}
+
+impl Rejects {
+    fn add(&mut self, what: impl FnOnce() -> String) {
+        self.n += 1;
+        if self.first.is_none() {
+            self.first = Some(what());
+        }
+    }
 }
 
 /// `(t_meas_ns, t_arrival_ns, message)` of one topic.
@@ -84,6 +126,23 @@ impl HasStamp for NavSatFix {
     }
 }
 
+/// One line per role: the topic used and its type, or none.
+fn role_notes(bag: &Bag, sel: &Selection) -> Vec<String> {
+    let role = |role: &str, i: Option<usize>| match i.and_then(|i| bag.topics.get(i)) {
+        Some(t) => format!(
+            "{role}: {} ({})",
+            crate::cut(&t.name),
+            crate::cut(&t.type_name)
+        ),
+        None => format!("{role}: none"),
+    };
+    vec![
+        role("IMU", sel.imu),
+        role("speed", sel.speed),
+        role("GNSS", sel.gnss),
+    ]
+}
+
 /// Turn `bag` into samples under `cfg`.
 pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
     let sel = select(bag, cfg)?;
@@ -106,11 +165,8 @@ pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
     };
     // An unset stamp (0) does not define the start: such a message lands far before it, where
     // the engine rejects it as an implausible time.
-    let Some(min_ns) = stamps()
-        .filter(|&ns| ns > 0)
-        .min()
-        .or_else(|| stamps().min())
-    else {
+    let set = stamps().filter(|&ns| ns > 0).min();
+    let Some(min_ns) = set.or_else(|| stamps().min()) else {
         return Err(RosError::Topics(format!(
             "{}: the selected topics hold no decodable message",
             bag.path.display()
@@ -122,52 +178,74 @@ pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
     let mut notes = vec![format!(
         "time axis: header stamps (measurement) and record times (arrival) − {t0_unix_s} s (Unix)"
     )];
-    let name = |i: Option<usize>| i.map(|i| bag.topics[i].name.clone());
-    for (role, i) in [("IMU", sel.imu), ("speed", sel.speed), ("GNSS", sel.gnss)] {
-        notes.push(match name(i) {
-            Some(n) => format!("{role}: {n} ({})", bag.topics[i.unwrap_or(0)].type_name),
-            None => format!("{role}: none"),
-        });
-    }
+    notes.extend(role_notes(bag, &sel));
 
-    let mount = match imu.first() {
-        Some((_, _, first)) => Some(imu_mount(bag, cfg, &sel, &first.header.frame_id, &twist)?),
-        None => None,
-    };
+    let first_imu = imu.first().map(|x| &x.2.header.frame_id);
+    let mount = first_imu
+        .map(|f| imu_mount(bag, cfg, &sel, f, &twist))
+        .transpose()?;
     let mut samples = Vec::with_capacity(2 * imu.len() + twist.len() + fix.len());
     let mut heading = false;
+    let mut rejects = Rejects::default();
+    let topic_name = |i: Option<usize>| i.map_or("", |i| bag.topics[i].name.as_str());
     if let Some(m) = &mount {
         notes.push(format!("IMU mounting: {}", m.source));
         for &(tm, ta, x) in &imu {
-            heading |= push_imu(&mut samples, t(tm), t(ta), x, m, cfg.use_imu_heading);
+            let n = samples.len();
+            let h = push_imu(&mut samples, t(tm), t(ta), x, m, cfg.use_imu_heading);
+            if samples[n..].iter().all(plausible) {
+                heading |= h;
+            } else {
+                samples.truncate(n);
+                rejects.add(|| format!("{} at stamp {tm} ns", topic_name(sel.imu)));
+            }
         }
     }
+    // A twist message is used only when its speed and, without an IMU, its yaw rate pass.
+    let virtual_fog = imu.is_empty() && !twist.is_empty();
+    let mut used_twist: Timed<'_, Twist> = Vec::with_capacity(twist.len());
     for &(tm, ta, x) in &twist {
-        samples.push(Sample {
+        let s = Sample {
             t_meas_s: t(tm),
             t_arrival_s: t(ta),
             data: SensorData::Odometer(OdometerSpeed {
                 speed_mps: x.linear_mps[0],
             }),
-        });
+        };
+        if !plausible(&s) || (virtual_fog && !plausible_rate(s.t_meas_s, x.angular_radps[2])) {
+            rejects.add(|| format!("{} at stamp {tm} ns", topic_name(sel.speed)));
+            continue;
+        }
+        samples.push(s);
+        used_twist.push((tm, ta, x));
     }
-    if imu.is_empty() && !twist.is_empty() {
+    if virtual_fog {
         notes.push("yaw rate: the speed topic's angular.z, integrated (no IMU topic)".into());
-        push_virtual_fog(&mut samples, &twist, t);
+        push_virtual_fog(&mut samples, &used_twist, t);
     }
-    let first_fix = fix
-        .iter()
-        .find(|x| x.2.status >= 0)
-        .map(|x| [x.2.latitude_deg, x.2.longitude_deg, x.2.altitude_m]);
+    let first_fix = datum(&fix);
     let gnss = cfg.use_gnss && !fix.is_empty();
     if gnss {
         for &(tm, ta, x) in &fix {
-            samples.push(Sample {
+            let s = Sample {
                 t_meas_s: t(tm),
                 t_arrival_s: t(ta),
                 data: SensorData::Gnss(gnss_fix(x)),
-            });
+            };
+            match plausible(&s) {
+                true => samples.push(s),
+                false => rejects.add(|| format!("{} at stamp {tm} ns", topic_name(sel.gnss))),
+            }
         }
+    }
+    if !gnss && !heading {
+        heading = push_start_heading(&mut samples, &mut notes);
+    }
+    if let Some(first) = &rejects.first {
+        notes.push(format!(
+            "rejected: {} messages with a non-finite or implausible value (first: {first})",
+            rejects.n
+        ));
     }
     samples.sort_by(|a, b| {
         a.t_arrival_s
@@ -182,8 +260,38 @@ pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
         first_fix,
         gnss,
         heading,
+        rejected: rejects.n,
         notes,
     })
+}
+
+/// Without GNSS and without an IMU orientation nothing initialises the heading, and the engine
+/// holds the position until something does (3,000 solutions at (0, 0) while the speed
+/// integrates to 150 m): the bag's world (odom) frame starts at yaw 0, its x axis east, as
+/// robot_localization's odom frame does, so the start is a heading sample of yaw 0 at the
+/// first sample. Returns whether it was pushed (there was a sample).
+fn push_start_heading(samples: &mut Vec<Sample>, notes: &mut Vec<String>) -> bool {
+    let Some(start) = samples
+        .iter()
+        .min_by(|a, b| a.t_arrival_s.total_cmp(&b.t_arrival_s))
+    else {
+        return false;
+    };
+    let (t_meas_s, t_arrival_s) = (start.t_meas_s, start.t_arrival_s);
+    samples.push(Sample {
+        t_meas_s,
+        t_arrival_s,
+        data: SensorData::Heading(HeadingSample {
+            yaw_rad: 0.0,
+            sigma_rad: None,
+        }),
+    });
+    notes.push(
+        "heading: none in the bag (no GNSS, no IMU orientation); dead reckoning starts at yaw 0 \
+         in the bag's odom frame (east_m, north_m = odom x, y), as robot_localization"
+            .into(),
+    );
+    true
 }
 
 /// `/tf_static` for the IMU frame when the bag has it, else `[ros.imu_mount]`, else identity
@@ -214,9 +322,11 @@ fn imu_mount(
             && !frame_eq(&reached, b)
         {
             return Err(RosError::Topics(format!(
-                "{}: /tf_static chain from the IMU frame {imu_frame} ({}) does not reach the base frame {b}",
+                "{}: /tf_static chain from the IMU frame {} ({}) does not reach the base frame {}",
                 bag.path.display(),
-                m.source
+                crate::cut(imu_frame),
+                m.source,
+                crate::cut(b)
             )));
         }
         return Ok(m);
@@ -224,7 +334,8 @@ fn imu_mount(
     Ok(match &cfg.imu_mount {
         Some(c) => Mount::from_rpy(c.roll_rad, c.pitch_rad, c.yaw_rad, c.lever_arm_m),
         None => Mount::identity(&format!(
-            "none for IMU frame {imu_frame:?} (no /tf_static, no [ros.imu_mount]): IMU axes taken as the base's"
+            "none for IMU frame {:?} (no /tf_static, no [ros.imu_mount]): IMU axes taken as the base's",
+            crate::cut(imu_frame)
         )),
     })
 }
@@ -296,6 +407,14 @@ fn push_virtual_fog(out: &mut Vec<Sample>, twist: &Timed<'_, Twist>, t: impl Fn(
             }),
         });
     }
+}
+
+/// The datum: the first fix that passes the plausibility stage (a NaN datum poisons all).
+fn datum(fix: &Timed<'_, NavSatFix>) -> Option<[f64; 3]> {
+    fix.iter()
+        .filter(|x| x.2.status >= 0)
+        .find(|x| plausible(&Sample::at(0.0, SensorData::Gnss(gnss_fix(x.2)))))
+        .map(|x| [x.2.latitude_deg, x.2.longitude_deg, x.2.altitude_m])
 }
 
 fn gnss_fix(x: &NavSatFix) -> GnssFix {

@@ -163,13 +163,21 @@ fn pick(
         let Some(i) = bag.topics.iter().position(|t| t.name == name) else {
             return Err(key_err(
                 key,
-                format!("{name} is not in the bag (topics: {})", bag.topic_list()),
+                format!(
+                    "{} is not in the bag (topics: {})",
+                    crate::cut(name),
+                    bag.topic_list()
+                ),
             ));
         };
         if !fitting.contains(&i) {
             return Err(key_err(
                 key,
-                format!("{name} is {}, not {what}", bag.topics[i].type_name),
+                format!(
+                    "{} is {}, not {what}",
+                    crate::cut(name),
+                    crate::cut(&bag.topics[i].type_name)
+                ),
             ));
         }
         return Ok(Some(i));
@@ -183,7 +191,7 @@ fn pick(
                 "{}: {} topics of {what} ({}); name one with `{key}` in the [ros] table of --config",
                 bag.path.display(),
                 many.len(),
-                names.join(", ")
+                crate::cut(&names.join(", "))
             )))
         }
     }

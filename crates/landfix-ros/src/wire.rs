@@ -149,6 +149,23 @@ impl<'a> Cursor<'a> {
         String::from_utf8(raw.to_vec()).map_err(|_| bad("string is not UTF-8"))
     }
 
+    /// The message must end here: bytes left over mean it is not of the type it was decoded as
+    /// (an `Imu` payload on a `NavSatFix` channel decodes as a fix from its first bytes). CDR
+    /// allows up to 3 zero bytes of padding to a 4-byte boundary after the last field (what
+    /// some serialisers append); ROS 1 messages are packed: nothing may be left.
+    pub fn finish(&self) -> Result<(), RosError> {
+        let rest = &self.buf[self.pos.min(self.buf.len())..];
+        let padding_ok = !self.ros1 && rest.len() < 4 && rest.iter().all(|&b| b == 0);
+        if rest.is_empty() || padding_ok {
+            return Ok(());
+        }
+        Err(bad(format!(
+            "{} bytes left after the last field (of {}): not this message type",
+            rest.len(),
+            self.buf.len()
+        )))
+    }
+
     /// A time (`sec`, `nsec`) as integer nanoseconds (ROS 1 `time` is unsigned, ROS 2 `sec` signed).
     pub fn time_ns(&mut self) -> Result<i64, RosError> {
         let sec = if self.ros1 {
