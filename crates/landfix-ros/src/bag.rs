@@ -368,6 +368,17 @@ pub fn read_bag(path: &Path) -> Result<Bag, RosError> {
         }
         f
     } else {
+        // A FIFO or a device would block or never end: only a regular file is a bag.
+        let m = std::fs::metadata(path).map_err(|source| RosError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        if !m.is_file() {
+            return Err(RosError::Format(format!(
+                "{}: not a regular file (a bag is a file or a bag directory)",
+                path.display()
+            )));
+        }
         let Some(fmt) = detect(path)? else {
             return Err(RosError::Format(format!(
                 "{}: not a ROS bag (no `#ROSBAG V2.0`, SQLite or ROS 2 MCAP header)",

@@ -70,6 +70,12 @@ impl BagSource {
     pub fn samples(&self) -> usize {
         self.rs.samples.len()
     }
+
+    /// Messages the bag reader's plausibility stage rejected (a non-finite or implausible
+    /// value, by the core's limits) before they became samples.
+    pub fn rejected(&self) -> u64 {
+        self.rs.rejected
+    }
 }
 
 impl Source for BagSource {

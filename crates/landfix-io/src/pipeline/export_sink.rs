@@ -67,10 +67,11 @@ impl ExportSink {
         }
     }
 
-    /// Append valid solutions to the track at ≤ EXPORT_RATE_HZ.
+    /// Append valid solutions to the track at ≤ EXPORT_RATE_HZ, thinned against the last point
+    /// kept (batch after batch, the same track as thinning the whole run at once).
     pub fn collect(&mut self, sols: &[Solution]) {
-        let thinned = Track::from_solutions("", sols, EXPORT_RATE_HZ).points;
-        for p in thinned {
+        let valid = Track::from_solutions("", sols, 0.0).points;
+        for p in valid {
             if self
                 .track
                 .points

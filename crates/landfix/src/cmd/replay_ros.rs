@@ -8,7 +8,7 @@ use landfix_core::engine::Engine;
 use landfix_io::export::TrackTime;
 use landfix_io::pipeline::bag::BagSource;
 use landfix_io::pipeline::export_sink::ExportSink;
-use landfix_io::pipeline::{self, Batched, Sink};
+use landfix_io::pipeline::{self, Sink};
 
 use super::replay_args::{ReplayArgs, check_outputs, open_mcap_at, solutions_writer};
 
@@ -23,7 +23,8 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let mut bag = BagSource::open(&a.input, &ros, a.strict, warn)?;
     let cfg = bag.engine_config(&cfg);
     let mut engine = Engine::new(&cfg)?;
-    // All solutions reach the sinks in one batch (the export thins the whole track at once).
+    // The solutions stream through the sinks as they are made (the export thins the track on
+    // the fly): a 12 h bag holds no solution in memory.
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     let origin = landfix_io::pipeline::mcap_sink::unix_s_to_ns(bag.t0_unix_s() as f64);
     if let Some(m) = open_mcap_at(a, origin)? {
@@ -44,15 +45,15 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         )));
     }
     sinks.push(Box::new(solutions_writer(a)?));
-    let mut batched: Vec<Box<dyn Sink>> = vec![Box::new(Batched::new(sinks))];
-    let counts = pipeline::run(&mut bag, &mut engine, &mut batched)?;
-    pipeline::finish_all(batched)?;
+    let counts = pipeline::run(&mut bag, &mut engine, &mut sinks)?;
+    pipeline::finish_all(sinks)?;
     eprintln!(
-        "replay: {} messages decoded, {} samples, {} solutions, rejected: {}",
+        "replay: {} messages decoded, {} samples, {} solutions, rejected: {} (bag messages: {})",
         bag.messages(),
         bag.samples(),
         counts.solutions,
-        engine.rejected()
+        engine.rejected(),
+        bag.rejected()
     );
     Ok(())
 }
