@@ -21,7 +21,7 @@ use landfix_ros::{RosConfig, read_bag_bytes};
 pub type Body = fn(&[u8]);
 
 /// Every target, by name (the folder names under corpus/, seeds/, regressions/).
-pub const TARGETS: [(&str, Body); 18] = [
+pub const TARGETS: [(&str, Body); 19] = [
     ("novatel", novatel),
     ("nmea", nmea),
     ("ubx", ubx),
@@ -40,6 +40,7 @@ pub const TARGETS: [(&str, Body); 18] = [
     ("ros2_mcap_bag", ros2_mcap_bag),
     ("ros2_sqlite_bag", ros2_sqlite_bag),
     ("ros_msgs", ros_msgs),
+    ("ros2_bag_dir", ros2_bag_dir),
 ];
 
 /// Byte-stream framers: decode the input whole and in chunks chosen by the input itself, and
@@ -270,10 +271,22 @@ pub fn mcap_replay(data: &[u8]) {
 /// estimator configuration for them. No panic; every error is a typed `RosError` with a message;
 /// the bag's bookkeeping is consistent and the samples come sorted by arrival.
 fn ros_bag(data: &[u8], name: &str) {
-    let bag = match read_bag_bytes(name, data) {
+    check_bag(read_bag_bytes(name, data));
+}
+
+/// The checks of [`ros_bag`] on a bag read any way.
+fn check_bag(bag: Result<landfix_ros::Bag, landfix_ros::RosError>) {
+    let bag = match bag {
         Ok(b) => b,
         Err(e) => {
             assert!(!e.to_string().is_empty());
+            // Values echoed in errors are cut (README: to 80 characters); the paths and the
+            // fixed text around them stay short.
+            assert!(
+                e.to_string().len() < 2048,
+                "{} characters",
+                e.to_string().len()
+            );
             return;
         }
     };
@@ -316,10 +329,35 @@ pub fn ros2_sqlite_bag(data: &[u8]) {
     ros_bag(data, "fuzz.db3");
 }
 
+/// Fuzz ROS 2 bag directories (`landfix_ros::read_bag` of a directory: `metadata.yaml`, its
+/// storage file list, split bags): the input is `metadata.yaml`, a NUL byte, then storage
+/// bytes; the byte after the NUL picks the storage file's name (`bag_0.db3`, `bag_0.mcap`,
+/// `bag_0.bag`, or no file) and the rest is its content. Written to a fresh directory of this
+/// process under the temporary directory, then read as `landfix replay DIR` does, with the
+/// checks of [`ros_bag`].
+pub fn ros2_bag_dir(data: &[u8]) {
+    let (meta, storage) = match data.iter().position(|&b| b == 0) {
+        Some(i) => (&data[..i], &data[i + 1..]),
+        None => (data, &[][..]),
+    };
+    let dir = std::env::temp_dir().join(format!("landfix-fuzz-bag-dir-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temporary bag directory");
+    std::fs::write(dir.join("metadata.yaml"), meta).expect("metadata.yaml");
+    if let Some((&pick, content)) = storage.split_first() {
+        let names = ["bag_0.db3", "bag_0.mcap", "bag_0.bag"];
+        if let Some(n) = names.get(usize::from(pick % 4)) {
+            std::fs::write(dir.join(n), content).expect("storage file");
+        }
+    }
+    check_bag(landfix_ros::read_bag(&dir));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Fuzz the ROS message decoders (`landfix-ros/src/msgs.rs` over `wire.rs`): the first byte
 /// picks the type (6) and the serialisation (ROS 1 or CDR), the rest is the message. No panic,
-/// an error is a typed `RosError::Message`, and a message that decodes decodes the same with
-/// bytes appended (trailing bytes are not read).
+/// an error is a typed `RosError::Message`, and a message that decodes does not decode with
+/// bytes appended (a message is consumed exactly: trailing bytes mean another type).
 pub fn ros_msgs(data: &[u8]) {
     const TYPES: [MsgType; 6] = MsgType::ALL;
     let Some((&sel, msg)) = data.split_first() else {
@@ -334,9 +372,8 @@ pub fn ros_msgs(data: &[u8]) {
     match decode(ty, msg, enc) {
         Ok(m) => {
             let longer = [msg, &[0xA5; 8][..]].concat();
-            let again = decode(ty, &longer, enc).expect("appended bytes broke a message");
-            // Compared as text: a message may carry NaN.
-            assert_eq!(format!("{m:?}"), format!("{again:?}"));
+            let again = decode(ty, &longer, enc);
+            assert!(again.is_err(), "{m:?} decoded with 8 bytes appended");
         }
         Err(e) => assert!(
             matches!(e, landfix_ros::RosError::Message(_)),

@@ -346,14 +346,28 @@ fn bag_files(dir: &Path) -> Result<Vec<(PathBuf, BagFormat)>, RosError> {
                 crate::cut(&canon.display().to_string())
             )));
         }
-        if !seen.insert(canon) {
+        if !seen.insert(file_identity(&m, canon)) {
             return Err(refuse(format!(
-                "metadata.yaml lists {shown} twice (each storage file is read once)"
+                "metadata.yaml lists {shown} twice, or a link to a file it lists (each storage \
+                 file is read once)"
             )));
         }
         out.push((p, f));
     }
     Ok(out)
+}
+
+/// What makes two directory entries one file: device and inode (a hard link or a symbolic link
+/// is the file it names), else the canonical path.
+#[cfg(unix)]
+fn file_identity(m: &std::fs::Metadata, _canon: PathBuf) -> (u64, u64, PathBuf) {
+    use std::os::unix::fs::MetadataExt;
+    (m.dev(), m.ino(), PathBuf::new())
+}
+
+#[cfg(not(unix))]
+fn file_identity(_m: &std::fs::Metadata, canon: PathBuf) -> (u64, u64, PathBuf) {
+    (0, 0, canon)
 }
 
 /// Read a bag (file or ROS 2 bag directory; split bags are read file by file, in order).

@@ -279,8 +279,8 @@ fn meta(names: &[&str]) -> Vec<u8> {
     s.into_bytes()
 }
 
-/// `metadata.yaml` listing one storage file many times, a path out of the directory, a
-/// symbolic link out of it, a huge (sparse) `metadata.yaml`, a FIFO as storage file.
+/// `metadata.yaml` listing one storage file many times (or under a hard link), a path out of
+/// the directory, a symbolic link out of it, a huge (sparse) `metadata.yaml`, a FIFO.
 #[test]
 fn bug_hostile_bag_directories_are_refused() {
     let one = odometry_only(&[]);
@@ -288,6 +288,11 @@ fn bug_hostile_bag_directories_are_refused() {
     let d = bag_dir(&[("a.mcap", &one), ("metadata.yaml", &meta(&many[..3]))]);
     let e = read_bag(&d).unwrap_err().to_string();
     assert!(e.contains("twice"), "{e}");
+    // A hard link is the same file under another name.
+    std::fs::hard_link(d.join("a.mcap"), d.join("c.mcap")).unwrap();
+    std::fs::write(d.join("metadata.yaml"), meta(&["a.mcap", "c.mcap"])).unwrap();
+    let e = read_bag(&d).unwrap_err().to_string();
+    assert!(e.contains("twice, or a link"), "{e}");
     std::fs::write(d.join("metadata.yaml"), meta(&many)).unwrap();
     let e = read_bag(&d).unwrap_err().to_string();
     assert!(e.contains("more than 4096 storage files"), "{e}");
@@ -306,6 +311,21 @@ fn bug_hostile_bag_directories_are_refused() {
     let e = read_bag(&d).unwrap_err().to_string();
     assert!(e.contains("at most 1048576 bytes"), "{e}");
     eprintln!("sparse 1.5 GB metadata.yaml refused in {:?}", t.elapsed());
+    // A FIFO would block the reader: refused as a storage file and as a bag file.
+    let fifo = d.join("f.mcap");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    std::fs::write(d.join("metadata.yaml"), meta(&["f.mcap"])).unwrap();
+    let e = read_bag(&d).unwrap_err().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+    let e = read_bag(&fifo).unwrap_err().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+    std::fs::remove_file(&fifo).unwrap();
     std::fs::write(d.join("metadata.yaml"), meta(&["a.mcap"])).unwrap();
     assert_eq!(read_bag(&d).unwrap().messages.len(), 600);
     let _ = std::fs::remove_dir_all(&d);
