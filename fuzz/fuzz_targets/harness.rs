@@ -307,7 +307,10 @@ fn check_bag(bag: Result<landfix_ros::Bag, landfix_ros::RosError>) {
             .all(|w| { w[0].t_arrival_s.total_cmp(&w[1].t_arrival_s).is_le() }),
         "samples not sorted by arrival"
     );
-    assert!(rs.samples.len() <= 2 * bag.messages.len());
+    // At most two samples per message, and the one start heading of a bag without GNSS and
+    // IMU orientation (said in a note).
+    let start = rs.notes.iter().any(|n| n.contains("starts at yaw 0"));
+    assert!(rs.samples.len() <= 2 * bag.messages.len() + usize::from(start));
     let cfg = landfix_ros::engine_config(&landfix_core::config::Config::default(), &rs);
     // A datum from a garbage fix is refused by validation, not used.
     let _ = landfix_core::engine::Engine::new(&cfg);
