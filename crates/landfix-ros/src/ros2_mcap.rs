@@ -1,7 +1,8 @@
 //! ROS 2 bags in MCAP storage, walked by the one hardened MCAP walker,
 //! [`landfix_proto::mcap::walk_stream`]: streamed from the file (or bytes: [`read_from`]), every
 //! record bounded by [`record_limit`] and the bytes left before it is read, chunks decompressed
-//! (lz4 or zstd, as rosbag2 writes) no further than their claimed size and a total cap, CRC
+//! (lz4 or zstd, as rosbag2 writes) no further than their claimed size and the bag's
+//! decompression budget ([`crate::inflate_budget`], shared by all its storage files), CRC
 //! checked, and their records walked with every length checked against the chunk (`mcap` 0.26's
 //! own walk of an uncompressed chunk subtracts a record's claimed length from the bytes left
 //! unchecked: an overflow panic in debug builds, a runaway walk past the chunk in release; found
