@@ -1,7 +1,8 @@
 //! ROS 2 bags in MCAP storage, walked by the one hardened MCAP walker,
 //! [`landfix_proto::mcap::walk_stream`]: streamed from the file (or bytes: [`read_from`]), every
 //! record bounded by [`record_limit`] and the bytes left before it is read, chunks decompressed
-//! (lz4 or zstd, as rosbag2 writes) no further than their claimed size and a total cap, CRC
+//! (lz4 or zstd, as rosbag2 writes) no further than their claimed size and the bag's
+//! decompression budget ([`crate::inflate_budget`], shared by all its storage files), CRC
 //! checked, and their records walked with every length checked against the chunk (`mcap` 0.26's
 //! own walk of an uncompressed chunk subtracts a record's claimed length from the bytes left
 //! unchecked: an overflow panic in debug builds, a runaway walk past the chunk in release; found
@@ -12,7 +13,7 @@
 use crate::RosError;
 use crate::bag::Collector;
 use crate::wire::Encoding;
-use landfix_proto::mcap::{Event, Limits, Stop, walk_stream};
+use landfix_proto::mcap::{Event, Limits, Stop, walk_stream_budget};
 use mcap::records::Record;
 use std::collections::HashMap;
 use std::io::Read;
@@ -28,17 +29,18 @@ pub fn record_limit(len: u64) -> usize {
 }
 
 /// Feed the records read from `src` (`len` bytes, named `name` in errors) to `f` until it
-/// returns `false` or the source ends.
+/// returns `false` or the source ends; decompressed chunks are charged against `budget`.
 fn each_record(
     name: &str,
     (src, len): (impl Read, u64),
+    budget: &mut u64,
     mut f: impl FnMut(Record<'_>) -> Result<bool, RosError>,
 ) -> Result<(), RosError> {
     let corrupt = |what: String| RosError::Corrupt {
         path: name.to_string(),
         what,
     };
-    walk_stream(src, len, &Limits::streamed(len), |ev| {
+    walk_stream_budget(src, len, &Limits::streamed(len), budget, |ev| {
         let Event::Record { op, body, at } = ev else {
             return Ok(true); // a strict walk reports no skipped damage
         };
@@ -78,7 +80,8 @@ pub(crate) fn is_ros2_from(name: &str, src: (impl Read, u64)) -> bool {
     let mut verdict = None;
     // A damaged file before any verdict is not claimed here; the MCAP recording reader
     // reports its damage.
-    let _ = each_record(name, src, |rec| {
+    let mut budget = crate::inflate_budget(src.1);
+    let _ = each_record(name, src, &mut budget, |rec| {
         match rec {
             Record::Header(h) if !h.profile.is_empty() => verdict = Some(h.profile == "ros2"),
             Record::Channel(ch) => verdict = Some(ch.message_encoding == "cdr"),
@@ -99,7 +102,8 @@ pub(crate) fn read_from(src: (impl Read, u64), c: &mut Collector) -> Result<(), 
     let name = c.path().to_string();
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Option<usize>> = HashMap::new();
-    each_record(&name, src, |rec| {
+    let mut budget = c.inflate_left;
+    let r = each_record(&name, src, &mut budget, |rec| {
         match rec {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -134,5 +138,7 @@ pub(crate) fn read_from(src: (impl Read, u64), c: &mut Collector) -> Result<(), 
             _ => {}
         }
         Ok(true)
-    })
+    });
+    c.inflate_left = budget;
+    r
 }
