@@ -21,7 +21,7 @@ use landfix_ros::{RosConfig, read_bag_bytes};
 pub type Body = fn(&[u8]);
 
 /// Every target, by name (the folder names under corpus/, seeds/, regressions/).
-pub const TARGETS: [(&str, Body); 19] = [
+pub const TARGETS: [(&str, Body); 20] = [
     ("novatel", novatel),
     ("nmea", nmea),
     ("ubx", ubx),
