@@ -3,52 +3,24 @@
 //! flags out of range; plus a property test feeding random bytes to `replay`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_landfix"))
-}
+mod common;
+use common::{bin, samples, stderr};
 
 /// A fresh directory per test under the system temp dir.
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("landfix-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::fresh_dir("hostile", name)
 }
 
 fn run(args: &[&std::ffi::OsStr]) -> Output {
     bin().args(args).output().unwrap()
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// Exited by itself with a code other than 101 (a Rust panic) — not killed by a signal (abort).
 fn no_crash(o: &Output) -> bool {
     matches!(o.status.code(), Some(c) if c != 101)
-}
-
-/// 10 s of 10 Hz GNSS + odometer + FOG/IMU as JSON Lines.
-fn samples(n_s: u32) -> String {
-    let mut s = String::new();
-    for k in 0..n_s * 100 {
-        let t = f64::from(k) * 0.01;
-        s += &format!(
-            "{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"fog\",\"angle_rad\":0.0}}\n"
-        );
-        if k % 10 == 0 {
-            let lat = 52.5 + t * 1e-5;
-            s += &format!(
-                "{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"odometer\",\"speed_mps\":0.0}}\n\
-                 {{\"t_meas_s\":{t},\"t_arrival_s\":{},\"sensor\":\"gnss\",\"lat_deg\":{lat},\"lon_deg\":13.4,\"height_m\":40.0,\"pdop\":1.5,\"speed_mps\":0.0,\"course_deg\":0.0}}\n",
-                t + 0.05
-            );
-        }
-    }
-    s
 }
 
 /// A real recording: `landfix run` on a candump log (CAN odometer), recorded to MCAP.

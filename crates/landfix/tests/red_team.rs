@@ -20,16 +20,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_landfix"))
-}
+mod common;
+use common::{bin, samples, stderr};
 
 /// A fresh directory per test under the system temp dir.
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("landfix-redteam-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::fresh_dir("redteam", name)
 }
 
 fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
@@ -40,33 +36,9 @@ fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
         .unwrap()
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// Failed cleanly: a non-zero exit code other than 101 (a panic), not a signal.
 fn failed_cleanly(o: &Output) -> bool {
     matches!(o.status.code(), Some(c) if c != 0 && c != 101)
-}
-
-/// `n_s` seconds of 100 Hz FOG, 10 Hz odometer and GNSS as JSON Lines.
-fn samples(n_s: u32) -> String {
-    let mut s = String::new();
-    for k in 0..n_s * 100 {
-        let t = f64::from(k) * 0.01;
-        s += &format!(
-            "{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"fog\",\"angle_rad\":0.0}}\n"
-        );
-        if k % 10 == 0 {
-            let lat = 52.5 + t * 1e-5;
-            s += &format!(
-                "{{\"t_meas_s\":{t},\"t_arrival_s\":{t},\"sensor\":\"odometer\",\"speed_mps\":0.0}}\n\
-                 {{\"t_meas_s\":{t},\"t_arrival_s\":{},\"sensor\":\"gnss\",\"lat_deg\":{lat},\"lon_deg\":13.4,\"height_m\":40.0,\"pdop\":1.5,\"speed_mps\":0.0,\"course_deg\":0.0}}\n",
-                t + 0.05
-            );
-        }
-    }
-    s
 }
 
 const DBC: &str = "VERSION \"\"\n\nBU_: XXX\n\nBO_ 180 SPEED: 8 XXX\n SG_ SPEED : 47|16@0+ (0.01,0) [0|250] \"km/h\" XXX\n";
