@@ -139,72 +139,6 @@ impl Source for JsonlSource {
     }
 }
 
-/// A JSON Lines sample log read in passes (a first pass to scan it, more to run it): each pass
-/// opens the file again; the unknown-field memory is kept across passes, so each unknown field
-/// is reported once. Bad lines are errors naming them.
-pub struct JsonlPasses {
-    path: PathBuf,
-    parser: SampleLineParser,
-    warn: Warn,
-}
-
-impl JsonlPasses {
-    /// A log at `path` (checked to be no directory).
-    pub fn new(path: &Path, warn: Warn) -> Result<Self, PipelineError> {
-        if path.is_dir() {
-            return Err(PipelineError::Input(format!(
-                "reading {}: is a directory, not a file",
-                path.display()
-            )));
-        }
-        Ok(Self {
-            path: path.to_path_buf(),
-            parser: SampleLineParser::default(),
-            warn,
-        })
-    }
-
-    /// The log's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// One pass: `f` on every sample in file order; the first error (of the file or of `f`)
-    /// stops it.
-    pub fn pass<E: From<PipelineError>>(
-        &mut self,
-        mut f: impl FnMut(&Sample) -> Result<(), E>,
-    ) -> Result<(), E> {
-        let path = &self.path;
-        let mut r = BufReader::with_capacity(1 << 16, open(path)?);
-        let (mut buf, mut n) = (Vec::new(), 0u64);
-        loop {
-            buf.clear();
-            let read = r
-                .read_until(b'\n', &mut buf)
-                .map_err(|e| PipelineError::Input(format!("reading {}: {e}", path.display())))?;
-            if read == 0 {
-                return Ok(());
-            }
-            n += 1;
-            let warn = &mut self.warn;
-            let parsed = self.parser.parse(&buf, |k, sensor| {
-                warn(&format!(
-                    "warning: {}:{n}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
-                    path.display()
-                ))
-            });
-            match parsed {
-                SampleLine::Skip => {}
-                SampleLine::Sample(s) => f(&s)?,
-                SampleLine::Bad(e) => {
-                    return Err(PipelineError::Input(format!("{}:{n}: {e}", path.display())).into());
-                }
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,10 +178,6 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("log.jsonl:4:"), "{e}");
-        let (_, warn) = warnings();
-        let mut passes = JsonlPasses::new(&p, warn).unwrap();
-        let e = passes.pass(|_| Ok::<(), PipelineError>(())).unwrap_err();
-        assert!(e.to_string().contains("log.jsonl:4:"), "{e}");
         assert!(JsonlSource::open(dir.path(), false, warnings().1).is_err());
     }
 }
