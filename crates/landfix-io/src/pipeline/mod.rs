@@ -198,7 +198,8 @@ impl Sink for Collect {
 }
 
 /// Sinks that receive all solutions of a run in one batch, when it finishes (for inputs read
-/// whole anyway: a ROS bag; the export then thins the whole track at once).
+/// whole anyway: an MCAP recording's export). ROS bags no longer use it: their solutions stream,
+/// and [`export_sink::ExportSink`] thins against the last point it kept, the same track.
 pub struct Batched {
     sinks: Vec<Box<dyn Sink>>,
     sols: Vec<Solution>,
