@@ -406,13 +406,27 @@ pub fn load(dir: &Path, spp_cfg: &SppConfig) -> Result<(Dataset, SmartLocRaw), D
     Ok((ds, raw))
 }
 
+/// Window of the SPP-track heading samples ([`spp_track_headings`]), s.
+pub const HEADING_WINDOW_S: f64 = 20.0;
+/// Distance the odometry must cover in a heading window, m.
+pub const HEADING_MIN_DISTANCE_M: f64 = 40.0;
+
 /// Build the dataset from parsed data.
 pub fn dataset_from_raw(raw: &SmartLocRaw, spp_cfg: &SppConfig) -> Dataset {
     let mut samples = odometry_samples(raw);
     let fixes = raw.spp_fixes(spp_cfg);
     let n_fix = fixes.len();
     samples.extend(fixes.iter().map(|(t, f)| fix_to_sample(*t, f)));
-    let headings = spp_track_headings(raw, &fixes, 20.0, 1.0, 40.0);
+    // One sample per window: samples of overlapping windows share their fixes (a 1 Hz sample of
+    // a 20 s window shares each fix with 19 others), and the heading filter fuses every sample
+    // as independent, so overlapping samples would count each fix's information 20 times.
+    let headings = spp_track_headings(
+        raw,
+        &fixes,
+        HEADING_WINDOW_S,
+        HEADING_WINDOW_S,
+        HEADING_MIN_DISTANCE_M,
+    );
     let n_head = headings.len();
     samples.extend(headings);
     sort_by_arrival(&mut samples);
@@ -425,7 +439,7 @@ pub fn dataset_from_raw(raw: &SmartLocRaw, spp_cfg: &SppConfig) -> Dataset {
             "time axis: seconds from the start of the sequence (shared by odometry, pseudoranges, GT); arrival = measurement".into(),
             format!("GNSS: {n_fix} of {} epochs solved by WLS SPP (Sagnac, per-constellation clocks, fault exclusion)", raw.epochs.len()),
             "IMU accel_fwd synthesised as the causal odometer speed difference (no accelerometer in the data)".into(),
-            format!("{n_head} heading samples (1 Hz) from the SPP track fitted to the last 20 s of odometry (no Doppler course in the data); GNSS-derived, so outage injection must drop them too"),
+            format!("{n_head} heading samples (one per {HEADING_WINDOW_S} s, non-overlapping windows) from the SPP track fitted to the last {HEADING_WINDOW_S} s of odometry (no Doppler course in the data); GNSS-derived, so outage injection must drop them too"),
         ],
     }
 }

@@ -110,6 +110,23 @@ fn smartloc_report_has_librsf_rmse_for_every_run_kind() {
     assert!(rmse("tight/a_priori").unwrap() <= 25.0);
     assert!(rmse("tight_outages/a_priori").unwrap() <= 25.0);
     assert!(rmse("tight/in_sample").unwrap() <= 19.0);
+    // Issue 22 §3: the loose filter is not worse than its own input horizontally. Measured
+    // (a priori) 17.0 m against the SPP fixes' 21.4 m, after the SPP-track heading samples
+    // were made one per window (overlapping windows counted each fix 20 times; was 27.5 m).
+    let rmse_h = |name: &str| {
+        ev.report
+            .runs
+            .iter()
+            .find(|r| r.name() == name)
+            .and_then(|r| r.librsf.rmse_h_m)
+            .unwrap_or_else(|| panic!("no horizontal RMSE for {name}"))
+    };
+    assert!(
+        rmse_h("extended/a_priori") <= rmse_h("spp_only/a_priori"),
+        "extended {} m vs its SPP input {} m",
+        rmse_h("extended/a_priori"),
+        rmse_h("spp_only/a_priori")
+    );
     // The sensitivity table: smaller fixed k₊, smaller error on this file (in-sample).
     let s = &ev.report.tight_sensitivity_in_sample;
     assert_eq!(s.len(), 7);
