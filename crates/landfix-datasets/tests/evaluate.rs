@@ -127,6 +127,27 @@ fn smartloc_report_has_librsf_rmse_for_every_run_kind() {
         rmse_h("extended/a_priori"),
         rmse_h("spp_only/a_priori")
     );
+    // Issue 22 §3: the tight filter's σ is honest (NEES in the 95 % band ≥ 0.8), with every
+    // range variance's serial-correlation factor measured from its innovations
+    // (landfix_gnss::serial; the estimate is unchanged). Measured 0.956 without and 0.919 with
+    // outages (before: 0.519 / 0.628).
+    let nees = |name: &str| {
+        ev.report
+            .runs
+            .iter()
+            .find(|r| r.name() == name)
+            .and_then(|r| match &r.metrics {
+                smartloc::SmartlocMetrics::Scored(m) => m.nees_in_band_fraction,
+                smartloc::SmartlocMetrics::NameOnly { .. } => None,
+            })
+            .unwrap_or_else(|| panic!("no NEES for {name}"))
+    };
+    assert!(nees("tight/a_priori") >= 0.8, "{}", nees("tight/a_priori"));
+    assert!(
+        nees("tight_outages/a_priori") >= 0.8,
+        "{}",
+        nees("tight_outages/a_priori")
+    );
     // The sensitivity table: smaller fixed k₊, smaller error on this file (in-sample).
     let s = &ev.report.tight_sensitivity_in_sample;
     assert_eq!(s.len(), 7);

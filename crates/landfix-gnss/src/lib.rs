@@ -6,6 +6,8 @@
 //! - [`tight`]: a tightly coupled filter that predicts with odometry speed and yaw rate and updates
 //!   with every pseudorange through a robust weight,
 //! - [`robust`]: that weight (NLOS-aware Huber, contamination model),
+//! - [`serial`]: the pseudorange errors' serial correlation, measured from the innovations, and
+//!   the variance inflation it calls for,
 //! - [`observations`]: their inputs (odometry records, pseudorange epochs).
 //!
 //! Depends on `landfix-core` (geodesy) only; the dataset adapters (`landfix-datasets`) feed it.
@@ -13,5 +15,6 @@
 
 pub mod observations;
 pub mod robust;
+pub mod serial;
 pub mod spp;
 pub mod tight;

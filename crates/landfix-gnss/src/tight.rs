@@ -22,7 +22,9 @@
 //! ([`crate::spp::WeightModel`]). Each epoch is solved by iteratively re-weighted, re-linearised
 //! Kalman updates (IEKF + IRLS): a post-fit residual beyond `k·σ` gets Huber weight `k/|z|`, with a
 //! **smaller threshold on the positive side** (NLOS delays are positive), and residuals beyond
-//! `reject_sigma` are dropped for that epoch.
+//! `reject_sigma` are dropped for that epoch. Every range variance is multiplied by the
+//! long-run factor of the errors' serial correlation measured from the innovations
+//! ([`crate::serial`]): multipath lasting seconds is not independent from epoch to epoch.
 //!
 //! ## Initialisation
 //! Heading is not observable from one epoch. The filter buffers the first `init_window_s` of SPP
@@ -32,6 +34,7 @@
 
 use crate::observations::{Epoch, Odom};
 use crate::robust::{Contamination, RobustWeights};
+use crate::serial::SerialCorrelation;
 use crate::spp::{self, Constellation, Pseudorange, SppConfig, WeightModel};
 use landfix_core::geodesy::{Datum, wrap_pi, yaw_to_heading_deg};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
@@ -50,6 +53,10 @@ const ICB: usize = 7;
 const ICD: usize = 8;
 const IISB: usize = 9;
 
+/// Smoothing time constant of the serial-correlation estimate, s: the contamination's
+/// (several street blocks, slower than one building's shadow; [`crate::robust`]).
+const SERIAL_TAU_S: f64 = 30.0;
+
 /// Filter settings (units in names).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TightConfig {
@@ -62,6 +69,9 @@ pub struct TightConfig {
     pub robust: RobustWeights,
     /// Residuals beyond this many σ are dropped for the epoch.
     pub reject_sigma: f64,
+    /// Inflate every range variance by the long-run factor of the errors' serial correlation,
+    /// measured from the innovations ([`crate::serial`]); false: epochs fused as independent.
+    pub serial_correlation: bool,
     /// IRLS iterations per epoch.
     pub iterations: usize,
     /// Odometer speed white noise, m/s.
@@ -97,6 +107,7 @@ impl Default for TightConfig {
             sagnac: true,
             robust: RobustWeights::default(),
             reject_sigma: 4.0,
+            serial_correlation: true,
             iterations: 4,
             speed_sigma_mps: 0.1,
             lateral_sigma_mps: 0.1,
@@ -157,9 +168,13 @@ pub struct TightFilter {
     datum: Datum,
     x: Vx,
     p: Mx,
+    /// The covariance reported with the estimate: [`TightFilter::p`] propagated with the same
+    /// gains but the ranges' long-run variance ([`crate::serial`]); equal to it without.
+    p_reported: Mx,
     t_s: f64,
     last_odom: Option<Odom>,
     contamination: Contamination,
+    serial: SerialCorrelation,
 }
 
 impl TightFilter {
@@ -169,9 +184,11 @@ impl TightFilter {
             datum,
             x,
             p,
+            p_reported: p,
             t_s,
             last_odom: None,
             contamination: Contamination::new(cfg.robust),
+            serial: SerialCorrelation::new(SERIAL_TAU_S),
         }
     }
 
@@ -228,6 +245,7 @@ impl TightFilter {
         q[(IISB, IISB)] = 1e-4 * dt;
         self.x = xn;
         self.p = f * self.p * f.transpose() + q;
+        self.p_reported = f * self.p_reported * f.transpose() + q;
         self.t_s = t_s;
     }
 
@@ -274,6 +292,7 @@ impl TightFilter {
         let mut w = vec![1.0f64; n];
         let mut x_it = x_pred;
         let mut p_post = p_pred;
+        let mut last_gain = None;
         let (mut k_neg, mut k_pos) = self.contamination.thresholds();
         for iteration in 0..c.iterations.max(1) {
             let rx = self.ecef(&x_it);
@@ -313,6 +332,7 @@ impl TightFilter {
                     .collect();
                 info.sort_by(f64::total_cmp);
                 self.contamination.observe(self.t_s, &z, info[n / 2]);
+                self.observe_serial(&act, &z);
                 (k_neg, k_pos) = self.contamination.thresholds();
             }
             let Some(s_inv) = s.try_inverse() else { break };
@@ -325,6 +345,7 @@ impl TightFilter {
             let ikh = DMatrix::<f64>::identity(NX, NX) - &k * &h;
             let pn = &ikh * &pd * ikh.transpose() + &k * DMatrix::from_diagonal(&r) * k.transpose();
             p_post = Mx::from_fn(|a, b| pn[(a, b)]);
+            last_gain = Some((k, ikh, r.clone()));
             x_it = xn;
             // Re-weight from post-fit residuals normalised by the measurement σ.
             let rx = self.ecef(&x_it);
@@ -347,9 +368,41 @@ impl TightFilter {
         x_it[IPSI] = wrap_pi(x_it[IPSI]);
         self.x = x_it;
         self.p = 0.5 * (p_post + p_post.transpose());
+        if let Some((k, ikh, r)) = last_gain {
+            self.update_reported(&k, &ikh, &r);
+        }
         let full = w.iter().filter(|&&v| v >= 1.0).count() as u16;
         let dropped = w.iter().filter(|&&v| v == 0.0).count() as u16;
         (full, n as u16 - full - dropped, dropped)
+    }
+
+    /// Fold this epoch's normalised innovations (at the prediction) into the serial-correlation
+    /// estimate, each satellite keyed by constellation and id.
+    fn observe_serial(&mut self, act: &[&Pseudorange], z: &[f64]) {
+        let keys: Vec<(u64, f64)> = act
+            .iter()
+            .zip(z)
+            .map(|(o, &zi)| (((o.system.index() as u64) << 32) | o.sat_id as u64, zi))
+            .collect();
+        self.serial
+            .observe(self.t_s, &keys, self.contamination.scale());
+    }
+
+    /// The reported covariance after an update with gain `k` (I − KH = `ikh`, range variances
+    /// `r`): the same gain, the ranges' long-run variance — `r` × the serial-correlation factor
+    /// measured up to the previous epoch (Joseph form). The filter's own P keeps R, so the
+    /// estimate is the same with or without.
+    fn update_reported(&mut self, k: &DMatrix<f64>, ikh: &DMatrix<f64>, r: &DVector<f64>) {
+        let serial = if self.cfg.serial_correlation {
+            self.serial.factor()
+        } else {
+            1.0
+        };
+        let ph = DMatrix::<f64>::from_fn(NX, NX, |a, b| self.p_reported[(a, b)]);
+        let pn =
+            ikh * &ph * ikh.transpose() + k * DMatrix::from_diagonal(&(r * serial)) * k.transpose();
+        let pn = Mx::from_fn(|a, b| pn[(a, b)]);
+        self.p_reported = 0.5 * (pn + pn.transpose());
     }
 
     fn estimate(&self, t_s: f64, counts: (u16, u16, u16)) -> TightEstimate {
@@ -361,12 +414,12 @@ impl TightFilter {
             t_s,
             ecef_m: self.ecef(&self.x),
             sigma_enu_m: [
-                self.p[(IE, IE)].sqrt(),
-                self.p[(IN, IN)].sqrt(),
-                self.p[(IU, IU)].sqrt(),
+                self.p_reported[(IE, IE)].sqrt(),
+                self.p_reported[(IN, IN)].sqrt(),
+                self.p_reported[(IU, IU)].sqrt(),
             ],
             yaw_rad: self.x[IPSI],
-            sigma_yaw_rad: self.p[(IPSI, IPSI)].sqrt(),
+            sigma_yaw_rad: self.p_reported[(IPSI, IPSI)].sqrt(),
             speed_mps: (1.0 + self.x[IKV]) * v,
             yaw_rate_radps: (1.0 + self.x[IKW]) * w - self.x[IBW],
             yaw_rate_bias_radps: self.x[IBW],
@@ -640,57 +693,4 @@ pub fn heading_deg(e: &TightEstimate) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn fit_track_recovers_rotation_and_offset_despite_outliers() {
-        // An L-shaped DR track rotated by 30° and shifted; two fixes are 80 m off (NLOS jumps).
-        let th: f64 = 30f64.to_radians();
-        let (s, c) = th.sin_cos();
-        let dr: Vec<[f64; 2]> = (0..40)
-            .map(|i| {
-                if i < 20 {
-                    [i as f64 * 3.0, 0.0]
-                } else {
-                    [57.0, (i - 19) as f64 * 3.0]
-                }
-            })
-            .collect();
-        let mut fix: Vec<[f64; 2]> = dr
-            .iter()
-            .map(|p| [100.0 + c * p[0] - s * p[1], -50.0 + s * p[0] + c * p[1]])
-            .collect();
-        fix[5][0] += 80.0;
-        fix[30][1] -= 80.0;
-        let (t, p0, _) = fit_track(&dr, &fix, 5.0, 20).unwrap();
-        // Huber IRLS bounds the two outliers' pull; residual bias of a few tenths of a degree.
-        assert!((t - th).abs() < 0.5f64.to_radians(), "θ {}", t.to_degrees());
-        assert!(
-            (p0[0] - 100.0).abs() < 2.0 && (p0[1] + 50.0).abs() < 2.0,
-            "{p0:?}"
-        );
-    }
-
-    #[test]
-    fn dead_reckoning_integrates_a_quarter_circle() {
-        // 10 m/s with π/20 rad/s for 10 s: a quarter circle of radius 10/(π/20) ≈ 63.66 m.
-        let w = std::f64::consts::PI / 20.0;
-        let odom: Vec<Odom> = (0..=1000)
-            .map(|k| Odom {
-                t_s: k as f64 * 0.01,
-                speed_mps: 10.0,
-                yaw_rate_radps: w,
-                var_speed: 0.0,
-                var_yaw_rate: 0.0,
-            })
-            .collect();
-        let p = dead_reckon(&odom, &[0.0, 10.0]);
-        let r = 10.0 / w;
-        assert!(
-            (p[1][0] - r).abs() < 0.1 && (p[1][1] - r).abs() < 0.1,
-            "{:?}",
-            p[1]
-        );
-    }
-}
+mod tests;
