@@ -148,6 +148,31 @@ fn smartloc_report_has_librsf_rmse_for_every_run_kind() {
         "{}",
         nees("tight_outages/a_priori")
     );
+    // Issue 22 §3, one-sided NLOS model (TightConfig::delay_threshold_base_sigma: the delay
+    // threshold in units of each range's base σ, so smaller in σ at low elevation / low C/N0):
+    // the issue's target, 3D ≤ 12 m, a priori. Measured 9.5 m (was 17.3 m); with 30 s outages
+    // every 60 s 12.1 m (was 20.1 m). And the height bias one-sided delays cause is no longer
+    // the largest error: |mean up| ≤ the horizontal RMSE, measured +3.7 m vs 8.3 m without and
+    // +3.8 m vs 11.1 m with outages (before: +15.5 m vs 7.2 m, +16.5 m vs 11.0 m).
+    assert!(
+        rmse("tight/a_priori").unwrap() <= 12.0,
+        "{:?}",
+        rmse("tight/a_priori")
+    );
+    for name in ["tight/a_priori", "tight_outages/a_priori"] {
+        let up = ev
+            .report
+            .runs
+            .iter()
+            .find(|r| r.name() == name)
+            .and_then(|r| r.librsf.mean_up_m)
+            .unwrap_or_else(|| panic!("no mean up error for {name}"));
+        assert!(
+            up.abs() <= rmse_h(name),
+            "{name}: up {up} m vs {} m",
+            rmse_h(name)
+        );
+    }
     // The sensitivity table: smaller fixed k₊, smaller error on this file (in-sample).
     let s = &ev.report.tight_sensitivity_in_sample;
     assert_eq!(s.len(), 7);

@@ -8,6 +8,7 @@
 //! - [`robust`]: that weight (NLOS-aware Huber, contamination model),
 //! - [`serial`]: the pseudorange errors' serial correlation, measured from the innovations, and
 //!   the variance inflation it calls for,
+//! - [`track`]: the tight filter's initialisation geometry (dead reckoning, robust track fit),
 //! - [`observations`]: their inputs (odometry records, pseudorange epochs).
 //!
 //! Depends on `landfix-core` (geodesy) only; the dataset adapters (`landfix-datasets`) feed it.
@@ -18,3 +19,4 @@ pub mod robust;
 pub mod serial;
 pub mod spp;
 pub mod tight;
+pub mod track;

@@ -123,10 +123,7 @@ impl Default for WeightModel {
 impl WeightModel {
     /// Variance of one observation, m², for a given elevation (rad).
     pub fn variance_m2(&self, obs: &Pseudorange, el_rad: f64) -> f64 {
-        let base = match (self.use_provider_variance, obs.var_m2) {
-            (true, Some(v)) if v > 0.0 => v,
-            _ => self.sigma_zenith_m * self.sigma_zenith_m,
-        };
+        let base = self.base_variance_m2(obs);
         let el_f = if self.elevation {
             1.0 / el_rad.sin().max(0.1).powi(2)
         } else {
@@ -137,6 +134,15 @@ impl WeightModel {
             _ => 1.0,
         };
         base * el_f * cn0_f
+    }
+
+    /// The base variance, m², before the elevation and C/N0 inflation: the provider's (or
+    /// `sigma_zenith_m²`), the ranging noise of an unobstructed signal at zenith.
+    pub fn base_variance_m2(&self, obs: &Pseudorange) -> f64 {
+        match (self.use_provider_variance, obs.var_m2) {
+            (true, Some(v)) if v > 0.0 => v,
+            _ => self.sigma_zenith_m * self.sigma_zenith_m,
+        }
     }
 }
 

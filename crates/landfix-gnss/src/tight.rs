@@ -21,7 +21,8 @@
 //! σᵢ² comes from the provider's variance inflated at low elevation and low C/N0
 //! ([`crate::spp::WeightModel`]). Each epoch is solved by iteratively re-weighted, re-linearised
 //! Kalman updates (IEKF + IRLS): a post-fit residual beyond `k·σ` gets Huber weight `k/|z|`, with a
-//! **smaller threshold on the positive side** (NLOS delays are positive), and residuals beyond
+//! **smaller threshold on the positive side** (NLOS delays are positive; in units of the
+//! range's base σ, so smaller in σ at low elevation / low C/N0), and residuals beyond
 //! `reject_sigma` are dropped for that epoch. Every range variance is multiplied by the
 //! long-run factor of the errors' serial correlation measured from the innovations
 //! ([`crate::serial`]): multipath lasting seconds is not independent from epoch to epoch.
@@ -36,6 +37,7 @@ use crate::observations::{Epoch, Odom};
 use crate::robust::{Contamination, RobustWeights};
 use crate::serial::SerialCorrelation;
 use crate::spp::{self, Constellation, Pseudorange, SppConfig, WeightModel};
+pub use crate::track::{dead_reckon, fit_track};
 use landfix_core::geodesy::{Datum, wrap_pi, yaw_to_heading_deg};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
@@ -69,6 +71,13 @@ pub struct TightConfig {
     pub robust: RobustWeights,
     /// Residuals beyond this many σ are dropped for the epoch.
     pub reject_sigma: f64,
+    /// One-sided NLOS model: the positive (delay) threshold is `k₊` × the range's *base* σ
+    /// ([`WeightModel::base_variance_m2`]) instead of its inflated σ, i.e. `k₊·σ·√(base/σ²)`.
+    /// A reflection's excess path is metres whatever the elevation or C/N0; the inflations
+    /// describe the Gaussian core (troposphere mapping, tracking noise) and must not widen the
+    /// window through which delays pass at full weight. So low elevation / low C/N0 — where NLOS
+    /// is most likely — get a smaller k₊ in σ units. The negative side keeps the inflated σ.
+    pub delay_threshold_base_sigma: bool,
     /// Inflate every range variance by the long-run factor of the errors' serial correlation,
     /// measured from the innovations ([`crate::serial`]); false: epochs fused as independent.
     pub serial_correlation: bool,
@@ -107,6 +116,7 @@ impl Default for TightConfig {
             sagnac: true,
             robust: RobustWeights::default(),
             reject_sigma: 4.0,
+            delay_threshold_base_sigma: true,
             serial_correlation: true,
             iterations: 4,
             speed_sigma_mps: 0.1,
@@ -289,6 +299,7 @@ impl TightFilter {
                 wm.variance_m2(o, el)
             })
             .collect();
+        let k_pos_factor = delay_threshold_factors(&c, &act, &base_var);
         let mut w = vec![1.0f64; n];
         let mut x_it = x_pred;
         let mut p_post = p_pred;
@@ -354,10 +365,11 @@ impl TightFilter {
                 let glo = o.system == Constellation::Glonass;
                 let v = o.pr_m - (rho + x_it[ICB] + if glo { x_it[IISB] } else { 0.0 });
                 let z = v / base_var[i].sqrt();
+                let kp = k_pos * k_pos_factor[i];
                 w[i] = if z.abs() > c.reject_sigma {
                     0.0
-                } else if z > k_pos {
-                    k_pos / z
+                } else if z > kp {
+                    kp / z
                 } else if z < -k_neg {
                     k_neg / -z
                 } else {
@@ -434,53 +446,16 @@ impl TightFilter {
     }
 }
 
-/// Robust 2-D Procrustes: rotation θ and translation p0 with `fix ≈ p0 + R(θ)·dr`.
-/// Huber-reweighted (threshold `k_m`) for `iters` rounds. Returns (θ, p0, rms residual).
-pub fn fit_track(
-    dr: &[[f64; 2]],
-    fix: &[[f64; 2]],
-    k_m: f64,
-    iters: usize,
-) -> Option<(f64, [f64; 2], f64)> {
-    if dr.len() != fix.len() || dr.len() < 3 {
-        return None;
-    }
-    let n = dr.len();
-    let mut w = vec![1.0; n];
-    let mut out = None;
-    for _ in 0..iters.max(1) {
-        let sw: f64 = w.iter().sum();
-        if sw <= 0.0 {
-            return None;
-        }
-        let mean =
-            |v: &[[f64; 2]], k: usize| v.iter().zip(&w).map(|(p, wi)| p[k] * wi).sum::<f64>() / sw;
-        let (dx, dy, fx, fy) = (mean(dr, 0), mean(dr, 1), mean(fix, 0), mean(fix, 1));
-        let (mut sxx, mut sxy) = (0.0, 0.0);
-        for i in 0..n {
-            let (a, b) = (
-                [dr[i][0] - dx, dr[i][1] - dy],
-                [fix[i][0] - fx, fix[i][1] - fy],
-            );
-            sxx += w[i] * (a[0] * b[0] + a[1] * b[1]);
-            sxy += w[i] * (a[0] * b[1] - a[1] * b[0]);
-        }
-        let th = sxy.atan2(sxx);
-        let (s, c) = th.sin_cos();
-        let p0 = [fx - (c * dx - s * dy), fy - (s * dx + c * dy)];
-        let mut ss = 0.0;
-        for i in 0..n {
-            let pr = [
-                p0[0] + c * dr[i][0] - s * dr[i][1],
-                p0[1] + s * dr[i][0] + c * dr[i][1],
-            ];
-            let e = (pr[0] - fix[i][0]).hypot(pr[1] - fix[i][1]);
-            ss += e * e;
-            w[i] = if e <= k_m { 1.0 } else { k_m / e };
-        }
-        out = Some((th, p0, (ss / n as f64).sqrt()));
-    }
-    out
+/// Per range, the factor on the positive (delay) threshold: √(base / inflated variance) with
+/// [`TightConfig::delay_threshold_base_sigma`], else 1 (the inflated σ, as the negative side).
+fn delay_threshold_factors(c: &TightConfig, act: &[&Pseudorange], var_m2: &[f64]) -> Vec<f64> {
+    act.iter()
+        .zip(var_m2)
+        .map(|(o, v)| match c.delay_threshold_base_sigma {
+            true => (c.weights.base_variance_m2(o) / v).sqrt().min(1.0),
+            false => 1.0,
+        })
+        .collect()
 }
 
 /// Run the filter over a whole recording (odometry and pseudorange epochs, time order), giving one
@@ -650,37 +625,6 @@ fn replay(
             v.push(filt.estimate(e.t_s, counts));
         }
     }
-}
-
-/// Dead reckoning from odometry with heading 0 at the first time, ENU metres, at each `t_s`.
-pub fn dead_reckon(odom: &[Odom], t_s: &[f64]) -> Vec<[f64; 2]> {
-    let mut out = Vec::with_capacity(t_s.len());
-    let Some(&t0) = t_s.first() else { return out };
-    let (mut x, mut y, mut psi) = (0.0f64, 0.0f64, 0.0f64);
-    let mut t = t0;
-    let mut j = odom.partition_point(|o| o.t_s <= t0).saturating_sub(1);
-    for &tk in t_s {
-        while t < tk {
-            let o = odom.get(j).copied();
-            let t_next = odom
-                .get(j + 1)
-                .map(|n| n.t_s)
-                .unwrap_or(f64::INFINITY)
-                .min(tk);
-            let dt = t_next - t;
-            if let Some(o) = o {
-                x += o.speed_mps * psi.cos() * dt;
-                y += o.speed_mps * psi.sin() * dt;
-                psi += o.yaw_rate_radps * dt;
-            }
-            t = t_next;
-            if odom.get(j + 1).is_some_and(|n| n.t_s <= t) {
-                j += 1;
-            }
-        }
-        out.push([x, y]);
-    }
-    out
 }
 
 /// Heading of an estimate in degrees from North (NaN while initialising).
