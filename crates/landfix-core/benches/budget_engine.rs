@@ -5,32 +5,72 @@
 //! compared with `.ci/budgets.toml`; only `run` is counted (the drive's making is not). Prints the number of solutions, so the work cannot be skipped.
 //!
 //! Build: `cargo build --release -p landfix-core --bench budget_engine`.
+//!
+//! `budget_engine digest [seconds]` instead prints a hash of every solution's CSV row in both
+//! modes (the drive fused by `run`'s loop, not counted by anyone): a speed-up of the engine must
+//! leave it unchanged (bit-identical output).
 
-use landfix_core::Sample;
-use landfix_core::config::Config;
+use landfix_core::config::{Config, Mode};
+use landfix_core::{Sample, Solution};
 use landfix_core::engine::Engine;
 
 mod common;
 
 fn main() {
-    let seconds: f64 = std::env::args()
-        .nth(1)
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(600.0);
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let digest = args.first().is_some_and(|a| a == "digest");
+    if digest {
+        args.remove(0);
+    }
+    let seconds: f64 = args.first().and_then(|a| a.parse().ok()).unwrap_or(600.0);
     let samples = common::drive(seconds);
+    if digest {
+        for mode in [Mode::Extended, Mode::Paper] {
+            let (n, h) = csv_digest(&samples, mode);
+            println!("{mode:?}: {n} solutions, CSV rows FNV-1a {h:016x}");
+        }
+        return;
+    }
     let solutions = run(&samples);
     println!("{} samples, {solutions} solutions", samples.len());
 }
 
+/// FNV-1a over every solution's CSV row (every field, as written).
+fn csv_digest(samples: &[Sample], mode: Mode) -> (usize, u64) {
+    let cfg = Config {
+        mode,
+        ..Config::default()
+    };
+    let mut engine = Engine::new(&cfg).expect("default configuration");
+    let mut all: Vec<Solution> = Vec::new();
+    let mut out = Vec::new();
+    for s in samples {
+        engine.push_ref(s, &mut out);
+        all.append(&mut out);
+    }
+    engine.finish(&mut all);
+    let mut row = String::new();
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for sol in &all {
+        row.clear();
+        sol.write_csv_row(&mut row);
+        for b in row.bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    (all.len(), h)
+}
+
 /// The measured work (`.ci/budgets` counts only inside this function: `--toggle-collect`):
-/// every sample pushed in arrival order, then the engine finished; the number of solutions.
+/// every sample pushed in arrival order by reference (as the pipeline's driver pushes them:
+/// `Estimate for Engine` calls `push_ref`), then the engine finished; the number of solutions.
 #[inline(never)]
 fn run(samples: &[Sample]) -> usize {
     let mut engine = Engine::new(&Config::default()).expect("default configuration");
     let mut out = Vec::with_capacity(16);
     let mut solutions = 0usize;
     for s in samples {
-        engine.push(*s, &mut out);
+        engine.push_ref(s, &mut out);
         solutions += out.len();
         out.clear();
     }

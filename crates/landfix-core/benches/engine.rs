@@ -32,8 +32,9 @@ fn bench(c: &mut Criterion) {
                 || Engine::new(&cfg).unwrap(),
                 |mut e| {
                     let mut out = Vec::with_capacity(16);
+                    // By reference, as the pipeline's driver pushes samples.
                     for s in &samples {
-                        e.push(*s, &mut out);
+                        e.push_ref(s, &mut out);
                         out.clear();
                     }
                     e.finish(&mut out);
