@@ -11,8 +11,8 @@
 //! leave it unchanged (bit-identical output).
 
 use landfix_core::config::{Config, Mode};
-use landfix_core::{Sample, Solution};
 use landfix_core::engine::Engine;
+use landfix_core::{Sample, Solution};
 
 mod common;
 

@@ -207,12 +207,16 @@ impl Engine {
             self.timeline.restart_grid(t);
             self.monitor.output_gap();
         }
+        let emitted_before = out.len();
         while let Some(t_grid) = self.timeline.grid_point_until(t) {
             self.predict_to(t_grid, false);
-            let sol = self.solution(t_grid);
-            self.last_solution = Some(sol);
-            out.push(sol);
+            self.solution(t_grid, out);
             self.timeline.grid_point_done();
+        }
+        // The newest one is kept once per call, not copied for every grid point (a solution is
+        // ~300 bytes).
+        if out.len() > emitted_before {
+            self.last_solution = out.last().copied();
         }
         if full_step {
             self.predict_to(t, true);
@@ -294,9 +298,9 @@ impl Engine {
         }
     }
 
-    /// The solution at grid time `t`, right after `predict_to(t)`: the monitor assembles what
-    /// the stages report.
-    fn solution(&mut self, t: f64) -> Solution {
+    /// The solution at grid time `t`, right after `predict_to(t)`, appended to `out`: the
+    /// monitor assembles what the stages report.
+    fn solution(&mut self, t: f64, out: &mut Vec<Solution>) {
         let vertical = self.vertical.report();
         let reports = Reports {
             speed: self.speed.at(t),
@@ -310,7 +314,7 @@ impl Engine {
             adapted: self.adapt.scales(),
         };
         let gap_marker = self.timeline.take_gap_marker();
-        self.monitor.solution(t, &reports, gap_marker)
+        self.monitor.solution(t, &reports, gap_marker, out);
     }
 }
 

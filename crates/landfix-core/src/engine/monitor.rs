@@ -227,11 +227,11 @@ impl Monitor {
         }
     }
 
-    /// The solution at grid time `t`. `gap_marker`: the first solution after a restarted grid
+    /// The solution at grid time `t`, appended to `out`. `gap_marker`: the first solution after a restarted grid
     /// (marked `invalid`). No solution with a non-finite field is labelled anything but
     /// `invalid` (counted).
     #[inline]
-    pub fn solution(&mut self, t: f64, r: &Reports, gap_marker: bool) -> Solution {
+    pub fn solution(&mut self, t: f64, r: &Reports, gap_marker: bool, out: &mut Vec<Solution>) {
         let (h, p) = (&r.heading, &r.position);
         let (v, a) = if h.stationary {
             (0.0, 0.0)
@@ -240,7 +240,7 @@ impl Monitor {
         };
         let (e, cov) = (p.east_north_m, p.cov_m2);
         let outage_s = self.outage_s(t, r.last_fix_s);
-        let mut sol = Solution {
+        out.push(Solution {
             t_s: t,
             east_m: e[0],
             north_m: e[1],
@@ -273,7 +273,9 @@ impl Monitor {
             gyro_bias_radps: h.bias_radps,
             odometer_scale: r.odometer_scale,
             adapted: r.adapted,
-        };
+        });
+        // Amended in place: a solution is ~300 bytes, not copied again.
+        let Some(sol) = out.last_mut() else { return };
         if gap_marker {
             sol.status = Status::Invalid;
         }
@@ -282,6 +284,5 @@ impl Monitor {
             self.rejected.non_finite_solution += 1;
             sol.rejected = self.rejected;
         }
-        sol
     }
 }
