@@ -184,8 +184,14 @@ pub fn wrap_lon_deg(lon_deg: f64) -> f64 {
 }
 
 /// Wrap an angle to (−π, π].
+#[inline]
 pub fn wrap_pi(a_rad: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
+    // Already in range (the common case): the remainder below would return it unchanged (a
+    // float remainder is exact, and |a| < 2π), without its ~30 instructions.
+    if a_rad > -PI && a_rad <= PI {
+        return a_rad;
+    }
     let mut a = a_rad % TAU;
     if a > PI {
         a -= TAU;
@@ -196,8 +202,14 @@ pub fn wrap_pi(a_rad: f64) -> f64 {
 }
 
 /// ENU yaw (from East, CCW, rad) → heading from North, clockwise, degrees in [0, 360).
+#[inline]
 pub fn yaw_to_heading_deg(yaw_rad: f64) -> f64 {
-    let h = (90.0 - yaw_rad.to_degrees()).rem_euclid(360.0);
+    let h = 90.0 - yaw_rad.to_degrees();
+    // In [0, 360) already: `rem_euclid` would return it unchanged (exact remainder, not negative).
+    if (0.0..360.0).contains(&h) {
+        return h;
+    }
+    let h = h.rem_euclid(360.0);
     if h >= 360.0 { 0.0 } else { h }
 }
 
@@ -211,6 +223,39 @@ mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
     use proptest::prelude::*;
+
+    /// The in-range fast paths of `wrap_pi` / `yaw_to_heading_deg` return exactly (bit for bit)
+    /// what the remainder forms return, at the range ends and across them.
+    #[test]
+    fn angle_fast_paths_equal_the_remainder_forms() {
+        use std::f64::consts::{PI, TAU};
+        let wrap_ref = |a: f64| {
+            let mut a = a % TAU;
+            if a > PI {
+                a -= TAU;
+            } else if a <= -PI {
+                a += TAU;
+            }
+            a
+        };
+        let heading_ref = |yaw: f64| {
+            let h = (90.0 - f64::to_degrees(yaw)).rem_euclid(360.0);
+            if h >= 360.0 { 0.0 } else { h }
+        };
+        let mut xs = vec![0.0, -0.0, PI, -PI, TAU, -TAU, f64::NAN, f64::INFINITY];
+        for e in [PI, -PI, 0.5 * PI, -1.5 * PI] {
+            xs.extend([e.next_down(), e, e.next_up()]);
+        }
+        xs.extend((-4000..=4000).map(|k| f64::from(k) * 1e-3));
+        for x in xs {
+            assert_eq!(wrap_pi(x).to_bits(), wrap_ref(x).to_bits(), "wrap_pi({x})");
+            let (h, r) = (yaw_to_heading_deg(x), heading_ref(x));
+            assert!(
+                h.to_bits() == r.to_bits() || (h.is_nan() && r.is_nan()),
+                "heading({x})"
+            );
+        }
+    }
 
     /// Published point: RTKLIB / NIMA convention check. The equator-prime meridian point is
     /// (a, 0, 0); the north pole is (0, 0, b).
