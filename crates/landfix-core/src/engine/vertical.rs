@@ -70,9 +70,14 @@ pub(super) struct VerticalStage {
     initialised: bool,
     /// The channel's time, s.
     t_s: f64,
-    /// Newest pitch and its time.
-    pitch_rad: f64,
+    /// Time of the newest pitch θ, and its sin θ and cos θ (computed once per IMU sample, read at
+    /// every output step).
     pitch_t_s: f64,
+    sin_pitch: f64,
+    cos_pitch: f64,
+    /// The last (dt, φ(dt)) of the GNSS height error's transition (steps are mostly one output
+    /// period: the exp() is not recomputed for the same dt).
+    phi_cache: (f64, f64),
     pitch_timeout_s: f64,
     /// The model in use: climb = v·sin(θ − x) (true) or x.
     tilt: bool,
@@ -103,8 +108,10 @@ impl VerticalStage {
             p: Matrix3::zeros(),
             initialised: false,
             t_s: f64::NEG_INFINITY,
-            pitch_rad: 0.0,
             pitch_t_s: f64::NEG_INFINITY,
+            sin_pitch: 0.0f64.sin(),
+            cos_pitch: 0.0f64.cos(),
+            phi_cache: (f64::NAN, f64::NAN),
             pitch_timeout_s: cfg.imu.timeout_s,
             tilt: false,
             v_mps: 0.0,
@@ -120,7 +127,7 @@ impl VerticalStage {
     #[inline]
     fn climb_input(&self) -> f64 {
         if self.tilt {
-            self.v_mps * self.pitch_rad.sin()
+            self.v_mps * self.sin_pitch
         } else {
             0.0
         }
@@ -130,7 +137,7 @@ impl VerticalStage {
     #[inline]
     fn climb_per_x(&self) -> f64 {
         if self.tilt {
-            -self.v_mps * self.pitch_rad.cos()
+            -self.v_mps * self.cos_pitch
         } else {
             1.0
         }
@@ -146,8 +153,9 @@ impl VerticalStage {
     #[inline]
     pub fn on_pitch(&mut self, t: f64, pitch_rad: Option<f64>) {
         if let Some(p) = pitch_rad {
-            self.pitch_rad = p;
             self.pitch_t_s = t;
+            self.sin_pitch = p.sin();
+            self.cos_pitch = p.cos();
         }
     }
 
@@ -184,7 +192,10 @@ impl VerticalStage {
         }
         self.follow_tilt(t);
         let dt = dt.max(0.0);
-        let phi = (-dt / self.correlation_time_s).exp();
+        if dt.to_bits() != self.phi_cache.0.to_bits() {
+            self.phi_cache = (dt, (-dt / self.correlation_time_s).exp());
+        }
+        let phi = self.phi_cache.1;
         self.s[0] += self.climb() * dt;
         self.s[2] *= phi;
         let mut f = Matrix3::identity();
@@ -291,7 +302,7 @@ impl VerticalStage {
         }
         let mut var_climb = self.p[(1, 1)].max(0.0) * self.climb_per_x().powi(2);
         if self.tilt {
-            let c = self.v_mps * self.pitch_rad.cos() * PITCH_SIGMA_RAD;
+            let c = self.v_mps * self.cos_pitch * PITCH_SIGMA_RAD;
             var_climb += c * c;
         }
         VerticalReport {
