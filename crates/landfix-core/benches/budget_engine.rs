@@ -24,6 +24,10 @@ fn main() {
     }
     let seconds: f64 = args.first().and_then(|a| a.parse().ok()).unwrap_or(600.0);
     let samples = common::drive(seconds);
+    if args.first().is_some_and(|a| a == "gnss") {
+        println!("{} solutions", gnss_push(&samples));
+        return;
+    }
     if digest {
         for mode in [Mode::Extended, Mode::Paper] {
             let (n, h) = csv_digest(&samples, mode);
@@ -33,6 +37,37 @@ fn main() {
     }
     let solutions = run(&samples);
     println!("{} samples, {solutions} solutions", samples.len());
+}
+
+/// The benches' `one_gnss_push_ref`: the first fix arriving at or after 60 s pushed into an
+/// engine warmed up on everything before; under callgrind, `--toggle-collect=budget_engine::push_fix`
+/// counts that push alone (`budget_engine gnss`).
+fn gnss_push(samples: &[Sample]) -> usize {
+    let mut engine = Engine::new(&Config::default()).expect("default configuration");
+    let mut out = Vec::with_capacity(16);
+    for s in samples.iter().take_while(|s| s.t_arrival_s < 60.0) {
+        push_one(&mut engine, s, &mut out);
+        out.clear();
+    }
+    let fix = samples
+        .iter()
+        .find(|s| matches!(s.data, landfix_core::SensorData::Gnss(_)) && s.t_arrival_s >= 60.0)
+        .expect("a fix after 60 s");
+    push_fix(&mut engine, fix, &mut out);
+    out.len()
+}
+
+/// The counted push of `budget_engine gnss`.
+#[inline(never)]
+fn push_fix(engine: &mut Engine, s: &Sample, out: &mut Vec<Solution>) {
+    engine.push_ref(s, out);
+}
+
+/// Every push outside `run` goes through here, so that the tools do not change how the
+/// compiler inlines the engine into the measured `run`.
+#[inline(never)]
+fn push_one(engine: &mut Engine, s: &Sample, out: &mut Vec<Solution>) {
+    engine.push_ref(s, out);
 }
 
 /// FNV-1a over every solution's CSV row (every field, as written).
@@ -45,7 +80,7 @@ fn csv_digest(samples: &[Sample], mode: Mode) -> (usize, u64) {
     let mut all: Vec<Solution> = Vec::new();
     let mut out = Vec::new();
     for s in samples {
-        engine.push_ref(s, &mut out);
+        push_one(&mut engine, s, &mut out);
         all.append(&mut out);
     }
     engine.finish(&mut all);

@@ -73,6 +73,18 @@ fn bench(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+    // The same push alone: by reference into a reserved vector, the engine dropped untimed
+    // (`one_gnss_update` above also times the clone's drop and the output vector's growth).
+    g.bench_function("one_gnss_push_ref", |b| {
+        b.iter_batched_ref(
+            || (warm.clone(), Vec::with_capacity(16)),
+            |(e, out)| {
+                e.push_ref(&fix, out);
+                black_box(out.len())
+            },
+            BatchSize::SmallInput,
+        )
+    });
     g.finish();
 }
 

@@ -147,7 +147,9 @@ impl Engine {
     }
 
     /// [`Engine::push`] by reference (a 1 kHz stream of ~200-byte samples is then not copied).
-    #[inline]
+    /// Always inlined: the FOG fast path is a few dozen instructions, and whether a caller's loop
+    /// calls it or runs it inline was left to the inliner's mood (±13 instructions per sample).
+    #[inline(always)]
     pub fn push_ref(&mut self, sample: &Sample, out: &mut Vec<Solution>) {
         // Only while nothing was output: a restart after a solution went out would send the
         // output clock backwards (the stray sample then stays, and the far one is a time jump).
