@@ -166,6 +166,9 @@ pub(super) struct PositionStage {
     blend: Blend,
     last_fix_s: Option<f64>,
     last_reset_m: f64,
+    /// The newest fix's (lat, lon, height) and its ENU about the datum: [`PositionStage::fix_up`]
+    /// reads the fix [`PositionStage::on_fix`] has just converted (one conversion per fix).
+    fix_enu: Option<([f64; 3], [f64; 3])>,
 }
 
 impl PositionStage {
@@ -223,6 +226,7 @@ impl PositionStage {
             blend: Blend::default(),
             last_fix_s: None,
             last_reset_m: 0.0,
+            fix_enu: None,
         }
     }
 
@@ -349,7 +353,11 @@ impl PositionStage {
     /// [`PositionStage::gnss_r`] × 1.5), for the vertical channel; None before a datum.
     pub fn fix_up(&self, fix: &GnssFix) -> Option<(f64, f64)> {
         let d = self.datum.as_ref()?;
-        let up = d.geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.height_m)[2];
+        let key = [fix.lat_deg, fix.lon_deg, fix.height_m];
+        let up = match self.fix_enu {
+            Some((k, enu)) if k.map(f64::to_bits) == key.map(f64::to_bits) => enu[2],
+            _ => d.geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.height_m)[2],
+        };
         let sigma = match fix.sigma_u_m {
             Some(s) if self.receiver_sigma && s > 0.0 => s,
             _ => self.gnss_r(fix)[(0, 0)].sqrt() * SIGMA_UP_PER_HORIZONTAL,
@@ -398,6 +406,7 @@ impl PositionStage {
             .datum
             .get_or_insert_with(|| Datum::new(fix.lat_deg, fix.lon_deg, fix.height_m));
         let enu = datum.geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.height_m);
+        self.fix_enu = Some(([fix.lat_deg, fix.lon_deg, fix.height_m], enu));
         let z = Vector2::new(enu[0], enu[1]);
         let r = self.gnss_r(fix);
         if !self.kf.is_initialised() || !heading_initialised {
