@@ -183,7 +183,9 @@ impl Timeline {
     #[inline]
     pub fn advance_clock(&mut self, t_arrival_s: f64) {
         self.clock_s = self.clock_s.max(t_arrival_s);
-        self.accepted = self.accepted.saturating_add(1).min(2);
+        if self.accepted < 2 {
+            self.accepted += 1;
+        }
     }
 
     /// Exactly one sample accepted: the next one checks it ([`Engine::push_ref`]).
@@ -347,13 +349,14 @@ impl Timeline {
         Ok(())
     }
 
-    /// The fast path's checks of a FOG sample (finite, plausible, times near the clock).
+    /// The fast path's checks of a FOG sample (finite, plausible, times near the clock). The
+    /// times need no finiteness test of their own: with a finite `max_time_jump_s` (validated,
+    /// 1 s … 1e6 s) and a clock that only ever holds admitted (finite) arrivals, the three
+    /// comparisons of [`Timeline::fog_times_near`] fail for any NaN or infinite time (a test
+    /// checks every combination).
     #[inline]
     pub fn fog_ok(&self, t_meas_s: f64, t_arrival_s: f64, angle_rad: f64) -> bool {
-        t_meas_s.is_finite()
-            && t_arrival_s.is_finite()
-            && angle_rad.abs() <= MAX_ANGLE_RAD
-            && self.fog_times_near(t_meas_s, t_arrival_s)
+        angle_rad.abs() <= MAX_ANGLE_RAD && self.fog_times_near(t_meas_s, t_arrival_s)
     }
 
     /// The oldest buffered sample while the buffer is over its hard bound.
@@ -393,6 +396,30 @@ mod tests {
             t_meas_s,
             t_arrival_s,
             data: SensorData::Odometer(OdometerSpeed { speed_mps: 1.0 }),
+        }
+    }
+
+    /// `fog_ok` is true only for finite times, whatever the clock (unset or finite).
+    #[test]
+    fn fog_fast_path_refuses_every_non_finite_time() {
+        let odd = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        let finite = [0.0, 1.0, -1.0, 1e5, -1e5];
+        for clock in [None, Some(0.0), Some(1e5)] {
+            let mut tl = Timeline::new(&Config::default());
+            if let Some(c) = clock {
+                tl.advance_clock(c);
+            }
+            for (a, b) in odd.iter().flat_map(|&x| {
+                finite
+                    .iter()
+                    .chain(&odd)
+                    .flat_map(move |&y| [(x, y), (y, x)])
+            }) {
+                assert!(!tl.fog_ok(a, b, 0.0), "clock {clock:?}: ({a}, {b})");
+            }
+            if clock.is_some() {
+                assert!(tl.fog_ok(clock.unwrap(), clock.unwrap(), 0.0));
+            }
         }
     }
 
