@@ -221,18 +221,28 @@ impl Solution {
         ]
     }
 
-    /// True when every floating-point field is finite.
+    /// True when every floating-point field is finite. Checked on the bits (a float is NaN or
+    /// infinite exactly when its exponent is all ones), without a branch per field: the engine
+    /// asks this of every solution.
     pub fn is_finite(&self) -> bool {
-        self.leading_floats()
+        const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+        let tail = [
+            self.outage_s,
+            self.last_reset_m,
+            self.gyro_bias_radps,
+            self.odometer_scale,
+        ];
+        // Bit 63 of (exponent bits + the exponent's lowest bit) is set exactly for an all-ones
+        // exponent; or-ing those is integer work the compiler vectorises.
+        let bad = |v: &f64| (v.to_bits() & EXPONENT).wrapping_add(1 << 52);
+        let or = |a: u64, b: u64| a | b;
+        let lead = self.leading_floats().iter().map(bad).fold(0, or);
+        let rest = tail
             .iter()
-            .chain(&[
-                self.outage_s,
-                self.last_reset_m,
-                self.gyro_bias_radps,
-                self.odometer_scale,
-            ])
             .chain(&self.adapted.as_array())
-            .all(|v| v.is_finite())
+            .map(bad)
+            .fold(0, or);
+        (lead | rest) >> 63 == 0
     }
 
     /// CSV header matching [`Solution::write_csv_row`].
@@ -276,5 +286,73 @@ pub fn status_name(s: Status) -> &'static str {
         Status::DeadReckoning => "dead_reckoning",
         Status::Degraded => "degraded",
         Status::Invalid => "invalid",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every float field, each set to every special value in turn: `is_finite` agrees with
+    /// `f64::is_finite` of that field.
+    #[test]
+    fn is_finite_sees_every_float_field() {
+        type Field = fn(&mut Solution) -> &mut f64;
+        let fields: [Field; 34] = [
+            |s| &mut s.t_s,
+            |s| &mut s.east_m,
+            |s| &mut s.north_m,
+            |s| &mut s.up_m,
+            |s| &mut s.lat_deg,
+            |s| &mut s.lon_deg,
+            |s| &mut s.height_m,
+            |s| &mut s.speed_mps,
+            |s| &mut s.accel_mps2,
+            |s| &mut s.yaw_rad,
+            |s| &mut s.heading_deg,
+            |s| &mut s.yaw_rate_radps,
+            |s| &mut s.pitch_rad,
+            |s| &mut s.roll_rad,
+            |s| &mut s.sigma_east_m,
+            |s| &mut s.sigma_north_m,
+            |s| &mut s.cov_en_m2,
+            |s| &mut s.sigma_up_m,
+            |s| &mut s.climb_mps,
+            |s| &mut s.sigma_climb_mps,
+            |s| &mut s.sigma_speed_mps,
+            |s| &mut s.sigma_accel_mps2,
+            |s| &mut s.sigma_yaw_rad,
+            |s| &mut s.sigma_yaw_rate_radps,
+            |s| &mut s.outage_s,
+            |s| &mut s.last_reset_m,
+            |s| &mut s.gyro_bias_radps,
+            |s| &mut s.odometer_scale,
+            |s| &mut s.adapted.gnss_white,
+            |s| &mut s.adapted.gnss_corr,
+            |s| &mut s.adapted.gyro_arw,
+            |s| &mut s.adapted.gyro_bias,
+            |s| &mut s.adapted.odometer,
+            |s| &mut s.adapted.accel,
+        ];
+        let values = [
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -0.0,
+            1.0,
+        ];
+        assert!(Solution::default().is_finite());
+        for field in fields {
+            for v in values {
+                let mut s = Solution::default();
+                *field(&mut s) = v;
+                assert_eq!(s.is_finite(), v.is_finite(), "{v}");
+            }
+        }
     }
 }
