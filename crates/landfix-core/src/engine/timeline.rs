@@ -417,8 +417,8 @@ mod tests {
             }) {
                 assert!(!tl.fog_ok(a, b, 0.0), "clock {clock:?}: ({a}, {b})");
             }
-            if clock.is_some() {
-                assert!(tl.fog_ok(clock.unwrap(), clock.unwrap(), 0.0));
+            if let Some(c) = clock {
+                assert!(tl.fog_ok(c, c, 0.0));
             }
         }
     }
