@@ -53,14 +53,15 @@ fn gnss_push(samples: &[Sample]) -> usize {
         .iter()
         .find(|s| matches!(s.data, landfix_core::SensorData::Gnss(_)) && s.t_arrival_s >= 60.0)
         .expect("a fix after 60 s");
-    push_fix(&mut engine, fix, &mut out);
-    out.len()
+    push_fix(&mut engine, fix, &mut out)
 }
 
-/// The counted push of `budget_engine gnss`.
+/// The counted push of `budget_engine gnss` (returns the count, so that the linker cannot fold
+/// it into `push_one` and count the warm-up too).
 #[inline(never)]
-fn push_fix(engine: &mut Engine, s: &Sample, out: &mut Vec<Solution>) {
+fn push_fix(engine: &mut Engine, s: &Sample, out: &mut Vec<Solution>) -> usize {
     engine.push_ref(s, out);
+    out.len()
 }
 
 /// Every push outside `run` goes through here, so that the tools do not change how the
