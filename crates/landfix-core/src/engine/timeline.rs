@@ -182,7 +182,10 @@ impl Timeline {
 
     #[inline]
     pub fn advance_clock(&mut self, t_arrival_s: f64) {
-        self.clock_s = self.clock_s.max(t_arrival_s);
+        // Every caller has checked the arrival finite: a compare, not `f64::max`'s NaN handling.
+        if t_arrival_s > self.clock_s {
+            self.clock_s = t_arrival_s;
+        }
         if self.accepted < 2 {
             self.accepted += 1;
         }
