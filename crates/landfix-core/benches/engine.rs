@@ -32,8 +32,9 @@ fn bench(c: &mut Criterion) {
                 || Engine::new(&cfg).unwrap(),
                 |mut e| {
                     let mut out = Vec::with_capacity(16);
+                    // By reference, as the pipeline's driver pushes samples.
                     for s in &samples {
-                        e.push(*s, &mut out);
+                        e.push_ref(s, &mut out);
                         out.clear();
                     }
                     e.finish(&mut out);
@@ -67,6 +68,18 @@ fn bench(c: &mut Criterion) {
             |mut e| {
                 let mut out = Vec::new();
                 e.push(fix, &mut out);
+                black_box(out.len())
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    // The same push alone: by reference into a reserved vector, the engine dropped untimed
+    // (`one_gnss_update` above also times the clone's drop and the output vector's growth).
+    g.bench_function("one_gnss_push_ref", |b| {
+        b.iter_batched_ref(
+            || (warm.clone(), Vec::with_capacity(16)),
+            |(e, out)| {
+                e.push_ref(&fix, out);
                 black_box(out.len())
             },
             BatchSize::SmallInput,
