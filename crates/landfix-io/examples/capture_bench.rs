@@ -35,7 +35,7 @@ fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
     landfix_sim::wire::write_wire(&sim.samples, &sim.scenario, dir.path()).expect("wire");
     let mut bytes = 0u64;
-    for f in ["novatel", "kvh", "xsens", "can"] {
+    for f in ["novatel", "kvh", "xsens"] {
         std::fs::remove_file(dir.path().join(format!("{f}.arrivals.csv"))).expect("sidecar");
     }
     for f in ["novatel.bin", "kvh.bin", "xsens.bin", "can.log"] {

@@ -5,11 +5,17 @@
 //! Time comes from where a real capture has it:
 //! 1. **Arrival sidecars** ([`crate::sidecar`]): every source has one (`arrivals = "…"` or
 //!    `<stem>.arrivals.csv` beside the capture). Each row's bytes are one read, fed with its
-//!    arrival stamp exactly as a reader thread would have dispatched it.
+//!    arrival stamp exactly as a reader thread would have dispatched it. A candump log without
+//!    a sidecar is its own: each line is one read at its receive stamp (candump's stamps are
+//!    arrival times; they must come from the same host clock as the sidecars).
 //! 2. **Device time** when no source has one ([`crate::capture_clock`]): every message is dated
 //!    from its own time on an axis that starts at the capture's first GPS time.
 //!
-//! A mix (some sources with a sidecar, some without) is refused: the two axes are not the same.
+//! Any other mix (a serial capture without a sidecar beside sources with one) is refused: the
+//! two axes are not the same.
+//!
+//! Captures are streamed ([`sidecar::CaptureBytes`]): one piece of at most
+//! [`sidecar::MAX_PIECE_BYTES`] per source in memory, whatever the capture's length.
 //! Sources are merged in arrival order (ties by source index) in one deterministic loop, no
 //! threads: the same captures and configuration give bit-identical solutions, and how the bytes
 //! are cut into reads does not change them (framers are chunk-agnostic; with device time each
@@ -22,7 +28,7 @@ use crate::health::SourceHealth;
 use crate::pipeline::{
     self, BatchContext, DeviceDecoder, PipelineError, RunStats, Sink, Source, load_dbc_files,
 };
-use crate::sidecar;
+use crate::sidecar::{self, CaptureBytes, MAX_PIECE_BYTES};
 use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
 use landfix_proto::{Format, StreamDecoder};
@@ -35,8 +41,8 @@ const START_SCAN_BYTES: usize = 1 << 20;
 /// Options of a capture replay.
 #[derive(Debug, Clone)]
 pub struct CaptureOptions {
-    /// Bytes per read of a capture without sidecar (0 = the whole file at once). The output
-    /// does not depend on it; tests vary it.
+    /// Bytes per read of a capture without sidecar (0 = the largest piece,
+    /// [`MAX_PIECE_BYTES`]). The output does not depend on it; tests vary it.
     pub read_bytes: usize,
     /// Cut each sidecar row into reads of at most this many bytes, all with the row's stamp
     /// (0 = one read per row, as the reader thread dispatched it).
@@ -110,11 +116,26 @@ pub struct CaptureReport {
 struct Capture {
     name: String,
     file: PathBuf,
-    bytes: Vec<u8>,
+    /// The capture, read front to back as the replay goes.
+    data: CaptureBytes,
     format: Format,
     latency_s: f64,
     period_s: f64,
     sidecar: Option<PathBuf>,
+    /// A candump log: its own stamps can time it without a sidecar.
+    candump_log: bool,
+}
+
+impl Capture {
+    /// Its length as a byte offset (sidecar rows are `usize`).
+    fn len(&self) -> usize {
+        usize::try_from(self.data.len()).unwrap_or(usize::MAX)
+    }
+
+    /// Timed by its own stamps: a candump log without a sidecar.
+    fn self_timed(&self) -> bool {
+        self.candump_log && self.sidecar.is_none()
+    }
 }
 
 /// Resolve a configured path against the TOML file's folder.
@@ -134,14 +155,14 @@ fn load_sources(
 ) -> Result<(Vec<Capture>, DaemonConfig), IoError> {
     let mut out = Vec::new();
     let mut cfg = cfg.clone();
-    let read = |name: &str, p: &Path| -> Result<Vec<u8>, IoError> {
+    let read = |name: &str, p: &Path| -> Result<CaptureBytes, IoError> {
         if !p.is_file() {
             return Err(IoError::Source(
                 name.into(),
                 format!("{} is not a capture file", p.display()),
             ));
         }
-        std::fs::read(p).map_err(|e| IoError::Open(p.display().to_string(), e))
+        CaptureBytes::open(p)
     };
     let sidecar_of =
         |name: &str, file: &Path, key: Option<&PathBuf>| -> Result<Option<PathBuf>, IoError> {
@@ -165,11 +186,12 @@ fn load_sources(
         let (spec, _) = crate::convert::spec_for_serial(d)?;
         out.push(Capture {
             name: d.name.clone(),
-            bytes: read(&d.name, &file)?,
+            data: read(&d.name, &file)?,
             format: spec.format,
             latency_s: d.latency_s,
             period_s: d.sample_period_s.unwrap_or(spec.gyro_period_s),
             sidecar: sidecar_of(&d.name, &file, d.arrivals.as_ref())?,
+            candump_log: false,
             file,
         });
     }
@@ -190,11 +212,12 @@ fn load_sources(
         d.dbc = resolve(base_dir, &d.dbc);
         out.push(Capture {
             name: d.name.clone(),
-            bytes: read(&d.name, &file)?,
+            data: read(&d.name, &file)?,
             format,
             latency_s: d.latency_s,
             period_s: 0.0,
             sidecar: sidecar_of(&d.name, &file, d.arrivals.as_ref())?,
+            candump_log: d.source == CanSource::CandumpLog,
             file,
         });
     }
@@ -256,14 +279,51 @@ enum Mode {
 }
 
 /// Sidecar mode: the reads of every source, the next read of each, the read being cut into
-/// pieces (source, stamp, next byte, end, piece length).
+/// pieces (source, stamp, next byte, end, piece length), the piece's bytes.
 struct Sidecars {
     reports: Vec<CaptureSourceReport>,
-    /// Per source its sidecar, read as the replay goes (memory flat in its length), and the
-    /// read it will give next.
-    reads: Vec<sidecar::Reads<std::io::BufReader<std::fs::File>>>,
+    /// Per source its reads (sidecar rows, or a candump log's lines), read as the replay goes
+    /// (memory flat in its length), and the read it will give next.
+    reads: Vec<ReadsOf>,
     next: Vec<Option<sidecar::Read>>,
     cur: Option<(usize, u64, usize, usize, usize)>,
+    piece: Vec<u8>,
+}
+
+type FileReader = std::io::BufReader<std::fs::File>;
+
+/// Where a source's reads come from in sidecar mode.
+enum ReadsOf {
+    /// Its arrival sidecar's rows.
+    Sidecar(sidecar::Reads<FileReader>),
+    /// A candump log's own lines and stamps.
+    Candump(sidecar::CandumpReads<FileReader>),
+}
+
+impl ReadsOf {
+    fn open(s: &Capture) -> Result<Self, IoError> {
+        Ok(match &s.sidecar {
+            Some(p) => {
+                let name = format!("{} ({})", s.name, p.display());
+                Self::Sidecar(sidecar::Reads::open(p, s.len(), &name)?)
+            }
+            None => Self::Candump(sidecar::CandumpReads::open(&s.file, s.len())?),
+        })
+    }
+
+    fn next_read(&mut self) -> Result<Option<sidecar::Read>, IoError> {
+        match self {
+            Self::Sidecar(r) => r.next_read(),
+            Self::Candump(r) => r.next_read(),
+        }
+    }
+
+    fn held_back(&self) -> u64 {
+        match self {
+            Self::Sidecar(r) => r.held_back(),
+            Self::Candump(r) => r.held_back(),
+        }
+    }
 }
 
 /// Device-time mode: per source its clock, read position and decoded samples not yet pushed;
@@ -271,9 +331,9 @@ struct Sidecars {
 struct DeviceTime {
     start: Option<f64>,
     clocks: Vec<CaptureClock>,
-    pos: Vec<usize>,
     pending: Vec<VecDeque<Sample>>,
     scratch: Vec<Sample>,
+    piece: Vec<u8>,
     step: usize,
     cur: Option<(usize, Option<(f64, usize)>)>,
 }
@@ -300,14 +360,15 @@ impl CaptureSource {
             .collect();
         let without: Vec<&str> = sources
             .iter()
-            .filter(|s| s.sidecar.is_none())
+            .filter(|s| s.sidecar.is_none() && (with.is_empty() || !s.self_timed()))
             .map(|s| s.name.as_str())
             .collect();
         if !with.is_empty() && !without.is_empty() {
             return Err(IoError::Source(
                 without.join(", "),
                 format!(
-                    "no arrival sidecar, while {} have one: give every source a sidecar or none",
+                    "no arrival sidecar, while {} have one: give every serial capture a \
+                     sidecar or none (a candump log may go without: its stamps are its arrivals)",
                     with.join(", ")
                 ),
             ));
@@ -315,10 +376,10 @@ impl CaptureSource {
         let dbc = load_dbc_files(&cfg)?;
         let engine = crate::pipeline::new_engine(&cfg)?;
         let dev = DeviceDecoder::new(&cfg, &dbc)?;
-        let mode = if without.is_empty() {
+        let mode = if !with.is_empty() {
             Mode::Sidecars(Sidecars::load(&sources)?)
         } else {
-            Mode::DeviceTime(DeviceTime::new(&sources, opts))
+            Mode::DeviceTime(DeviceTime::new(&sources, opts)?)
         };
         let src = Self {
             sources,
@@ -375,12 +436,12 @@ impl Source for CaptureSource {
                 }
                 self.buf.clear();
                 self.pos = 0;
-                if !sc.next_piece(&self.sources, &self.opts, &mut self.dev, &mut self.buf)? {
+                if !sc.next_piece(&mut self.sources, &self.opts, &mut self.dev, &mut self.buf)? {
                     break None;
                 }
             },
             Mode::DeviceTime(dt) => {
-                let s = dt.next(&self.sources, &mut self.dev);
+                let s = dt.next(&mut self.sources, &mut self.dev)?;
                 self.pushed += u64::from(s.is_some());
                 s
             }
@@ -393,7 +454,7 @@ fn source_report(s: &Capture, timing: String, held_back: u64) -> CaptureSourceRe
     CaptureSourceReport {
         name: s.name.clone(),
         file: s.file.clone(),
-        bytes: s.bytes.len() as u64,
+        bytes: s.data.len(),
         timing,
         held_back,
         health: SourceHealth::new(&s.name, 1.0),
@@ -405,24 +466,23 @@ fn source_report(s: &Capture, timing: String, held_back: u64) -> CaptureSourceRe
 }
 
 impl Sidecars {
-    /// Every source has a sidecar: its rows are the reads, merged by arrival stamp. Each sidecar
-    /// is checked whole here (one pass, nothing kept), so a bad row fails before any output as
-    /// it always did, then read again row by row as the replay goes.
+    /// Every source has a sidecar (or is a candump log, timed by its own stamps): its rows are
+    /// the reads, merged by arrival stamp. Each sidecar is checked whole here (one pass,
+    /// nothing kept), so a bad row fails before any output as it always did, then read again
+    /// row by row as the replay goes.
     fn load(sources: &[Capture]) -> Result<Self, IoError> {
         let mut reads = Vec::with_capacity(sources.len());
         let mut reports = Vec::with_capacity(sources.len());
         let mut next = Vec::with_capacity(sources.len());
         for s in sources {
-            let p = s.sidecar.as_deref().unwrap_or(Path::new(""));
-            let name = format!("{} ({})", s.name, p.display());
-            let mut check = sidecar::Reads::open(p, s.bytes.len(), &name)?;
+            let mut check = ReadsOf::open(s)?;
             while check.next_read()?.is_some() {}
-            reports.push(source_report(
-                s,
-                format!("sidecar {}", p.display()),
-                check.held_back(),
-            ));
-            let mut r = sidecar::Reads::open(p, s.bytes.len(), &name)?;
+            let timing = match &s.sidecar {
+                Some(p) => format!("sidecar {}", p.display()),
+                None => "its own candump stamps".to_string(),
+            };
+            reports.push(source_report(s, timing, check.held_back()));
+            let mut r = ReadsOf::open(s)?;
             next.push(r.next_read()?);
             reads.push(r);
         }
@@ -431,13 +491,14 @@ impl Sidecars {
             reads,
             next,
             cur: None,
+            piece: Vec::new(),
         })
     }
 
     /// Decode the next read piece into `out`; false at the end of every source.
     fn next_piece(
         &mut self,
-        sources: &[Capture],
+        sources: &mut [Capture],
         opts: &CaptureOptions,
         dev: &mut DeviceDecoder,
         out: &mut Vec<Sample>,
@@ -447,7 +508,11 @@ impl Sidecars {
                 && *at < *end
             {
                 let piece_end = at.saturating_add(*step).min(*end);
-                dev.decode_read(*i, *t_ns, &sources[*i].bytes[*at..piece_end], out);
+                // The reads cover the capture in order: this piece starts where the last ended.
+                sources[*i]
+                    .data
+                    .read_piece(piece_end as u64, usize::MAX, &mut self.piece)?;
+                dev.decode_read(*i, *t_ns, &self.piece, out);
                 *at = piece_end;
                 return Ok(true);
             }
@@ -464,21 +529,28 @@ impl Sidecars {
                 0 => r.end - r.start,
                 n => n,
             };
-            self.cur = Some((i, r.t_arrival_ns, r.start, r.end, step.max(1)));
+            let step = step.clamp(1, MAX_PIECE_BYTES);
+            self.cur = Some((i, r.t_arrival_ns, r.start, r.end, step));
         }
     }
 }
 
-/// The capture start: the earliest GPS time in the first MiB of any source.
-fn capture_start_gps_s(sources: &[Capture]) -> Option<f64> {
+/// The capture start: the earliest GPS time in the first MiB of any source (read again from
+/// each file: the replay's own readers stay at the start).
+fn capture_start_gps_s(sources: &[Capture]) -> Result<Option<f64>, IoError> {
     let mut start: Option<f64> = None;
     for s in sources {
         let mut dec = StreamDecoder::new(s.format);
         let mut gps = GpsTimeOf::default();
         let mut first = None;
-        let head = &s.bytes[..s.bytes.len().min(START_SCAN_BYTES)];
-        for piece in head.chunks(4096) {
-            dec.feed(piece, &mut |m| {
+        let mut head = CaptureBytes::open(&s.file)?;
+        let mut piece = Vec::with_capacity(4096);
+        while head.pos() < START_SCAN_BYTES as u64 {
+            head.read_piece(START_SCAN_BYTES as u64, 4096, &mut piece)?;
+            if piece.is_empty() {
+                break;
+            }
+            dec.feed(&piece, &mut |m| {
                 if first.is_none() {
                     first = gps.of(&m);
                 }
@@ -491,34 +563,37 @@ fn capture_start_gps_s(sources: &[Capture]) -> Option<f64> {
             start = Some(start.map_or(f, |x: f64| x.min(f)));
         }
     }
-    start
+    Ok(start)
 }
 
 impl DeviceTime {
     /// No sidecars: each message dated by its device's own time, sources merged by that date.
-    fn new(sources: &[Capture], opts: &CaptureOptions) -> Self {
-        let start = capture_start_gps_s(sources);
-        Self {
+    fn new(sources: &[Capture], opts: &CaptureOptions) -> Result<Self, IoError> {
+        let start = capture_start_gps_s(sources)?;
+        Ok(Self {
             start,
             clocks: sources
                 .iter()
                 .map(|s| CaptureClock::new(s.format, s.latency_s, s.period_s, start.unwrap_or(0.0)))
                 .collect(),
-            pos: vec![0usize; sources.len()],
             pending: vec![VecDeque::new(); sources.len()],
             scratch: Vec::with_capacity(256),
-            step: if opts.read_bytes == 0 {
-                usize::MAX
-            } else {
-                opts.read_bytes
+            piece: Vec::new(),
+            step: match opts.read_bytes {
+                0 => MAX_PIECE_BYTES,
+                n => n.min(MAX_PIECE_BYTES),
             },
             cur: None,
-        }
+        })
     }
 
     /// The next sample to push: the sources merged by date, everything of one source up to
     /// the next other source's head at once.
-    fn next(&mut self, sources: &[Capture], dev: &mut DeviceDecoder) -> Option<Sample> {
+    fn next(
+        &mut self,
+        sources: &mut [Capture],
+        dev: &mut DeviceDecoder,
+    ) -> Result<Option<Sample>, IoError> {
         loop {
             if let Some((i, bound)) = self.cur {
                 if let Some(t) = self.pending[i].front().map(|s| s.t_arrival_s)
@@ -526,36 +601,37 @@ impl DeviceTime {
                     && let Some(s) = self.pending[i].pop_front()
                 {
                     dev.observe_sample(i, &s);
-                    return Some(s);
+                    return Ok(Some(s));
                 }
                 self.cur = None;
             }
             // Keep one decoded sample ahead per source (or its end).
-            for (i, src) in sources.iter().enumerate() {
-                while self.pending[i].is_empty() && self.pos[i] < src.bytes.len() {
-                    let pos = self.pos[i];
-                    let end = pos.saturating_add(self.step).min(src.bytes.len());
+            for (i, src) in sources.iter_mut().enumerate() {
+                while self.pending[i].is_empty() && src.data.pos() < src.data.len() {
+                    src.data.read_piece(u64::MAX, self.step, &mut self.piece)?;
                     let clock = &mut self.clocks[i];
                     self.scratch.clear();
                     dev.decode_dated(
                         i,
-                        &src.bytes[pos..end],
+                        &self.piece,
                         &mut |m| clock.arrival_of(m),
                         &mut self.scratch,
                     );
                     self.pending[i].extend(self.scratch.drain(..));
-                    self.pos[i] = end;
                 }
             }
             let pending = &self.pending;
-            let i = (0..sources.len())
+            let Some(i) = (0..sources.len())
                 .filter(|&i| !pending[i].is_empty())
                 .min_by(|&a, &b| {
                     pending[a][0]
                         .t_arrival_s
                         .total_cmp(&pending[b][0].t_arrival_s)
                         .then(a.cmp(&b))
-                })?;
+                })
+            else {
+                return Ok(None);
+            };
             // Everything of this source up to the next other source's head can go at once.
             let bound = (0..sources.len())
                 .filter(|&j| j != i)

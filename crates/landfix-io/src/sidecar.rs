@@ -238,6 +238,193 @@ impl<R: std::io::BufRead> Rows<R> {
     }
 }
 
+/// The longest piece of a capture held in memory at once, bytes: a sidecar row (or a candump
+/// line) longer than this is fed in pieces of this size with the row's stamp.
+pub const MAX_PIECE_BYTES: usize = 1 << 20;
+
+/// The bytes of a capture file read front to back, one range at a time (memory: one piece),
+/// for its length as [`CaptureBytes::open`] found it.
+#[derive(Debug)]
+pub struct CaptureBytes {
+    input: std::io::BufReader<std::fs::File>,
+    pos: u64,
+    len: u64,
+    label: String,
+}
+
+impl CaptureBytes {
+    /// Open `path` (a regular file: anything else is refused), its length taken now.
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        let label = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|e| IoError::Open(label.clone(), e))?;
+        let meta = file
+            .metadata()
+            .map_err(|e| IoError::Open(label.clone(), e))?;
+        if !meta.is_file() {
+            return Err(IoError::Source(
+                label,
+                "is not a regular file (a capture is read to its end)".into(),
+            ));
+        }
+        Ok(Self {
+            input: std::io::BufReader::with_capacity(1 << 16, file),
+            pos: 0,
+            len: meta.len(),
+            label,
+        })
+    }
+
+    /// The capture's length, bytes.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// Whether the capture is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Bytes read so far (where the next piece starts).
+    pub fn pos(&self) -> u64 {
+        self.pos
+    }
+
+    /// The next piece into `buf` (replacing its content): from the current position up to
+    /// `end` (clamped to the length), at most `max` bytes. Empty when nothing is left before
+    /// `end`; an error when the file is shorter than its length was (changed while read).
+    pub fn read_piece(&mut self, end: u64, max: usize, buf: &mut Vec<u8>) -> Result<(), IoError> {
+        use std::io::Read as _;
+        let end = end.min(self.len);
+        let n = end.saturating_sub(self.pos).min(max.max(1) as u64) as usize;
+        buf.clear();
+        buf.resize(n, 0);
+        self.input.read_exact(buf).map_err(|e| {
+            IoError::Source(
+                self.label.clone(),
+                format!(
+                    "capture ended before its {} B at byte {} (changed while read?): {e}",
+                    self.len, self.pos
+                ),
+            )
+        })?;
+        self.pos += n as u64;
+        Ok(())
+    }
+}
+
+/// A candump log's own receive stamps as its reads: one read per line (a line longer than
+/// [`MAX_PIECE_BYTES`] is cut there), stamped with the line's `(sec.frac)` in exact
+/// nanoseconds. A line without a stamp takes the previous one (0 before the first); a stamp
+/// that steps back is held at the previous one and counted, as in a sidecar.
+#[derive(Debug)]
+pub struct CandumpReads<R> {
+    input: R,
+    pos: usize,
+    len: usize,
+    head: Vec<u8>,
+    last_ns: u64,
+    held_back: u64,
+}
+
+/// The first bytes of a line kept to read its stamp.
+const STAMP_HEAD_BYTES: usize = 64;
+
+impl CandumpReads<std::io::BufReader<std::fs::File>> {
+    /// The candump log `path`, read for its first `file_len` bytes.
+    pub fn open(path: &Path, file_len: usize) -> Result<Self, IoError> {
+        let label = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|e| IoError::Open(label, e))?;
+        Ok(Self::new(
+            std::io::BufReader::with_capacity(1 << 16, file),
+            file_len,
+        ))
+    }
+}
+
+impl<R: std::io::BufRead> CandumpReads<R> {
+    /// The reads of the first `file_len` bytes of `input`.
+    pub fn new(input: R, file_len: usize) -> Self {
+        Self {
+            input,
+            pos: 0,
+            len: file_len,
+            head: Vec::with_capacity(STAMP_HEAD_BYTES),
+            last_ns: 0,
+            held_back: 0,
+        }
+    }
+
+    /// Lines so far whose stamp stepped back and was held at the previous one.
+    pub fn held_back(&self) -> u64 {
+        self.held_back
+    }
+
+    /// The next read, `None` after the last.
+    pub fn next_read(&mut self) -> Result<Option<Read>, IoError> {
+        let start = self.pos;
+        self.head.clear();
+        while self.pos < self.len && self.pos - start < MAX_PIECE_BYTES {
+            let buf = self.input.fill_buf()?;
+            if buf.is_empty() {
+                break;
+            }
+            let room = (self.len - self.pos).min(MAX_PIECE_BYTES - (self.pos - start));
+            let buf = &buf[..buf.len().min(room)];
+            let (n, done) = match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => (i + 1, true),
+                None => (buf.len(), false),
+            };
+            let keep = n.min(STAMP_HEAD_BYTES.saturating_sub(self.head.len()));
+            self.head.extend_from_slice(&buf[..keep]);
+            self.input.consume(n);
+            self.pos += n;
+            if done {
+                break;
+            }
+        }
+        if self.pos == start {
+            return Ok(None);
+        }
+        if let Some(t) = candump_stamp_ns(&self.head) {
+            if t < self.last_ns {
+                self.held_back += 1;
+            } else {
+                self.last_ns = t;
+            }
+        }
+        Ok(Some(Read {
+            t_arrival_ns: self.last_ns,
+            start,
+            end: self.pos,
+        }))
+    }
+}
+
+/// The `(sec.frac)` stamp at the start of a candump line, exact in ns (digits past the ninth
+/// decimal dropped); `None` without one or at or beyond 1e10 s (the sidecars' range).
+pub fn candump_stamp_ns(line: &[u8]) -> Option<u64> {
+    let s = line.trim_ascii_start().strip_prefix(b"(")?;
+    let end = s.iter().position(|&b| b == b')')?;
+    let s = &s[..end];
+    let (sec, frac) = match s.iter().position(|&b| b == b'.') {
+        Some(i) => (&s[..i], &s[i + 1..]),
+        None => (s, &b""[..]),
+    };
+    let digits = |d: &[u8]| !d.is_empty() && d.iter().all(u8::is_ascii_digit);
+    if !digits(sec) || !(frac.is_empty() || digits(frac)) || sec.len() > 10 {
+        return None;
+    }
+    let sec: u64 = std::str::from_utf8(sec).ok()?.parse().ok()?;
+    if sec as f64 >= MAX_ARRIVAL_S {
+        return None;
+    }
+    let mut ns = 0u64;
+    for k in 0..9 {
+        ns = ns * 10 + frac.get(k).map_or(0, |&b| u64::from(b - b'0'));
+    }
+    Some(sec * 1_000_000_000 + ns)
+}
+
 /// The default sidecar of a capture: `<stem>.arrivals.csv` beside it (`gps.bin` →
 /// `gps.arrivals.csv`, `can.log` → `can.arrivals.csv`).
 pub fn default_path(capture: &Path) -> std::path::PathBuf {
@@ -274,6 +461,38 @@ mod tests {
             default_path(Path::new("/d/kvh.bin")),
             Path::new("/d/kvh.arrivals.csv")
         );
+    }
+
+    #[test]
+    fn candump_lines_are_their_own_reads() {
+        let log = b"(0000000001.500000) can0 0B4#00\njunk\n(1.25) can0 0B4#01\n(2.000000001) x";
+        let mut r = CandumpReads::new(&log[..], log.len());
+        let mut got = Vec::new();
+        while let Some(x) = r.next_read().unwrap() {
+            got.push((x.start, x.end, x.t_arrival_ns));
+        }
+        // The unstamped line takes the previous stamp, the one stepping back is held; every
+        // byte is in exactly one read.
+        assert_eq!(
+            got,
+            vec![
+                (0, 32, 1_500_000_000),
+                (32, 37, 1_500_000_000),
+                (37, 56, 1_500_000_000),
+                (56, 71, 2_000_000_001)
+            ]
+        );
+        assert_eq!(r.held_back(), 1);
+        assert_eq!(candump_stamp_ns(b"(12345678901.0)"), None);
+        assert_eq!(candump_stamp_ns(b"(1.x)"), None);
+        assert_eq!(candump_stamp_ns(b" (7)"), Some(7_000_000_000));
+        // A line with no end is cut at the piece limit, not held whole.
+        let long = vec![b'a'; MAX_PIECE_BYTES + 10];
+        let mut r = CandumpReads::new(&long[..], long.len());
+        let a = r.next_read().unwrap().unwrap();
+        let b = r.next_read().unwrap().unwrap();
+        assert_eq!((a.end, b.end), (MAX_PIECE_BYTES, MAX_PIECE_BYTES + 10));
+        assert!(r.next_read().unwrap().is_none());
     }
 
     #[test]

@@ -209,8 +209,11 @@ fn sim_wire_streams_replay_with_sidecars_and_with_device_time() {
     eprintln!("sim wire with sidecars: {n} usable solutions, horizontal p95 {p95:.3} m");
     assert!(n > 1000 && p95 < 1.3, "{n} {p95}");
 
+    // The candump log has no sidecar (`sim --wire` writes none): its stamps are its arrivals.
+    assert!(!dir.path().join("can.arrivals.csv").exists());
+    assert_eq!(r.sources[3].timing, "its own candump stamps");
     // The same captures without their sidecars: each device's own time.
-    for f in ["novatel", "kvh", "xsens", "can"] {
+    for f in ["novatel", "kvh", "xsens"] {
         std::fs::remove_file(dir.path().join(format!("{f}.arrivals.csv"))).unwrap();
     }
     let (r2, sols2) = replay(&toml, dir.path(), &CaptureOptions::default());
@@ -235,6 +238,61 @@ fn sim_wire_streams_replay_with_sidecars_and_with_device_time() {
     }
 }
 
+/// Issue 21 §3: a candump log without a sidecar among sidecar'd serial captures replays with
+/// its own stamps as arrival times: the same solutions, bit for bit, as with a sidecar that
+/// gives those stamps (one row per line); and against the simulator's own arrival times (ns,
+/// where candump keeps µs) the fusion is as good.
+#[test]
+fn a_candump_log_without_sidecar_mixes_with_sidecar_captures() {
+    let (dir, sim, toml) = sim_wire();
+    let (r, mixed) = replay(&toml, dir.path(), &CaptureOptions::default());
+    assert_eq!(r.time_source, TimeSource::Sidecars);
+    // The sidecar of the candump log's own stamps, written from the log's text.
+    let log = std::fs::read_to_string(dir.path().join("can.log")).unwrap();
+    let mut csv = String::from("offset_bytes,t_arrival_s\n");
+    let mut off = 0;
+    for line in log.split_inclusive('\n') {
+        let stamp = &line[1..line.find(')').unwrap()];
+        csv += &format!("{off},{stamp}\n");
+        off += line.len();
+    }
+    let side = dir.path().join("can.arrivals.csv");
+    std::fs::write(&side, csv).unwrap();
+    let (r2, with_sidecar) = replay(&toml, dir.path(), &CaptureOptions::default());
+    assert!(r2.sources[3].timing.starts_with("sidecar"));
+    assert!(mixed.len() > 1000);
+    assert!(
+        bit_equal(&mixed, &with_sidecar),
+        "candump stamps vs a sidecar of them: {} vs {} solutions",
+        mixed.len(),
+        with_sidecar.len()
+    );
+    // The simulator's arrival times at full precision (what `sim --wire` used to write).
+    let w = landfix_sim::wire::encode(&sim.samples).unwrap();
+    std::fs::write(&side, w.can.arrivals_csv()).unwrap();
+    let (_, exact) = replay(&toml, dir.path(), &CaptureOptions::default());
+    let (n, p95) = p95_vs_truth(&sim, &mixed);
+    let (n_x, p95_x) = p95_vs_truth(&sim, &exact);
+    eprintln!(
+        "candump stamps (µs): {n} usable, p95 {p95:.4} m; exact sim arrivals: {n_x} usable, p95 {p95_x:.4} m"
+    );
+    // The same bound as with sidecars (the receiver's own p95, ≈ 1.3 m, open sky).
+    assert!(n > 1000 && p95 < 1.3, "{n} {p95}");
+    // A serial capture without a sidecar among sidecar'd ones is still refused: its device
+    // time is another axis.
+    std::fs::remove_file(dir.path().join("kvh.arrivals.csv")).unwrap();
+    let cfg = DaemonConfig::from_toml_str(&toml).unwrap();
+    let e = replay_captures(
+        &cfg,
+        dir.path(),
+        &CaptureOptions::default(),
+        &mut |_| Ok(()),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("fog") && e.contains("serial capture"), "{e}");
+}
+
 #[test]
 fn how_the_bytes_are_cut_does_not_change_the_solutions() {
     let (dir, _sim, toml) = sim_wire();
@@ -248,7 +306,7 @@ fn how_the_bytes_are_cut_does_not_change_the_solutions() {
         bit_equal(&whole_rows, &bytewise),
         "sidecar rows vs single bytes"
     );
-    for f in ["novatel", "kvh", "xsens", "can"] {
+    for f in ["novatel", "kvh", "xsens"] {
         std::fs::remove_file(dir.path().join(format!("{f}.arrivals.csv"))).unwrap();
     }
     let whole = CaptureOptions {

@@ -1,9 +1,10 @@
 //! The same scenario as real sensor byte streams, so that the parsers are exercised end to end.
 //!
 //! [`write_wire`] encodes every sample with `landfix-proto`'s encoders, in arrival order, into one
-//! file per sensor port, each with a sidecar `*.arrivals.csv` (`offset_bytes,len_bytes,t_meas_s,
-//! t_arrival_s`: where each message starts in the file and when its bytes arrived; the public
-//! format of `docs/wire-formats.md`, "Arrival sidecar"), the DBC the CAN log refers to, and a
+//! file per sensor port, each serial stream with a sidecar `*.arrivals.csv` (`offset_bytes,
+//! len_bytes,t_meas_s,t_arrival_s`: where each message starts in the file and when its bytes
+//! arrived; the public format of `docs/wire-formats.md`, "Arrival sidecar"; the candump log
+//! needs none: its stamps are its arrival times), the DBC the CAN log refers to, and a
 //! daemon configuration naming them all, so that `landfix replay --devices DIR/daemon.toml`
 //! replays them through the live decoders:
 //!
@@ -262,7 +263,8 @@ pub fn daemon_toml(sc: &Scenario) -> String {
     format!(
         r#"# Written by `landfix sim --wire`: the streams of this folder as the daemon's devices.
 # Replay: landfix replay --devices daemon.toml [-o solutions.csv]   (paths relative to this file;
-# each capture's arrival times are in <stem>.arrivals.csv beside it).
+# each serial capture's arrival times are in <stem>.arrivals.csv beside it, the candump
+# log's are its own stamps, on the same clock).
 
 [[serial]]
 name = "gps"
@@ -311,7 +313,8 @@ rate_hz = 100.0
 /// The DBC file written beside `can.log`.
 pub const DBC_FILE: &str = "landfix-vehicle.dbc";
 
-/// Encode and write `novatel.bin`, `kvh.bin`, `xsens.bin`, `can.log`, their `*.arrivals.csv`,
+/// Encode and write `novatel.bin`, `kvh.bin`, `xsens.bin`, `can.log`, the serial streams'
+/// `*.arrivals.csv` (the candump log's stamps are its arrival times),
 /// `landfix-vehicle.dbc`, `daemon.toml` (the streams as devices, see [`daemon_toml`]) and
 /// `wire.json` (the conventions) into `dir`. Returns the files written.
 pub fn write_wire(samples: &[Sample], sc: &Scenario, dir: &Path) -> Result<Vec<PathBuf>, SimError> {
@@ -322,20 +325,22 @@ pub fn write_wire(samples: &[Sample], sc: &Scenario, dir: &Path) -> Result<Vec<P
     };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut files = Vec::new();
-    for (name, ext, st) in [
-        ("novatel", "bin", &w.novatel),
-        ("kvh", "bin", &w.kvh),
-        ("xsens", "bin", &w.xsens),
-        ("can", "log", &w.can),
+    for (name, ext, st, sidecar) in [
+        ("novatel", "bin", &w.novatel, true),
+        ("kvh", "bin", &w.kvh, true),
+        ("xsens", "bin", &w.xsens, true),
+        ("can", "log", &w.can, false),
     ] {
         let p = dir.join(format!("{name}.{ext}"));
         let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
         f.write_all(&st.bytes).map_err(|e| io(&p, e))?;
         f.flush().map_err(|e| io(&p, e))?;
         files.push(p);
-        let p = dir.join(format!("{name}.arrivals.csv"));
-        std::fs::write(&p, st.arrivals_csv()).map_err(|e| io(&p, e))?;
-        files.push(p);
+        if sidecar {
+            let p = dir.join(format!("{name}.arrivals.csv"));
+            std::fs::write(&p, st.arrivals_csv()).map_err(|e| io(&p, e))?;
+            files.push(p);
+        }
     }
     let meta = serde_json::json!({
         "novatel": {"file": "novatel.bin", "format": "novatel", "gps_week": GPS_WEEK, "tow_offset_s": TOW_OFFSET_S,
@@ -345,7 +350,7 @@ pub fn write_wire(samples: &[Sample], sc: &Scenario, dir: &Path) -> Result<Vec<P
                   "euler_deg": "[roll, -pitch, 0]"},
         "can": {"file": "can.log", "format": "candump", "dbc": "landfix-vehicle.dbc", "message": "VEHICLE_SPEED", "signal": "SPEED",
                 "unit": "km/h", "timestamps": "arrival times, s"},
-        "arrivals": "*.arrivals.csv: offset_bytes,len_bytes,t_meas_s,t_arrival_s per message",
+        "arrivals": "*.arrivals.csv of the serial streams: offset_bytes,len_bytes,t_meas_s,t_arrival_s per message; can.log: its stamps",
         "daemon": "daemon.toml: landfix replay --devices daemon.toml"
     });
     for (name, text) in [
