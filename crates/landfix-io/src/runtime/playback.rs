@@ -33,7 +33,7 @@
 use crate::IoError;
 use crate::config::{CanSource, DaemonConfig};
 use crate::reader::{ReaderContext, candump_time_s};
-use crate::sidecar::{self, Read};
+use crate::sidecar::{self, CandumpReads, CaptureBytes, MAX_PIECE_BYTES, Reads};
 use crate::time_map::MonoClock;
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -89,14 +89,16 @@ impl Pace {
     }
 }
 
-/// What one capture source plays.
+type FileReader = std::io::BufReader<std::fs::File>;
+
+/// What one capture source plays, read as it plays (memory flat in the capture's length).
 pub enum Played {
-    /// Serial capture rows (bytes, reads).
-    Sidecar(Vec<u8>, Vec<Read>),
-    /// Candump log text.
-    Candump(String),
+    /// Serial capture rows (bytes, the sidecar's reads; checked whole at [`plan`]).
+    Sidecar(CaptureBytes, Reads<FileReader>),
+    /// Candump log (bytes, its lines).
+    Candump(CaptureBytes, CandumpReads<FileReader>),
     /// No pace known: as fast as the queue takes it (the bytes).
-    Unpaced(Vec<u8>),
+    Unpaced(CaptureBytes),
 }
 
 /// One capture source, loaded: what it plays and its first stamp.
@@ -121,8 +123,31 @@ impl Planned {
     }
 }
 
-fn read_file(name: &str, p: &Path) -> Result<Vec<u8>, IoError> {
-    std::fs::read(p).map_err(|e| IoError::Open(format!("{name}: {}", p.display()), e))
+fn open_capture(name: &str, p: &Path) -> Result<CaptureBytes, IoError> {
+    CaptureBytes::open(p).map_err(|e| match e {
+        IoError::Open(_, e) => IoError::Open(format!("{name}: {}", p.display()), e),
+        e => e,
+    })
+}
+
+fn len_of(bytes: &CaptureBytes) -> usize {
+    usize::try_from(bytes.len()).unwrap_or(usize::MAX)
+}
+
+/// The next line of a candump log (its bytes into `buf`, ending in a newline) and its stamp;
+/// `None` at the end or when the log can no longer be read.
+fn next_line(
+    bytes: &mut CaptureBytes,
+    lines: &mut CandumpReads<FileReader>,
+    buf: &mut Vec<u8>,
+) -> Option<f64> {
+    let r = lines.next_read().ok()??;
+    bytes.read_piece(r.end as u64, MAX_PIECE_BYTES, buf).ok()?;
+    if buf.last() != Some(&b'\n') {
+        buf.push(b'\n');
+    }
+    let t = candump_time_s(&String::from_utf8_lossy(buf)).unwrap_or(f64::NAN);
+    Some(t)
 }
 
 /// Load the capture sources of `cfg` (paths already resolved) and give each its pace at
@@ -135,18 +160,21 @@ pub fn plan(cfg: &DaemonConfig, speed: f64, clock: MonoClock) -> Result<Vec<Plan
         if !std::fs::metadata(file).is_ok_and(|m| m.is_file()) {
             continue;
         }
-        let bytes = read_file(&d.name, file)?;
+        let bytes = open_capture(&d.name, file)?;
         let side = d
             .arrivals
             .clone()
             .or_else(|| Some(sidecar::default_path(file)).filter(|p| p.is_file()));
-        let played = match side {
+        let (played, first_s) = match side {
             Some(p) => {
-                let text = std::fs::read_to_string(&p)
-                    .map_err(|e| IoError::Open(p.display().to_string(), e))?;
                 let label = format!("{} ({})", d.name, p.display());
-                let sc = sidecar::parse(&text, bytes.len(), &label)?;
-                Played::Sidecar(bytes, sc.reads)
+                // Checked whole now (a bad row fails the start), then read as it plays.
+                let mut check = Reads::open(&p, len_of(&bytes), &label)?;
+                let first = check.next_read()?;
+                while check.next_read()?.is_some() {}
+                let reads = Reads::open(&p, len_of(&bytes), &label)?;
+                let first_s = first.map(|r| r.t_arrival_ns as f64 * 1e-9);
+                (Played::Sidecar(bytes, reads), first_s)
             }
             None => {
                 tracing::warn!(
@@ -154,18 +182,24 @@ pub fn plan(cfg: &DaemonConfig, speed: f64, clock: MonoClock) -> Result<Vec<Plan
                     "capture {} has no arrival sidecar: played as fast as it is read",
                     file.display()
                 );
-                Played::Unpaced(bytes)
+                (Played::Unpaced(bytes), None)
             }
         };
-        out.push(planned(i, played));
+        out.push(planned(i, played, first_s));
     }
     for (j, d) in cfg.can.iter().enumerate() {
         if d.source != CanSource::CandumpLog {
             continue;
         }
         let f = d.file.clone().unwrap_or_default();
-        let text = String::from_utf8_lossy(&read_file(&d.name, &f)?).into_owned();
-        out.push(planned(cfg.serial.len() + j, Played::Candump(text)));
+        let (mut scan, bytes) = (open_capture(&d.name, &f)?, open_capture(&d.name, &f)?);
+        let mut scan_lines = CandumpReads::open(&f, len_of(&scan))?;
+        let mut buf = Vec::with_capacity(128);
+        let first_s = std::iter::from_fn(|| next_line(&mut scan, &mut scan_lines, &mut buf))
+            .find(|t| !t.is_nan());
+        let lines = CandumpReads::open(&f, len_of(&bytes))?;
+        let played = Played::Candump(bytes, lines);
+        out.push(planned(cfg.serial.len() + j, played, first_s));
     }
     let (start, start_ns) = (Instant::now(), clock.now_ns());
     let common = out
@@ -204,12 +238,7 @@ pub fn plan(cfg: &DaemonConfig, speed: f64, clock: MonoClock) -> Result<Vec<Plan
     Ok(out)
 }
 
-fn planned(index: usize, played: Played) -> Planned {
-    let first_s = match &played {
-        Played::Sidecar(_, reads) => reads.first().map(|r| r.t_arrival_ns as f64 * 1e-9),
-        Played::Candump(text) => text.lines().find_map(candump_time_s),
-        Played::Unpaced(_) => None,
-    };
+fn planned(index: usize, played: Played, first_s: Option<f64>) -> Planned {
     Planned {
         index,
         played,
@@ -223,34 +252,44 @@ pub fn play(ctx: ReaderContext, played: Played, pace: Pace) {
     ctx.counters.opens.fetch_add(1, Ordering::Relaxed);
     ctx.counters.connected.store(true, Ordering::Relaxed);
     match played {
-        Played::Sidecar(bytes, reads) => {
-            for r in reads {
+        Played::Sidecar(mut bytes, mut reads) => {
+            let mut buf = Vec::with_capacity(4096);
+            'rows: while let Some(r) = reads.next_read().ok().flatten() {
                 let t = r.t_arrival_ns as f64 * 1e-9;
                 if !pace.wait(&ctx, t) {
                     break;
                 }
-                pace.dispatch(&ctx, &bytes[r.start..r.end.min(bytes.len())], t);
+                // One dispatch per row (a row over MAX_PIECE_BYTES in pieces, same stamp).
+                loop {
+                    if bytes
+                        .read_piece(r.end as u64, MAX_PIECE_BYTES, &mut buf)
+                        .is_err()
+                    {
+                        break 'rows;
+                    }
+                    if buf.is_empty() {
+                        break;
+                    }
+                    pace.dispatch(&ctx, &buf, t);
+                }
             }
         }
-        Played::Candump(text) => {
+        Played::Candump(mut bytes, mut lines) => {
             let mut line_buf = Vec::with_capacity(128);
-            for line in text.lines() {
-                let t = candump_time_s(line).unwrap_or(f64::NAN);
+            while let Some(t) = next_line(&mut bytes, &mut lines, &mut line_buf) {
                 if !pace.wait(&ctx, t) {
                     break;
                 }
-                line_buf.clear();
-                line_buf.extend_from_slice(line.as_bytes());
-                line_buf.push(b'\n');
                 pace.dispatch(&ctx, &line_buf, t);
             }
         }
-        Played::Unpaced(bytes) => {
-            for c in bytes.chunks(4096) {
+        Played::Unpaced(mut bytes) => {
+            let mut buf = Vec::with_capacity(4096);
+            while bytes.read_piece(u64::MAX, 4096, &mut buf).is_ok() && !buf.is_empty() {
                 if ctx.stop.load(Ordering::Relaxed) {
                     break;
                 }
-                ctx.dispatch(c);
+                ctx.dispatch(&buf);
             }
         }
     }
