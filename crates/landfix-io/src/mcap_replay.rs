@@ -80,9 +80,42 @@ impl Recording {
     }
 }
 
-/// Read an MCAP recording, tolerating a cut-off tail.
+/// The largest recording [`read_recording`] reads, bytes: a [`Recording`] is held in memory
+/// (every read and solution, to be compared bit for bit), so its size is checked before
+/// anything is read (a sparse file, `/dev/zero`, a FIFO would otherwise be read without end).
+pub const MAX_RECORDING_BYTES: u64 = 1 << 30;
+
+/// Read an MCAP recording, tolerating a cut-off tail. Only a regular file of at most
+/// [`MAX_RECORDING_BYTES`] is read.
 pub fn read_recording(path: &Path) -> Result<Recording, IoError> {
-    let buf = std::fs::read(path).map_err(|e| IoError::Open(path.display().to_string(), e))?;
+    use std::io::Read as _;
+    let label = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|e| IoError::Open(label.clone(), e))?;
+    let meta = file
+        .metadata()
+        .map_err(|e| IoError::Open(label.clone(), e))?;
+    if !meta.is_file() {
+        return Err(IoError::Replay(format!(
+            "{label} is not a regular file (a recording is read whole)"
+        )));
+    }
+    if meta.len() > MAX_RECORDING_BYTES {
+        return Err(IoError::Replay(format!(
+            "{label} is {} B, over the {} B a recording replay holds in memory",
+            meta.len(),
+            MAX_RECORDING_BYTES
+        )));
+    }
+    let mut buf = Vec::with_capacity(meta.len() as usize);
+    // At most the size stat gave (+1 to see a file that grew meanwhile).
+    file.take(MAX_RECORDING_BYTES + 1)
+        .read_to_end(&mut buf)
+        .map_err(|e| IoError::Open(label.clone(), e))?;
+    if buf.len() as u64 > MAX_RECORDING_BYTES {
+        return Err(IoError::Replay(format!(
+            "{label} grew past {MAX_RECORDING_BYTES} B while read"
+        )));
+    }
     read_recording_bytes(&buf)
 }
 

@@ -53,6 +53,19 @@ pub struct ReaderContext {
     pub offline: bool,
 }
 
+/// A reader thread that panics ends the run at once, not only at its end: its context,
+/// dropped while the thread unwinds, sets the readers' stop flag, so every other reader ends
+/// within its read time-out, the queue disconnects, and the live source joins the threads and
+/// fails the run naming the one that panicked ("reader thread … panicked").
+impl Drop for ReaderContext {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            tracing::error!(source = %self.name, "reader thread panicked: stopping the run");
+            self.stop.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
 impl ReaderContext {
     /// Stamp and dispatch one read. Never blocks.
     pub fn dispatch(&self, bytes: &[u8]) {
@@ -444,6 +457,34 @@ mod tests {
         drop(ctx);
         assert_eq!(consumer.join().unwrap(), (0..50).collect::<Vec<u32>>());
         assert_eq!(counters.snapshot().estimator_overflow, 0);
+    }
+
+    /// A reader that panics stops every reader (the run ends at once, with the error the live
+    /// source gives for a dead reader); contexts dropped without a panic stop nothing.
+    #[test]
+    fn a_panicking_reader_stops_the_run_at_once() {
+        let (etx, erx) = crossbeam_channel::bounded(2);
+        let stop = Arc::new(AtomicBool::new(false));
+        let ctx = ReaderContext {
+            source: 0,
+            name: "p".into(),
+            clock: MonoClock::new(),
+            seq: Arc::new(AtomicU32::new(0)),
+            estimator_tx: etx,
+            recorder_tx: None,
+            counters: Arc::new(SourceCounters::default()),
+            stop: stop.clone(),
+            offline: true,
+        };
+        drop(ctx.clone());
+        assert!(!stop.load(Ordering::Relaxed));
+        let t = std::thread::spawn(move || {
+            ctx.dispatch(b"abc");
+            panic!("a reader bug");
+        });
+        assert!(t.join().is_err());
+        assert!(stop.load(Ordering::Relaxed));
+        assert_eq!(erx.try_iter().count(), 1);
     }
 
     #[test]

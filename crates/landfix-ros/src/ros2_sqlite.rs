@@ -8,7 +8,8 @@
 //! expected columns of the expected declared types, none generated: a view named `messages` is
 //! arbitrary SQL (an 8 KB file whose recursive view never ends). What a query may return is
 //! bounded: at most [`MAX_TOPICS`] topics, at most one row per 4 bytes of the file, and no
-//! message larger than [`crate::MAX_CHUNK_BYTES`].
+//! message larger than [`crate::MAX_CHUNK_BYTES`]. And however the file got past that check,
+//! no query runs unbounded: a progress handler interrupts SQLite past [`sql_time_limit`].
 
 use crate::RosError;
 use crate::bag::Collector;
@@ -16,11 +17,18 @@ use crate::wire::Encoding;
 use rusqlite::{Connection, OpenFlags};
 use std::collections::HashMap;
 use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The longest the queries on a `.db3` of `len` bytes may run: 30 s plus 1 s per MiB (rosbag2
+/// files read at well over 50 MiB/s; a file past this is not data but a computation).
+pub fn sql_time_limit(len: u64) -> Duration {
+    Duration::from_secs(30 + len / (1 << 20))
+}
 
 /// Read the `cdr` messages of every topic of the `.db3` file at `path` into `c`, in
 /// storage-time order.
 pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
-    let conn = Connection::open_with_flags(
+    let mut conn = Connection::open_with_flags(
         path,
         OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
     )
@@ -31,7 +39,7 @@ pub(crate) fn read(path: &Path, c: &mut Collector) -> Result<(), RosError> {
             source,
         })?
         .len();
-    read_conn(&conn, len, c)
+    read_conn(&mut conn, len, c, sql_time_limit(len))
 }
 
 /// [`read`] of a database image in memory (SQLite's `sqlite3_deserialize`, read-only: the
@@ -41,7 +49,8 @@ pub(crate) fn read_bytes(data: &[u8], c: &mut Collector) -> Result<(), RosError>
     let mut conn = Connection::open_in_memory().map_err(db)?;
     conn.deserialize_read_exact(rusqlite::MAIN_DB, data, data.len(), true)
         .map_err(db)?;
-    read_conn(&conn, data.len() as u64, c)
+    let len = data.len() as u64;
+    read_conn(&mut conn, len, c, sql_time_limit(len))
 }
 
 /// Most topics read from a `.db3`.
@@ -125,7 +134,26 @@ fn check_schema(conn: &Connection) -> Result<(), String> {
     check_table(conn, "messages", &MESSAGES_COLUMNS)
 }
 
-fn read_conn(conn: &Connection, len: u64, c: &mut Collector) -> Result<(), RosError> {
+fn read_conn(
+    conn: &mut Connection,
+    len: u64,
+    c: &mut Collector,
+    limit: Duration,
+) -> Result<(), RosError> {
+    let deadline = Instant::now() + limit;
+    // Checked every 10,000 virtual-machine steps (well under a millisecond).
+    conn.progress_handler(10_000, Some(move || Instant::now() > deadline))
+        .map_err(|e| c.corrupt(format!("sqlite: {e}")))?;
+    let r = query_all(conn, len, c);
+    if r.is_err() && Instant::now() > deadline {
+        return Err(c.corrupt(format!(
+            "sqlite: queries stopped after {limit:?} (the limit for a {len} B file)"
+        )));
+    }
+    r
+}
+
+fn query_all(conn: &Connection, len: u64, c: &mut Collector) -> Result<(), RosError> {
     check_schema(conn).map_err(|e| c.corrupt(e))?;
     let db = |e: rusqlite::Error| c.corrupt(format!("sqlite: {e}"));
     let mut topics: Vec<(i64, String, String, String)> = Vec::new();
@@ -189,4 +217,35 @@ fn read_conn(conn: &Connection, len: u64, c: &mut Collector) -> Result<(), RosEr
         c.message(i, t_ns, data, Encoding::Cdr);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// However a `.db3` got past the schema check, its queries end at the time limit: a
+    /// well-formed bag of 200,000 messages with no time left is interrupted, with the limit
+    /// named; with the real limit (30 s for it) it reads whole.
+    #[test]
+    fn queries_stop_at_the_time_limit() {
+        let mut conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch(
+            "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
+                serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+             INSERT INTO topics VALUES (1, '/x', 'std_msgs/msg/String', 'cdr', '');
+             CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
+                timestamp INTEGER NOT NULL, data BLOB NOT NULL);
+             WITH RECURSIVE n(i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM n WHERE i < 200000)
+             INSERT INTO messages SELECT i, 1, 200000 - i, x'00010000' FROM n;",
+        )
+        .unwrap();
+        let mut c = Collector::new(Path::new("t.db3"), 1 << 30);
+        let e = read_conn(&mut conn, 1 << 30, &mut c, Duration::ZERO)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("queries stopped after 0ns"), "{e}");
+        let mut c = Collector::new(Path::new("t.db3"), 1 << 30);
+        read_conn(&mut conn, 1 << 30, &mut c, sql_time_limit(0)).unwrap();
+        assert_eq!(sql_time_limit(0), Duration::from_secs(30));
+    }
 }

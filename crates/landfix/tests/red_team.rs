@@ -617,3 +617,212 @@ fn an_error_quoting_a_huge_value_is_cut() {
     assert!(e.len() < 4000, "{} characters of error", e.len());
     assert!(e.contains("more characters"), "{e}");
 }
+
+// ---- round 3: cases of our own (captures, sidecars, recordings, the run's outputs) ---------
+
+/// A sparse file of `len` bytes (zeros, nothing on disk).
+fn sparse(p: &Path, len: u64) {
+    std::fs::File::create(p).unwrap().set_len(len).unwrap();
+}
+
+/// The binary under a virtual-memory limit of `limit_kib` (the shell's `ulimit -v`): an input
+/// read whole, or any allocation beyond it, aborts instead of succeeding.
+fn run_limited(limit_kib: u64, args: &[&std::ffi::OsStr]) -> Output {
+    let mut script = format!("ulimit -v {limit_kib}; exec \"$0\"");
+    for k in 1..=args.len() {
+        script += &format!(" \"${k}\"");
+    }
+    Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .arg(bin().get_program())
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .unwrap()
+}
+
+/// 1 GiB of address space: the binary needs ≈ 60 MB of it on a capture replay; reading a
+/// 1.5 GB input whole needs more than the limit.
+const VM_LIMIT_KIB: u64 = 1 << 20;
+
+#[test]
+fn a_sparse_huge_capture_is_streamed_in_bounded_memory() {
+    let d = dir("sparsecap");
+    sparse(&d.join("gps.nmea"), 1_500_000_000);
+    let cfg = d.join("dev.toml");
+    std::fs::write(
+        &cfg,
+        "[[serial]]\nname = \"gps\"\nfile = \"gps.nmea\"\nformat = \"nmea\"\n",
+    )
+    .unwrap();
+    let out = d.join("out.csv");
+    // Device time (no sidecar), then one sidecar row for all 1.5 GB (one read, fed in pieces).
+    for with_sidecar in [false, true] {
+        if with_sidecar {
+            std::fs::write(
+                d.join("gps.arrivals.csv"),
+                "offset_bytes,t_arrival_s\n0,1.0\n",
+            )
+            .unwrap();
+        }
+        let t0 = Instant::now();
+        let o = run_limited(
+            VM_LIMIT_KIB,
+            &[
+                "replay".as_ref(),
+                "--quiet".as_ref(),
+                "--devices".as_ref(),
+                cfg.as_os_str(),
+                "-o".as_ref(),
+                out.as_os_str(),
+            ],
+        );
+        let took = t0.elapsed();
+        let e = stderr(&o);
+        eprintln!("sparse 1.5 GB capture (sidecar: {with_sidecar}): {took:?}");
+        assert!(failed_cleanly(&o), "sidecar {with_sidecar}: {e}");
+        assert!(e.contains("gave no sample"), "sidecar {with_sidecar}: {e}");
+        assert!(e.contains("1500000000 B"), "{e}");
+        assert!(!out.exists());
+        // Linear in the length: zeros decode at well over 100 MB/s even on a loaded machine.
+        assert!(took < Duration::from_secs(60), "{took:?}");
+    }
+}
+
+#[test]
+fn a_json_lines_input_without_newlines_is_read_in_bounded_memory() {
+    let d = dir("sparsejsonl");
+    let input = d.join("s.jsonl");
+    sparse(&input, 1_500_000_000);
+    let o = run_limited(
+        VM_LIMIT_KIB,
+        &["replay".as_ref(), "--quiet".as_ref(), input.as_os_str()],
+    );
+    let e = stderr(&o);
+    assert!(failed_cleanly(&o), "{e}");
+    assert!(e.contains("line longer than 1 MiB"), "{e}");
+    assert!(e.contains("no samples"), "{e}");
+}
+
+#[test]
+fn a_recording_that_is_a_device_or_too_big_is_not_read() {
+    let d = dir("mcapdev");
+    let zero = d.join("zero.mcap");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let huge = d.join("huge.mcap");
+    sparse(&huge, 3 << 30);
+    for (p, want) in [(&zero, "not a regular file"), (&huge, "holds in memory")] {
+        let t0 = Instant::now();
+        let o = run_limited(VM_LIMIT_KIB, &["replay".as_ref(), p.as_os_str()]);
+        let e = stderr(&o);
+        assert!(failed_cleanly(&o), "{}: {e}", p.display());
+        assert!(e.contains(want), "{}: {e}", p.display());
+        assert!(t0.elapsed() < Duration::from_secs(20));
+    }
+}
+
+#[test]
+fn a_record_path_on_an_input_or_the_state_file_is_refused() {
+    let d = dir("recpath");
+    let state = d.join("s.state");
+    // The default sidecar of the candump log (not there: the next run would read it) and the
+    // state file (both rewritten: two outputs in one file).
+    for (name, target) in [
+        ("sidecar", d.join("odo.arrivals.csv")),
+        ("state", state.clone()),
+    ] {
+        let extra = format!(
+            "\n[state]\nfile = \"{}\"\n\n[record]\npath = \"{}\"\n",
+            state.display(),
+            target.display()
+        );
+        let cfg = can_daemon(&d, &extra);
+        let o = run(&[
+            "run".as_ref(),
+            cfg.as_os_str(),
+            "--duration-s".as_ref(),
+            "1".as_ref(),
+        ]);
+        let e = stderr(&o);
+        assert!(failed_cleanly(&o), "{name}: {e}");
+        assert!(e.contains("refusing to overwrite"), "{name}: {e}");
+        assert!(!target.exists(), "{name}: nothing written");
+    }
+}
+
+#[test]
+fn hostile_sidecar_rows_are_held_skipped_or_refused() {
+    let d = dir("siderows");
+    let mut log = String::new();
+    let mut rows = Vec::new();
+    for k in 0..2000u32 {
+        rows.push((log.len(), 1.0 + f64::from(k) * 0.01));
+        log += &format!("(0.0) can0 0B4#0000000000{:04X}00\n", 3600 + k % 7);
+    }
+    std::fs::write(d.join("odo.log"), &log).unwrap();
+    std::fs::write(d.join("speed.dbc"), DBC).unwrap();
+    let cfg = d.join("dev.toml");
+    std::fs::write(
+        &cfg,
+        "[[can]]\nname = \"odo\"\nsource = \"candump_log\"\nfile = \"odo.log\"\narrivals = \"side.csv\"\ndbc = \"speed.dbc\"\nmessage = \"SPEED\"\nsignal = \"SPEED\"\n",
+    )
+    .unwrap();
+    let replay = |csv: String| {
+        std::fs::write(d.join("side.csv"), csv).unwrap();
+        let out = d.join("out.jsonl");
+        let _ = std::fs::remove_file(&out);
+        let o = run(&[
+            "replay".as_ref(),
+            "--devices".as_ref(),
+            cfg.as_os_str(),
+            "--format".as_ref(),
+            "jsonl".as_ref(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ]);
+        (o, std::fs::read(&out).ok())
+    };
+    let csv = |rows: &[(usize, f64)]| {
+        let mut s = String::from("offset_bytes,t_arrival_s\n");
+        for (o, t) in rows {
+            s += &format!("{o},{t}\n");
+        }
+        s
+    };
+    let (o, clean) = replay(csv(&rows));
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Every row twice: the duplicates are empty reads, skipped: the same output byte for byte.
+    let twice: Vec<_> = rows.iter().flat_map(|r| [*r, *r]).collect();
+    let (o, dup) = replay(csv(&twice));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(dup, clean, "duplicated rows");
+    // Arrivals that step back are held at the previous one and reported.
+    let mut back = rows.clone();
+    back[100].1 = 0.5;
+    back[200].1 = -0.0;
+    let (o, _) = replay(csv(&back));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 sidecar rows stepped back"),
+        "{}",
+        stderr(&o)
+    );
+    // Offsets out of order, an absurd offset or stamp: refused, naming the line.
+    for (k, bad) in [
+        (50, (10usize, 1.5)),
+        (3, (usize::MAX, 1.0)),
+        (7, (rows[7].0, 1e300)),
+    ] {
+        let mut r = rows.clone();
+        r[k] = bad;
+        let (o, out) = replay(csv(&r));
+        assert!(failed_cleanly(&o), "{bad:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("line {}", k + 2)),
+            "{}",
+            stderr(&o)
+        );
+        assert!(out.is_none());
+    }
+}

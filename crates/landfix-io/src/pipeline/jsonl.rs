@@ -3,7 +3,7 @@
 //! from 1; a bad line is an error naming it (`strict`) or skipped and reported (the first five).
 //! Warnings (skipped lines, unknown fields) go to the caller's `warn` hook.
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read as _};
 use std::path::{Path, PathBuf};
 
 use landfix_core::{Sample, SampleLine, SampleLineParser};
@@ -95,18 +95,66 @@ impl JsonlSource {
     }
 }
 
+/// The longest line read, bytes (a sample line is under 1 KiB): the rest of a longer one is
+/// skipped and the line counted as unparsable.
+const MAX_LINE_BYTES: u64 = 1 << 20;
+
+/// Skip to the end of the current line (past its newline), bytes skipped; memory flat.
+fn skip_line(r: &mut impl BufRead) -> std::io::Result<usize> {
+    let mut n = 0;
+    loop {
+        let buf = r.fill_buf()?;
+        if buf.is_empty() {
+            return Ok(n);
+        }
+        let (k, done) = match buf.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (buf.len(), false),
+        };
+        r.consume(k);
+        n += k;
+        if done {
+            return Ok(n);
+        }
+    }
+}
+
 impl Source for JsonlSource {
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
         loop {
             self.line.clear();
-            let n = self.reader.read_until(b'\n', &mut self.line).map_err(|e| {
+            let read_err = |e: std::io::Error| {
                 PipelineError::Input(format!("reading {}: {e}", self.path.display()))
-            })?;
+            };
+            // At most MAX_LINE_BYTES of a line are held (/dev/zero, a sparse file: no newline).
+            let mut n = (&mut self.reader)
+                .take(MAX_LINE_BYTES)
+                .read_until(b'\n', &mut self.line)
+                .map_err(read_err)?;
             if n == 0 {
                 return Ok(None);
             }
+            let too_long = n as u64 == MAX_LINE_BYTES && self.line.last() != Some(&b'\n');
+            if too_long {
+                n += skip_line(&mut self.reader).map_err(read_err)?;
+            }
             self.lines += 1;
             self.bytes += n as u64;
+            if too_long {
+                let e = format!(
+                    "{}:{}: line longer than 1 MiB",
+                    self.path.display(),
+                    self.lines
+                );
+                if self.strict {
+                    return Err(PipelineError::Input(e));
+                }
+                self.bad += 1;
+                if self.bad <= REPORTED_BAD_LINES {
+                    (self.warn)(&format!("{e}: skipped"));
+                }
+                continue;
+            }
             if self.lines.is_multiple_of(4096)
                 && let Some(p) = self.progress.as_mut()
             {

@@ -101,16 +101,29 @@ pub fn run(a: RunArgs) -> Result<()> {
             a.config.display()
         );
     }
-    if let Some(st) = &cfg.state {
-        // The state file is rewritten every few seconds: it must not be any input.
-        let mut inputs: Vec<&std::path::Path> = vec![&a.config];
-        inputs.extend(cfg.serial.iter().map(|d| d.source_path()));
-        for c in &cfg.can {
-            inputs.extend(c.path.as_deref().into_iter().chain(c.file.as_deref()));
-            inputs.push(&c.dbc);
+    // The run's one registry of files: the state file (rewritten every few seconds) and the
+    // recording are outputs; neither may be an input, nor the other.
+    let mut files = landfix_io::outfile::RunFiles::new();
+    files.input(&a.config);
+    let state_file = cfg.state.as_ref().map(|s| s.file.clone());
+    for p in cfg.input_files(std::path::Path::new("")) {
+        if Some(&p) != state_file.as_ref() {
+            files.input(&p);
         }
-        landfix_io::outfile::refuse_same_file(&st.file, &inputs)
+    }
+    if let Some(f) = &state_file {
+        files
+            .output(f)
             .with_context(|| format!("[state] file in {}", a.config.display()))?;
+    }
+    let record = a
+        .record
+        .clone()
+        .or(cfg.record.as_ref().map(|r| r.path.clone()));
+    if let Some(r) = &record {
+        files
+            .output(r)
+            .with_context(|| format!("--record / [record] path in {}", a.config.display()))?;
     }
     for p in cfg
         .source_problems()
