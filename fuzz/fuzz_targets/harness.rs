@@ -21,7 +21,7 @@ use landfix_ros::{RosConfig, read_bag_bytes};
 pub type Body = fn(&[u8]);
 
 /// Every target, by name (the folder names under corpus/, seeds/, regressions/).
-pub const TARGETS: [(&str, Body); 20] = [
+pub const TARGETS: [(&str, Body); 21] = [
     ("novatel", novatel),
     ("nmea", nmea),
     ("ubx", ubx),
@@ -42,6 +42,7 @@ pub const TARGETS: [(&str, Body); 20] = [
     ("ros2_sqlite_bag", ros2_sqlite_bag),
     ("ros_msgs", ros_msgs),
     ("ros2_bag_dir", ros2_bag_dir),
+    ("capture", capture),
 ];
 
 /// Byte-stream framers: decode the input whole and in chunks chosen by the input itself, and
@@ -464,4 +465,93 @@ pub fn ros_msgs(data: &[u8]) {
             "not a message error: {e:?}"
         ),
     }
+}
+
+/// Fuzz raw captures through the device source (`landfix_io::capture`, what `replay --devices`
+/// runs): byte 0 picks the format (six serial formats, a candump log), byte 1 the read size and
+/// whether the part before the first NUL is the capture's arrival sidecar; the rest is the
+/// capture. No panic; a replay that succeeds gives bit-identical solutions however the capture
+/// is cut into reads when the devices' own time dates it (no sidecar); with a sidecar, the
+/// capture and the sidecar replay the same twice (deterministic).
+pub fn capture(data: &[u8]) {
+    use landfix_io::capture::{CaptureOptions, replay_captures};
+    const FORMATS: [&str; 7] = [
+        "novatel",
+        "nmea",
+        "ubx",
+        "kvh-binary",
+        "kvh-ascii",
+        "xsens",
+        "candump",
+    ];
+    let [sel, flags, rest @ ..] = data else {
+        return;
+    };
+    let format = FORMATS[usize::from(sel % 7)];
+    let with_sidecar = flags & 1 == 1;
+    let (side, bytes) = match (with_sidecar, rest.iter().position(|&b| b == 0)) {
+        (true, Some(i)) => (Some(&rest[..i]), &rest[i + 1..]),
+        _ => (None, rest),
+    };
+    let dir = std::env::temp_dir().join(format!("landfix-fuzz-capture-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temporary capture directory");
+    let toml = if format == "candump" {
+        std::fs::write(
+            dir.join("v.dbc"),
+            landfix_proto::can::dbc::LANDFIX_VEHICLE_DBC,
+        )
+        .expect("dbc");
+        "[[can]]\nname = \"odo\"\nsource = \"candump_log\"\nfile = \"c.log\"\ndbc = \"v.dbc\"\n\
+         message = \"VEHICLE_SPEED\"\nsignal = \"SPEED\"\n"
+            .to_string()
+    } else {
+        format!("[[serial]]\nname = \"x\"\nfile = \"c.log\"\nformat = \"{format}\"\n")
+    };
+    std::fs::write(dir.join("c.log"), bytes).expect("capture");
+    if let Some(s) = side {
+        std::fs::write(dir.join("c.arrivals.csv"), s).expect("sidecar");
+    }
+    let cfg = DaemonConfig::from_toml_str(&toml).expect("the harness's own config");
+    let run = |read_bytes: usize| {
+        let opts = CaptureOptions {
+            read_bytes,
+            split_rows_bytes: 0,
+        };
+        let mut sols = Vec::new();
+        let r = replay_captures(&cfg, &dir, &opts, &mut |s| {
+            sols.push(*s);
+            Ok(())
+        });
+        r.map(|r| (r.samples, sols)).map_err(|e| e.to_string())
+    };
+    let a = run(0);
+    let b = run(if side.is_some() {
+        0
+    } else {
+        usize::from(flags >> 1) + 1
+    });
+    match (&a, &b) {
+        (Ok((na, sa)), Ok((nb, sb))) => {
+            assert_eq!(na, nb, "samples differ with the read size");
+            assert_eq!(
+                sa.len(),
+                sb.len(),
+                "solution counts differ with the read size"
+            );
+            for (x, y) in sa.iter().zip(sb) {
+                assert!(
+                    landfix_io::mcap_replay::solutions_bit_equal(x, y),
+                    "solutions differ with the read size"
+                );
+            }
+        }
+        (Err(x), Err(y)) => assert_eq!(x, y),
+        _ => panic!(
+            "one cut replays, the other not: {:?} / {:?}",
+            a.is_ok(),
+            b.is_ok()
+        ),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
