@@ -15,6 +15,12 @@
 //! 5. silently wrong output → `dead_reckoning_over_the_pole_stays_on_the_globe`,
 //!    `calibrate_refuses_a_spinning_gyro_and_warns_on_garbage`
 //! 6. error text → `an_error_quoting_a_huge_value_is_cut`
+//!
+//! Round 3 (our own): `a_sparse_huge_capture_is_streamed_in_bounded_memory`,
+//! `a_json_lines_input_without_newlines_is_read_in_bounded_memory`,
+//! `a_recording_that_is_a_device_or_too_big_is_not_read` (under `ulimit -v` 1 GiB),
+//! `a_record_path_on_an_input_or_the_state_file_is_refused`,
+//! `hostile_sidecar_rows_are_held_skipped_or_refused`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
