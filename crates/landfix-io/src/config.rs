@@ -86,6 +86,10 @@ pub struct DaemonConfig {
     /// Optional live ROS 2 topics over DDS ([`Ros2Config`]; cargo feature `ros2`).
     #[serde(default)]
     pub ros2: Option<Ros2Config>,
+    /// The `[ros]` table of a bag replay, for `[ros2] subscribe`: topic names, frames, mounting
+    /// (`landfix_ros::RosConfig`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ros: Option<landfix_ros::RosConfig>,
     /// Queue sizes.
     #[serde(default)]
     pub queues: QueueConfig,
@@ -422,6 +426,10 @@ impl DaemonConfig {
         if let Some(r) = &self.ros2 {
             r.validate().map_err(ConfigError::Invalid)?;
         }
+        if let Some(r) = &self.ros {
+            r.validate()
+                .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        }
         self.check_ranges()
     }
 
@@ -431,7 +439,9 @@ impl DaemonConfig {
         let table = toml::Table::try_from(self).map_err(|e| ConfigError::Invalid(e.to_string()))?;
         for (name, v) in &table {
             let items: Vec<&toml::Table> = match v {
-                toml::Value::Table(t) if name != "estimator" && name != "ros2" => vec![t],
+                toml::Value::Table(t) if !["estimator", "ros2", "ros"].contains(&name.as_str()) => {
+                    vec![t]
+                }
                 toml::Value::Array(a) => a.iter().filter_map(toml::Value::as_table).collect(),
                 _ => continue,
             };

@@ -20,6 +20,8 @@
 
 mod outputs;
 pub mod playback;
+#[cfg(feature = "ros2")]
+mod ros2_input;
 
 use crate::IoError;
 use crate::config::{CanSource, DaemonConfig};
@@ -117,6 +119,9 @@ pub struct RunReport {
     pub restore: Option<landfix_core::stored_state::RestoreStatus>,
     /// State file messages: why a stored state was ignored, write errors.
     pub state_notes: Vec<String>,
+    /// With `[ros2] subscribe`: what the ROS 2 input mapped and counted.
+    #[cfg(feature = "ros2")]
+    pub ros2_in: Option<crate::pipeline::ros2_in::Ros2InReport>,
 }
 
 fn spawn_named(
@@ -127,7 +132,22 @@ fn spawn_named(
 }
 
 /// Run the daemon until `opts.stop` is set (or `max_duration` passes).
+/// With `[ros2] subscribe = "auto"` the source is the ROS 2 sensor topics
+/// (`runtime/ros2_input.rs`), else the serial / CAN devices.
 pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
+    if cfg.ros2.as_ref().is_some_and(|r| r.subscribes()) {
+        #[cfg(feature = "ros2")]
+        return ros2_input::run(cfg, opts);
+        #[cfg(not(feature = "ros2"))]
+        return Err(IoError::Dds(
+            "[ros2] subscribe needs landfix built with the `ros2` feature".into(),
+        ));
+    }
+    run_devices(cfg, opts)
+}
+
+/// The daemon on the serial / CAN devices.
+fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
     let clock = opts.clock;
     let dbc_files = load_dbc_files(cfg)?;
     let mut engine = new_engine(cfg)?;

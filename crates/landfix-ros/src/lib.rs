@@ -9,6 +9,7 @@
 //! (`/tf_static` or configuration) and [`to_samples`] turns the messages into
 //! `landfix_core::Sample`s.
 
+pub mod live;
 pub mod mount;
 pub mod msgs;
 pub mod params;

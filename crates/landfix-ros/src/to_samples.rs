@@ -51,13 +51,13 @@ pub struct RosSamples {
 }
 
 /// The one plausibility stage of the core: finite and within the core's limits.
-fn plausible(s: &Sample) -> bool {
+pub(crate) fn plausible(s: &Sample) -> bool {
     s.is_finite() && s.is_plausible()
 }
 
 /// A yaw rate within the core's limits (those of an IMU's `gyro_up_radps`), checked before it
 /// is integrated: one NaN or 1e308 would poison every later angle.
-fn plausible_rate(t_s: f64, w_radps: f64) -> bool {
+pub(crate) fn plausible_rate(t_s: f64, w_radps: f64) -> bool {
     plausible(&Sample::at(
         t_s,
         SensorData::Imu(ImuSample {
@@ -317,13 +317,26 @@ fn imu_mount(
         .base_frame
         .clone()
         .or_else(|| twist.first().and_then(|x| x.2.child_frame.clone()));
-    if let Some((m, reached)) = Mount::from_tf(&tf, imu_frame, base.as_deref()) {
-        if let Some(b) = &base
+    mount_from(&tf, cfg, imu_frame, base.as_deref(), &bag.path.display())
+}
+
+/// The IMU mounting from the `/tf_static` transforms `tf` (the chain from `imu_frame` to
+/// `base`, when given), else `[ros.imu_mount]`, else identity (said in its source): the rule of
+/// the bag reader, also used by live ROS 2 input ([`crate::live`]). `origin` names the input in
+/// the error (a chain that does not reach `base`).
+pub fn mount_from(
+    tf: &[Transform],
+    cfg: &RosConfig,
+    imu_frame: &str,
+    base: Option<&str>,
+    origin: &dyn std::fmt::Display,
+) -> Result<Mount, RosError> {
+    if let Some((m, reached)) = Mount::from_tf(tf, imu_frame, base) {
+        if let Some(b) = base
             && !frame_eq(&reached, b)
         {
             return Err(RosError::Topics(format!(
-                "{}: /tf_static chain from the IMU frame {} ({}) does not reach the base frame {}",
-                bag.path.display(),
+                "{origin}: /tf_static chain from the IMU frame {} ({}) does not reach the base frame {}",
                 crate::cut(imu_frame),
                 m.source,
                 crate::cut(b)
@@ -341,7 +354,7 @@ fn imu_mount(
 }
 
 /// One IMU message as an IMU sample (and a heading sample); returns whether it gave a heading.
-fn push_imu(
+pub(crate) fn push_imu(
     out: &mut Vec<Sample>,
     tm: f64,
     ta: f64,
@@ -417,7 +430,7 @@ fn datum(fix: &Timed<'_, NavSatFix>) -> Option<[f64; 3]> {
         .map(|x| [x.2.latitude_deg, x.2.longitude_deg, x.2.altitude_m])
 }
 
-fn gnss_fix(x: &NavSatFix) -> GnssFix {
+pub(crate) fn gnss_fix(x: &NavSatFix) -> GnssFix {
     let mut g = GnssFix::position(x.latitude_deg, x.longitude_deg, x.altitude_m);
     g.quality = match x.status {
         s if s < 0 => FixQuality::NoFix,

@@ -77,8 +77,12 @@ impl DaemonConfig {
     /// files that do not exist. Empty when the sources look usable.
     pub fn source_problems(&self) -> Vec<String> {
         let mut p = Vec::new();
-        if self.n_sources() == 0 {
-            p.push("no [[serial]] or [[can]] source: nothing to read".to_string());
+        let ros2_in = self.ros2.as_ref().is_some_and(|r| r.subscribes());
+        if self.n_sources() == 0 && !ros2_in {
+            p.push(
+                "no [[serial]] or [[can]] source and no [ros2] subscribe: nothing to read"
+                    .to_string(),
+            );
         }
         let mut missing = |what: String, path: &std::path::Path| {
             if !path.exists() {

@@ -104,6 +104,8 @@ pub const ROS2_PARAMS: &[Param] = &[
     rule("ros2.odom_frame", Value::Str("odom"), "as `map_frame`, different from both", Both, "REP 105 odometry frame; Odometry's frame when `tf_parent` is `odom`"),
     rule("ros2.base_frame", Value::Str("base_link"), "as `map_frame`, and different from it", Both, "frame of the vehicle"),
     rule("ros2.networks", Value::Text("[]"), "IPv4 addresses", Both, "local interface addresses DDS discovery may use; [] = all"),
+    Param { key: "ros2.subscribe", default: Value::Str("off"), range: Range::OneOf(&["off", "auto"]), unit: "", modes: Both, doc: "`auto`: subscribe the sensor topics on the domain (Imu, Odometry / Twist, NavSatFix, GNSS velocity, `/tf_static`), mapped as a bag replay maps them (`[ros]` table); `off`: outputs only" },
+    real("ros2.discovery_s", 2.0, (0.0, 60.0), "s", Both, "with `subscribe`: after the first usable topic is seen, wait this long for the others before mapping"),
 ];
 
 /// Check the numbers of one table (`prefix` its table name, as the params spell it) against

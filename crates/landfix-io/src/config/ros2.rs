@@ -17,6 +17,10 @@
 //! base_frame = "base_link"          # frame of the vehicle
 //! networks = []                     # IPv4 addresses of the local interfaces DDS discovery may
 //!                                   # use (multicast and advertised locators); [] = all
+//! subscribe = "off"                 # "auto": sensor topics in (pipeline::ros2_in), mapped by
+//!                                   # the bag reader's rules and the [ros] table
+//! discovery_s = 2.0                 # after the first usable topic, wait this long for the
+//!                                   # others before mapping
 //! ```
 //!
 //! Names follow the ROS 2 rules (design article "Topic and Service name mapping to DDS"): a
@@ -87,6 +91,32 @@ pub struct Ros2Config {
     /// Local interface addresses for discovery; empty = all interfaces.
     #[serde(default)]
     pub networks: Vec<Ipv4Addr>,
+    /// `off`, or `auto`: subscribe the sensor topics found on the domain
+    /// (`crate::pipeline::ros2_in`).
+    #[serde(default = "default_subscribe")]
+    pub subscribe: String,
+    /// Discovery window after the first usable topic, s.
+    #[serde(default = "default_discovery_s")]
+    pub discovery_s: f64,
+}
+
+/// `subscribe`: no input topics.
+pub const SUBSCRIBE_OFF: &str = "off";
+/// `subscribe`: the sensor topics on the domain, found by type.
+pub const SUBSCRIBE_AUTO: &str = "auto";
+
+fn default_subscribe() -> String {
+    SUBSCRIBE_OFF.into()
+}
+fn default_discovery_s() -> f64 {
+    2.0
+}
+
+impl Ros2Config {
+    /// True when sensor topics are subscribed (`subscribe = "auto"`).
+    pub fn subscribes(&self) -> bool {
+        self.subscribe == SUBSCRIBE_AUTO
+    }
 }
 
 impl Default for Ros2Config {
@@ -104,6 +134,8 @@ impl Default for Ros2Config {
             odom_frame: default_odom_frame(),
             base_frame: default_base_frame(),
             networks: Vec::new(),
+            subscribe: default_subscribe(),
+            discovery_s: default_discovery_s(),
         }
     }
 }
@@ -196,6 +228,9 @@ impl Ros2Config {
                 return bad(key, name, why);
             }
         }
+        if ![SUBSCRIBE_OFF, SUBSCRIBE_AUTO].contains(&self.subscribe.as_str()) {
+            return bad("subscribe", &self.subscribe, "one of \"off\", \"auto\"");
+        }
         if ![TF_AUTO, TF_ODOM, TF_MAP].contains(&self.tf_parent.as_str()) {
             return bad(
                 "tf_parent",
@@ -269,7 +304,9 @@ mod tests {
         assert_eq!(with(|_| {}), Ok(()));
         assert_eq!(with(|c| c.odom_topic = "odom".into()), Ok(()));
         assert_eq!(with(|c| c.namespace = "/car_1".into()), Ok(()));
-        let cases: [(&str, Edit); 14] = [
+        let cases: [(&str, Edit); 16] = [
+            ("subscribe", Box::new(|c| c.subscribe = "all".into())),
+            ("discovery_s", Box::new(|c| c.discovery_s = -1.0)),
             ("tf_parent", Box::new(|c| c.tf_parent = "base".into())),
             ("odom_frame", Box::new(|c| c.odom_frame = "map".into())),
             (

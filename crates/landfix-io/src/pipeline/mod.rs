@@ -43,6 +43,8 @@ mod input;
 pub mod jsonl;
 pub mod live;
 pub mod mcap_sink;
+#[cfg(feature = "ros2")]
+pub mod ros2_in;
 pub mod sinks;
 
 pub use device::{DeviceDecoder, Pipeline, estimator_config, load_dbc_files, new_engine};

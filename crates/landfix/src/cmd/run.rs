@@ -15,7 +15,7 @@ use std::time::Duration;
 #[derive(clap::Args)]
 pub struct RunArgs {
     /// Daemon configuration (TOML: [[serial]], [[can]], [udp], [nmea], [jsonl], [record],
-    /// [estimator]).
+    /// [ros2] (`subscribe = "auto"`: ROS 2 sensor topics in), [ros], [estimator]).
     pub config: PathBuf,
     /// Record every raw byte and every solution to this MCAP file (replay with
     /// `landfix replay FILE.mcap`).
@@ -95,9 +95,11 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut cfg = landfix_io::config::DaemonConfig::from_toml_str(&text)
         .with_context(|| format!("in {}", a.config.display()))?;
     cfg.resolve_paths(a.config.parent().unwrap_or(std::path::Path::new("")));
-    if cfg.n_sources() == 0 {
+    // `[ros2] subscribe = "auto"`: the ROS 2 sensor topics are the source.
+    let ros2_in = cfg.ros2.as_ref().is_some_and(|r| r.subscribes());
+    if cfg.n_sources() == 0 && !ros2_in {
         anyhow::bail!(
-            "{}: no [[serial]] or [[can]] source: nothing to read",
+            "{}: no [[serial]] or [[can]] source and no [ros2] subscribe: nothing to read",
             a.config.display()
         );
     }
@@ -119,7 +121,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     {
         tracing::warn!("{p}");
     }
-    if cfg.no_source_present() && !a.wait_for_devices {
+    if cfg.no_source_present() && !a.wait_for_devices && !ros2_in {
         anyhow::bail!(
             "{}: none of its {} sources exists now (see the warnings above); fix the paths, or \
              pass --wait-for-devices to start anyway and keep retrying",
@@ -151,6 +153,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     );
     for note in &report.state_notes {
         tracing::warn!("state file: {note}");
+    }
+    if report.reads_consumed == 0 && ros2_in {
+        anyhow::bail!(
+            "no message was taken from the ROS 2 sensor topics (none found, or none published); \
+             see the log above"
+        );
     }
     if report.reads_consumed == 0 {
         anyhow::bail!(
