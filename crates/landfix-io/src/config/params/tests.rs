@@ -116,7 +116,7 @@ fn tables_declare_every_key_once() {
     let unique: BTreeSet<String> = declared.iter().map(|k| k.to_string()).collect();
     assert_eq!(unique.len(), declared.len(), "a key declared twice");
     assert_eq!(unique, actual);
-    assert_eq!((DAEMON_PARAMS.len(), ROS2_PARAMS.len()), (46, 12));
+    assert_eq!((DAEMON_PARAMS.len(), ROS2_PARAMS.len()), (46, 14));
 }
 
 #[test]
