@@ -429,6 +429,14 @@ impl LiveMapper {
         }
     }
 
+    /// At the end of the input: a held fix goes on without its velocity (arrival: `now`).
+    pub fn flush(&mut self, now_unix_ns: i64, out: &mut Vec<Sample>) {
+        if let Some(mut h) = self.held.take() {
+            h.t_arrival_s = self.t(now_unix_ns);
+            self.emit_fix(h, out);
+        }
+    }
+
     /// The velocity of the epoch stamped `stamp_ns` (within [`GNSS_VELOCITY_MATCH_S`]).
     fn velocity_of(&self, stamp_ns: i64) -> Option<(f64, f64)> {
         (self.velocity.iter().rev())

@@ -158,6 +158,12 @@ fn a_fix_waits_for_its_velocity_then_goes_on_without() {
         ),
         (2, 1)
     );
+    // The end of the input releases a held fix.
+    out.clear();
+    let t3 = t2 + 50_000_000;
+    m.push(Role::Gnss, &fix_msg(t3, 0.01), t3 + 10_000_000, &mut out);
+    m.flush(t3 + 11_000_000, &mut out);
+    assert_eq!(out.len(), 1);
 }
 
 #[test]

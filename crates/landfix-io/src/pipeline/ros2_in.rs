@@ -448,6 +448,10 @@ impl Pump {
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
+        let now = self.unix_origin_ns.saturating_add(self.clock.now_ns());
+        let mut out = Vec::new();
+        (self.mapper).flush(i64::try_from(now).unwrap_or(i64::MAX), &mut out);
+        send(&self.tx, &mut self.queue_dropped, &out);
         self.publish_report();
     }
 }
