@@ -43,6 +43,7 @@ mod input;
 pub mod jsonl;
 pub mod live;
 pub mod mcap_sink;
+pub mod paced;
 #[cfg(feature = "ros2")]
 pub mod ros2_in;
 pub mod sinks;
