@@ -16,7 +16,8 @@
 //!   `linear.x`; without an IMU topic, its `angular.z` integrated (trapezoid, measurement-time
 //!   order) is a virtual FOG angle.
 //! - `NavSatFix` → a GNSS fix (status −1 no fix, 0 single, ≥1 differential; σ east/north/up = √ of
-//!   the ENU covariance diagonal unless its type is 0, unknown).
+//!   the ENU covariance diagonal unless its type is 0, unknown; a known covariance with a
+//!   non-finite diagonal rejects the message, as in the live path).
 
 use crate::mount::{Mount, frame_eq};
 use crate::msgs::{Imu, Msg, NavSatFix, Transform, Twist};
@@ -232,7 +233,7 @@ pub fn to_samples(bag: &Bag, cfg: &RosConfig) -> Result<RosSamples, RosError> {
                 t_arrival_s: t(ta),
                 data: SensorData::Gnss(gnss_fix(x)),
             };
-            match plausible(&s) {
+            match plausible(&s) && covariance_usable(x) {
                 true => samples.push(s),
                 false => rejects.add(|| format!("{} at stamp {tm} ns", topic_name(sel.gnss))),
             }
@@ -425,9 +426,17 @@ fn push_virtual_fog(out: &mut Vec<Sample>, twist: &Timed<'_, Twist>, t: impl Fn(
 /// The datum: the first fix that passes the plausibility stage (a NaN datum poisons all).
 fn datum(fix: &Timed<'_, NavSatFix>) -> Option<[f64; 3]> {
     fix.iter()
-        .filter(|x| x.2.status >= 0)
+        .filter(|x| x.2.status >= 0 && covariance_usable(x.2))
         .find(|x| plausible(&Sample::at(0.0, SensorData::Gnss(gnss_fix(x.2)))))
         .map(|x| [x.2.latitude_deg, x.2.longitude_deg, x.2.altitude_m])
+}
+
+/// A fix's covariance is unknown (type 0) or its diagonal is finite: a NaN variance would
+/// become σ = 0 in [`gnss_fix`] (`max(0)`), a fix claiming to be perfect, so such a message is
+/// rejected, as the live path ([`crate::live`]) rejects it.
+pub(crate) fn covariance_usable(x: &NavSatFix) -> bool {
+    let c = &x.position_covariance_m2;
+    x.position_covariance_type == 0 || [c[0], c[4], c[8]].iter().all(|v| v.is_finite())
 }
 
 pub(crate) fn gnss_fix(x: &NavSatFix) -> GnssFix {

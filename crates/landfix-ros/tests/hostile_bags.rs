@@ -367,3 +367,68 @@ fn ros1_bag_cut_anywhere_says_the_rest_is_missing() {
         b.len()
     );
 }
+
+/// A NavSatFix with a NaN variance in a known covariance became σ = 0 (`max(0)` of NaN), a fix
+/// claiming to be perfect; the bag path now rejects it as the live path does (counted, not the
+/// datum), and a fix whose covariance type is 0 (unknown) is still used without σ.
+#[test]
+fn bug_nan_fix_covariance_is_rejected_not_a_perfect_fix() {
+    let fix = |k: i64, cov: [f64; 9], cov_type: u8| {
+        let mut w = W::new(true);
+        w.header(T0_NS + k * 1_000_000_000, "gps")
+            .u8(0)
+            .u16(1)
+            .f64s(&[48.137 + 1e-5 * k as f64, 11.575, 520.0])
+            .f64s(&cov)
+            .u8(cov_type);
+        w.b
+    };
+    let good = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.04];
+    let mut nan_e = good;
+    nan_e[0] = f64::NAN;
+    let mut nan_n = good;
+    nan_n[4] = f64::NAN;
+    let mut msgs: Vec<(usize, i64, Vec<u8>)> = Vec::new();
+    for k in 0..10 {
+        let t = T0_NS + k * 1_000_000_000;
+        let payload = match k {
+            0 => fix(k, nan_e, 2),
+            4 => fix(k, nan_n, 1),
+            7 => fix(k, nan_n, 0), // unknown covariance: its values are not read
+            _ => fix(k, good, 2),
+        };
+        msgs.push((0, t + 1_000_000, payload));
+        msgs.push((1, t + 2_000_000, twist(t, 2.0, 0.0, true)));
+    }
+    let b = mcap_of(
+        &[
+            ("/fix", "sensor_msgs/msg/NavSatFix"),
+            ("/cmd_vel_stamped", "geometry_msgs/msg/TwistStamped"),
+        ],
+        &msgs,
+        None,
+    );
+    let bag = read_bag_bytes("nan-cov.mcap", &b).unwrap();
+    let rs = to_samples(&bag, &RosConfig::default()).unwrap();
+    assert_eq!(rs.rejected, 2, "{:?}", rs.notes);
+    let fixes: Vec<landfix_core::GnssFix> = rs
+        .samples
+        .iter()
+        .filter_map(|s| match s.data {
+            SensorData::Gnss(g) => Some(g),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(fixes.len(), 8);
+    let sigmas: Vec<Option<f64>> = fixes.iter().map(|g| g.sigma_n_m).collect();
+    assert!(
+        sigmas
+            .iter()
+            .all(|s| s.is_none_or(|s| (s - 0.1).abs() < 1e-12)),
+        "σ north {sigmas:?}"
+    );
+    assert_eq!(sigmas.iter().filter(|s| s.is_none()).count(), 1);
+    // The datum is the first usable fix (k = 1), not the rejected first message.
+    let [lat, _, _] = rs.first_fix.unwrap();
+    assert!((lat - (48.137 + 1e-5)).abs() < 1e-12, "datum lat {lat}");
+}
