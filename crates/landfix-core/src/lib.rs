@@ -47,6 +47,7 @@
 pub mod adaptive;
 pub mod config;
 pub mod engine;
+pub mod fmt_f64;
 pub mod geodesy;
 pub mod geoid;
 pub mod gps_time;

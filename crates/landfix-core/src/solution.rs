@@ -238,20 +238,20 @@ impl Solution {
     /// CSV header matching [`Solution::write_csv_row`].
     pub const CSV_HEADER: &'static str = "t_s,east_m,north_m,up_m,lat_deg,lon_deg,height_m,speed_mps,accel_mps2,yaw_rad,heading_deg,yaw_rate_radps,pitch_rad,roll_rad,sigma_east_m,sigma_north_m,cov_en_m2,sigma_up_m,climb_mps,sigma_climb_mps,sigma_speed_mps,sigma_accel_mps2,sigma_yaw_rad,sigma_yaw_rate_radps,status,outage_s,health_mask,rej_gnss_position,rej_gnss_course,rej_gnss_speed,rej_non_finite,rej_too_late,rej_bad_time,rej_implausible,last_reset_m,gyro_bias_radps,odometer_scale,adapt_gnss_white_scale,adapt_gnss_corr_scale,adapt_gyro_arw_scale,adapt_gyro_bias_scale,adapt_odometer_noise_scale,adapt_accel_noise_scale";
 
-    /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting, so the
-    /// text is bit-exact and deterministic.
+    /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting (the
+    /// characters of `{}`, through [`crate::fmt_f64`]), so the text is bit-exact and deterministic.
     pub fn write_csv_row(&self, out: &mut String) {
-        use std::fmt::Write;
+        use crate::fmt_f64::{push_f64 as f, push_u32 as u};
         let r = &self.rejected;
         for v in self.leading_floats() {
-            let _ = write!(out, "{v},");
+            f(out, v);
+            out.push(',');
         }
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            status_name(self.status),
-            self.outage_s,
-            self.health_mask,
+        out.push_str(status_name(self.status));
+        out.push(',');
+        f(out, self.outage_s);
+        for n in [
+            u32::from(self.health_mask),
             r.gnss_position,
             r.gnss_course,
             r.gnss_speed,
@@ -259,12 +259,17 @@ impl Solution {
             r.too_late,
             r.bad_time,
             r.implausible,
-            self.last_reset_m,
-            self.gyro_bias_radps,
-            self.odometer_scale,
-        );
+        ] {
+            out.push(',');
+            u(out, n);
+        }
+        for v in [self.last_reset_m, self.gyro_bias_radps, self.odometer_scale] {
+            out.push(',');
+            f(out, v);
+        }
         for v in self.adapted.as_array() {
-            let _ = write!(out, ",{v}");
+            out.push(',');
+            f(out, v);
         }
     }
 }
