@@ -10,6 +10,8 @@
 
 use std::borrow::Cow;
 
+mod scan;
+
 use super::{
     FixQuality, FogAngle, GnssDop, GnssFix, HeadingSample, ImuSample, OdometerSpeed, Sample,
     SensorData,
@@ -62,8 +64,12 @@ impl SampleLineParser {
         text: &str,
         mut unknown: F,
     ) -> Result<Sample, F> {
-        let Ok(line) = serde_json::from_str::<FastLine>(text) else {
-            return Err(unknown);
+        let line = match scan::line(text) {
+            Some(l) => l,
+            None => match serde_json::from_str::<FastLine>(text) {
+                Ok(l) => l,
+                Err(_) => return Err(unknown),
+            },
         };
         let Some(s) = line.sample() else {
             return Err(unknown);
@@ -604,6 +610,63 @@ mod tests {
             if let Some(fast) = fast {
                 prop_assert_eq!(fast, exact, "{}", text);
             }
+            if let Some(scanned) = scan::line(&text) {
+                let serde = serde_json::from_str::<FastLine>(&text);
+                prop_assert!(serde.is_ok(), "{}", text);
+                prop_assert_eq!(format!("{:?}", Some(scanned)), format!("{:?}", serde.ok()), "{}", text);
+            }
         }
+
+        /// Numbers in every form JSON allows (and some it does not): the scanner reads what
+        /// serde_json reads, bit for bit, and gives up where serde_json refuses.
+        #[test]
+        fn the_scanner_reads_numbers_as_serde_json(
+            bits in any::<u64>(),
+            form in 0u8..6,
+            int in any::<i64>(),
+        ) {
+            let v = f64::from_bits(bits);
+            let text = match form {
+                0 => format!("{v}"),
+                1 => format!("{v:e}"),
+                2 => format!("{v:E}").replace('E', "E+"),
+                3 => format!("{int}"),
+                4 => format!("{}0", int.unsigned_abs()),
+                _ => format!("{v:.3}"),
+            };
+            let line = format!(r#"{{"t_meas_s":{text},"t_arrival_s":0,"sensor":"fog","angle_rad":1}}"#);
+            let scanned = scan::line(&line).and_then(|l| l.t_meas_s);
+            let serde = serde_json::from_str::<f64>(&text).ok();
+            prop_assert_eq!(scanned.map(f64::to_bits), serde.map(f64::to_bits), "{}", text);
+        }
+    }
+
+    #[test]
+    fn the_scanner_gives_up_on_what_it_does_not_read() {
+        let lines = [
+            r#"{"t_meas_s":01,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+            r#"{"t_meas_s":1.,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+            r#"{"t_meas_s":.5,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+            r#"{"t_meas_s":1e400,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+            r#"{"t_meas_s":1,"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":1} x"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"f\u006fg","angle_rad":1}"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":[1]}"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"gnss","num_sats":256}"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"gnss","quality":"Single"}"#,
+            r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":1,}"#,
+            r#"{"t_meas_s":NaN,"t_arrival_s":1,"sensor":"fog","angle_rad":1}"#,
+        ];
+        for l in lines {
+            assert!(scan::line(l).is_none(), "{l}");
+        }
+        let plain = r#" { "t_meas_s" : -0 , "t_arrival_s":1E+2,"sensor":"gnss","num_sats":255,"quality":null,"x":true,"y":null} "#;
+        let l = scan::line(plain).expect("a plain line");
+        assert_eq!(l.t_meas_s.map(f64::to_bits), Some((-0.0f64).to_bits()));
+        assert_eq!(
+            (l.t_arrival_s, l.num_sats, l.quality),
+            (Some(100.0), Some(Some(255)), Some(None))
+        );
+        assert_eq!(l.other, vec!["x".to_string()]);
     }
 }
