@@ -74,8 +74,8 @@ impl SampleLineParser {
         let Some(s) = line.sample() else {
             return Err(unknown);
         };
-        let mut names: Vec<&str> = line.unknown_names().collect();
-        if !names.is_empty() {
+        if line.has_unknown() {
+            let mut names: Vec<&str> = line.unknown_names().collect();
             names.sort_unstable();
             names.dedup();
             let sensor = line.sensor.map_or("", Tag::name);
@@ -377,6 +377,11 @@ impl FastLine {
             t_arrival_s: self.t_arrival_s?,
             data,
         })
+    }
+
+    /// Whether [`FastLine::unknown_names`] has any.
+    fn has_unknown(&self) -> bool {
+        self.set & !self.sensor.map_or(0, Tag::fields) != 0 || !self.other.is_empty()
     }
 
     /// The fields, not `null`, that this line's sensor does not have (unsorted, maybe repeated).

@@ -9,7 +9,7 @@
 //! which landfix-io turns on; integers too: serde_json's `u64`/`i64 as f64` rounds the same way,
 //! and `-0` is `-0.0` in both), tags, qualities and satellite counts by the same names and ranges.
 
-use super::{FastLine, FixQuality, NUM_FIELDS, NUM_SATS_BIT, QUALITY_BIT, Tag};
+use super::{FastLine, FixQuality, NUM_SATS_BIT, QUALITY_BIT, Tag};
 
 /// One value of a field.
 enum Value<'a> {
@@ -20,6 +20,7 @@ enum Value<'a> {
 }
 
 struct Cursor<'a> {
+    text: &'a str,
     b: &'a [u8],
     i: usize,
 }
@@ -50,7 +51,8 @@ impl<'a> Cursor<'a> {
                 _ => self.i += 1,
             }
         }
-        let s = std::str::from_utf8(&self.b[start..self.i]).ok()?;
+        // Both ends are at ASCII quotes: char boundaries.
+        let s = self.text.get(start..self.i)?;
         self.i += 1;
         Some(s)
     }
@@ -91,7 +93,7 @@ impl<'a> Cursor<'a> {
                 return None;
             }
         }
-        std::str::from_utf8(&self.b[start..self.i]).ok()
+        self.text.get(start..self.i)
     }
 
     fn literal(&mut self, word: &[u8]) -> Option<()> {
@@ -164,6 +166,7 @@ fn put<T>(slot: &mut Option<T>, v: T) -> Option<()> {
 /// The line's fields, or `None` when the serde paths must decide.
 pub(super) fn line(text: &str) -> Option<FastLine> {
     let mut c = Cursor {
+        text,
         b: text.as_bytes(),
         i: 0,
     };
@@ -192,6 +195,40 @@ pub(super) fn line(text: &str) -> Option<FastLine> {
     (c.i == c.b.len()).then_some(l)
 }
 
+/// The slot of a numeric field name (`NUM_FIELDS`; one `match`, not a search).
+fn slot(key: &str) -> Option<usize> {
+    use super::{
+        ACC_F, ACC_L, ACC_U, ANGLE, COURSE, GYR_F, GYR_L, GYR_U, HDOP, HEIGHT, LAT, LON, PDOP,
+        PITCH, ROLL, SIG_E, SIG_N, SIG_SPEED, SIG_U, SIG_YAW, SPEED, VEL_UP, YAW,
+    };
+    Some(match key {
+        "lat_deg" => LAT,
+        "lon_deg" => LON,
+        "height_m" => HEIGHT,
+        "pdop" => PDOP,
+        "sigma_e_m" => SIG_E,
+        "sigma_n_m" => SIG_N,
+        "sigma_u_m" => SIG_U,
+        "speed_mps" => SPEED,
+        "course_deg" => COURSE,
+        "sigma_speed_mps" => SIG_SPEED,
+        "vel_up_mps" => VEL_UP,
+        "hdop" => HDOP,
+        "angle_rad" => ANGLE,
+        "accel_fwd_mps2" => ACC_F,
+        "accel_left_mps2" => ACC_L,
+        "accel_up_mps2" => ACC_U,
+        "gyro_fwd_radps" => GYR_F,
+        "gyro_left_radps" => GYR_L,
+        "gyro_up_radps" => GYR_U,
+        "pitch_rad" => PITCH,
+        "roll_rad" => ROLL,
+        "yaw_rad" => YAW,
+        "sigma_rad" => SIG_YAW,
+        _ => return None,
+    })
+}
+
 fn field(l: &mut FastLine, key: &str, v: &Value) -> Option<()> {
     match key {
         "t_meas_s" => put(&mut l.t_meas_s, float(v)?),
@@ -218,7 +255,7 @@ fn field(l: &mut FastLine, key: &str, v: &Value) -> Option<()> {
             l.set |= if k.is_some() { NUM_SATS_BIT } else { 0 };
             put(&mut l.num_sats, k)
         }
-        _ => match NUM_FIELDS.iter().position(|n| *n == key) {
+        _ => match slot(key) {
             Some(i) => {
                 let x = opt_float(v)?;
                 l.set |= if x.is_some() { 1 << i } else { 0 };
