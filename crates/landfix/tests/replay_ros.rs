@@ -114,3 +114,62 @@ fn config_check_validates_the_ros_table() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("imu_mount.yaw_rad"), "{}", stderr(&o));
 }
+
+/// `replay BAG --realtime --speed 40`: the 12 s sqlite bag plays in 12 / 40 = 0.3 s, never
+/// faster (each sample waits for its record time), its solutions streamed to standard output
+/// while it plays, and the same solutions as the replay at full speed.
+#[test]
+fn replay_bag_in_real_time_streams_the_same_solutions_at_the_pace() {
+    use std::io::BufRead;
+    use std::time::Instant;
+    let bag = ros_data("husky_db3");
+    let (a, fast) = replay(&bag, None, "rt-fast.csv");
+    assert!(a.status.success(), "{}", stderr(&a));
+    let started = Instant::now();
+    let mut child = bin()
+        .args(["replay", "--realtime", "--speed", "40"])
+        .arg(&bag)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut csv = String::new();
+    let mut first_row_s = None;
+    for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        let line = line.unwrap();
+        if !csv.is_empty() && first_row_s.is_none() {
+            first_row_s = Some(started.elapsed().as_secs_f64());
+        }
+        csv.push_str(&line);
+        csv.push('\n');
+    }
+    let end_s = started.elapsed().as_secs_f64();
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(csv, fast, "the paced replay's solutions differ");
+    // "realtime: 12.0 s of input played in 0.3 s at speed 40 (largest lag … ms)"
+    let line = err.lines().find(|l| l.starts_with("realtime:")).unwrap();
+    let num = |after: &str| -> f64 {
+        let rest = &line[line.find(after).unwrap() + after.len()..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let (played_s, lag_ms) = (num("realtime: "), num("pace "));
+    let first = first_row_s.unwrap();
+    eprintln!(
+        "{line}; process {end_s:.3} s, first solution on stdout at {first:.3} s, due {:.3} s",
+        played_s / 40.0
+    );
+    assert!((played_s - 12.0).abs() < 0.1, "{line}");
+    assert!(
+        end_s >= played_s / 40.0,
+        "played faster than the pace: {end_s} s"
+    );
+    // Streamed: the first solution left while the bag was still playing (at least a third of
+    // its 0.3 s before the end), not with the rest at the end.
+    assert!(
+        end_s - first > 0.1,
+        "first row at {first} s, end at {end_s} s"
+    );
+    assert!(lag_ms < 250.0, "{line}");
+}

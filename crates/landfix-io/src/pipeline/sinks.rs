@@ -24,6 +24,7 @@ pub struct SolutionsWriter {
     name: PathBuf,
     format: SolutionFormat,
     row: String,
+    flush: bool,
 }
 
 impl SolutionsWriter {
@@ -34,6 +35,7 @@ impl SolutionsWriter {
             name: path.map_or_else(|| "standard output".into(), Path::to_path_buf),
             format,
             row: String::with_capacity(512),
+            flush: false,
         };
         if format == SolutionFormat::Csv {
             writeln!(w.out, "{}", Solution::CSV_HEADER).map_err(|e| w.err(e))?;
@@ -43,6 +45,13 @@ impl SolutionsWriter {
 
     fn err(&self, e: impl std::fmt::Display) -> PipelineError {
         PipelineError::Input(format!("writing {}: {e}", self.name.display()))
+    }
+
+    /// Flush after every batch of solutions (a real-time replay to standard output: each line
+    /// leaves when it is made).
+    pub fn flush_each_batch(mut self) -> Self {
+        self.flush = true;
+        self
     }
 
     /// Write one solution.
@@ -63,7 +72,11 @@ impl SolutionsWriter {
 
 impl Sink for SolutionsWriter {
     fn write(&mut self, sols: &[Solution], _: &BatchContext<'_>) -> Result<(), PipelineError> {
-        sols.iter().try_for_each(|s| self.write_one(s))
+        sols.iter().try_for_each(|s| self.write_one(s))?;
+        if self.flush {
+            self.out.flush().map_err(|e| self.err(e))?;
+        }
+        Ok(())
     }
 
     fn finish(self: Box<Self>) -> Result<(), PipelineError> {

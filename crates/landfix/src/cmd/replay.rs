@@ -16,10 +16,16 @@ use landfix_io::pipeline::jsonl::JsonlSource;
 use landfix_io::pipeline::{self, InputKind, Sink};
 
 pub use super::replay_args::ReplayArgs;
-use super::replay_args::{check_outputs, open_mcap, solutions_writer};
+use super::replay_args::{check_outputs, open_mcap, paced, report_pace, solutions_writer};
 
 pub fn run(a: ReplayArgs) -> Result<()> {
     if a.devices {
+        if a.realtime {
+            bail!(
+                "--devices has no --realtime: `landfix run {}` plays its captures at their recorded pace (--speed X) with every live output",
+                a.input.display()
+            );
+        }
         return super::replay_devices::run(&a);
     }
     match pipeline::detect_input(&a.input)? {
@@ -32,10 +38,11 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let warn = Box::new(|w: &str| eprintln!("{w}"));
     let src = JsonlSource::open(&a.input, a.strict, warn)?;
     let bar = progress_bar(src.len_bytes(), a.quiet || a.output.is_none());
-    let mut src = src.with_progress(Box::new({
+    let src = src.with_progress(Box::new({
         let bar = bar.clone();
         move |bytes| bar.set_position(bytes)
     }));
+    let mut src = paced(&a, src);
     let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(solutions_writer(&a)?)];
     if let Some(dir) = &a.export {
         sinks.push(Box::new(ExportSink::new(
@@ -48,8 +55,10 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         sinks.push(Box::new(m));
     }
     let mut engine = Engine::new(&cfg)?;
+    let started = std::time::Instant::now();
     let counts = pipeline::run(&mut src, &mut engine, &mut sinks)?;
-    let (line_no, bad_count) = (src.lines(), src.bad_lines());
+    report_pace(&a, &src, started);
+    let (line_no, bad_count) = (src.inner().lines(), src.inner().bad_lines());
     if counts.samples == 0 {
         bail!(
             "{}: no samples ({line_no} lines, {bad_count} unparsable); nothing written",

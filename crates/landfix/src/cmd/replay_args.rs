@@ -2,10 +2,13 @@
 //! module of `replay`, `replay_ros`, `replay_devices` and `replay_mcap`; it imports none of them).
 
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::Result;
 use landfix_io::outfile::RunFiles;
+use landfix_io::pipeline::Source;
 use landfix_io::pipeline::mcap_sink::{McapOut, unix_s_to_ns};
+use landfix_io::pipeline::paced::Paced;
 use landfix_io::pipeline::sinks::{SolutionFormat, SolutionsWriter};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -59,6 +62,14 @@ pub struct ReplayArgs {
     /// 1970-01-01 and the files say so). Recordings and ROS bags carry their own.
     #[arg(long, value_parser = super::flags::unix_seconds)]
     pub t0_unix_s: Option<f64>,
+    /// Play the input at the pace it was recorded (its samples' arrival times: a bag's record
+    /// times, a recording's daemon clock) × `--speed`: the solutions leave (standard output,
+    /// flushed per batch; `--mcap`) as they would live (README "Replay in real time").
+    #[arg(long)]
+    pub realtime: bool,
+    /// With `--realtime`: this multiple of the recorded pace (0 = as fast as possible).
+    #[arg(long, default_value_t = 1.0, value_parser = super::run::speed, requires = "realtime")]
+    pub speed: f64,
 }
 
 /// Refuse outputs that are inputs (the input — every file of a bag folder —, the config) or the
@@ -110,5 +121,26 @@ pub fn solutions_writer(a: &ReplayArgs) -> Result<SolutionsWriter> {
         OutFormat::Csv => SolutionFormat::Csv,
         OutFormat::Jsonl => SolutionFormat::Jsonl,
     };
-    Ok(SolutionsWriter::open(a.output.as_deref(), format)?)
+    let w = SolutionsWriter::open(a.output.as_deref(), format)?;
+    Ok(if a.realtime { w.flush_each_batch() } else { w })
+}
+
+/// `source` paced for `--realtime` (at `--speed`), else a pass-through.
+pub fn paced<S: Source>(a: &ReplayArgs, source: S) -> Paced<S> {
+    Paced::wall(source, if a.realtime { a.speed } else { 0.0 })
+}
+
+/// With `--realtime`, say how the pace was kept: input time played, wall time taken (since
+/// `started`), the largest lag behind the pace.
+pub fn report_pace<S: Source>(a: &ReplayArgs, p: &Paced<S>, started: Instant) {
+    if !a.realtime {
+        return;
+    }
+    eprintln!(
+        "realtime: {:.1} s of input played in {:.1} s at speed {} (largest lag behind the pace {:.1} ms)",
+        p.played_s(),
+        started.elapsed().as_secs_f64(),
+        a.speed,
+        p.max_lag_s() * 1e3
+    );
 }

@@ -8,7 +8,7 @@ use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::mcap_sink::McapOut;
 use landfix_io::pipeline::{self, Batched, Collect, Sink};
 
-use super::replay_args::{ReplayArgs, check_outputs, solutions_writer};
+use super::replay_args::{ReplayArgs, check_outputs, paced, report_pace, solutions_writer};
 
 /// A `landfix run --record` MCAP file: the recorded raw bytes go through the same framers and
 /// estimator (configuration from the recording); the solutions must equal the live ones bit for
@@ -27,7 +27,8 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     std::fs::File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
     let ctx = || format!("replaying {}", a.input.display());
     let rec = landfix_io::mcap_replay::read_recording(&a.input).with_context(ctx)?;
-    let (mut src, mut engine) = RecordingSource::new(&rec).with_context(ctx)?;
+    let (src, mut engine) = RecordingSource::new(&rec).with_context(ctx)?;
+    let mut src = paced(a, src);
     // The solutions are kept for the verdict and the `--mcap` rewrite (which needs them all);
     // the export thins them in one batch.
     let sols = Collect::default();
@@ -39,7 +40,10 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     let out = Box::new(solutions_writer(a)?);
     let mut sinks: Vec<Box<dyn Sink>> =
         vec![Box::new(sols.clone()), Box::new(Batched::new(export)), out];
+    let started = std::time::Instant::now();
     pipeline::run(&mut src, &mut engine, &mut sinks).with_context(ctx)?;
+    report_pace(a, &src, started);
+    let src = src.into_inner();
     let out = sinks.pop();
     let export = sinks.pop();
     drop(sinks);

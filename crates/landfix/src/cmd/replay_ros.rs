@@ -10,7 +10,9 @@ use landfix_io::pipeline::bag::BagSource;
 use landfix_io::pipeline::export_sink::ExportSink;
 use landfix_io::pipeline::{self, Sink};
 
-use super::replay_args::{ReplayArgs, check_outputs, open_mcap_at, solutions_writer};
+use super::replay_args::{
+    ReplayArgs, check_outputs, open_mcap_at, paced, report_pace, solutions_writer,
+};
 
 /// Replay a bag.
 pub fn run(a: &ReplayArgs) -> Result<()> {
@@ -20,7 +22,7 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     }
     let (cfg, ros) = super::config::load_with_ros(a.config.as_deref())?;
     let warn = Box::new(|w: &str| eprintln!("{w}"));
-    let mut bag = BagSource::open(&a.input, &ros, a.strict, warn)?;
+    let bag = BagSource::open(&a.input, &ros, a.strict, warn)?;
     let cfg = bag.engine_config(&cfg);
     let mut engine = Engine::new(&cfg)?;
     // The solutions stream through the sinks as they are made (the export thins the track on
@@ -47,7 +49,11 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
         sinks.push(Box::new(m));
     }
     sinks.push(Box::new(solutions_writer(a)?));
-    let counts = pipeline::run(&mut bag, &mut engine, &mut sinks)?;
+    let mut src = paced(a, bag);
+    let started = std::time::Instant::now();
+    let counts = pipeline::run(&mut src, &mut engine, &mut sinks)?;
+    report_pace(a, &src, started);
+    let bag = src.into_inner();
     pipeline::finish_all(sinks)?;
     eprintln!(
         "replay: {} messages decoded, {} samples, {} solutions, rejected: {} (bag messages: {})",

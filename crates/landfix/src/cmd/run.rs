@@ -38,7 +38,7 @@ pub struct RunArgs {
 }
 
 /// `--speed`: finite, in [0, 1000].
-fn speed(s: &str) -> Result<f64, String> {
+pub(super) fn speed(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
     if !(0.0..=1000.0).contains(&v) {
         return Err("must be in [0, 1000] (0 = as fast as possible)".into());
