@@ -172,3 +172,46 @@ fn a_layout_1_recording_is_rewritten_into_a_recording_that_replays_bit_for_bit()
     );
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `replay RECORDING --realtime --speed 2`: the 40-frame candump recording (0.4 s of reads on the
+/// daemon clock) plays in 0.2 s at least, still bit for bit, the same solutions as at full speed.
+#[test]
+fn a_recording_replays_in_real_time_bit_for_bit() {
+    let d = dir().join("realtime");
+    std::fs::create_dir_all(&d).unwrap();
+    let seed = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fuzz/seeds/mcap_replay/candump-40-frames.mcap"
+    );
+    let run = |name: &str, realtime: bool| {
+        let mut c = bin();
+        c.args(["replay", seed, "-o"]).arg(d.join(name));
+        if realtime {
+            c.args(["--realtime", "--speed", "2"]);
+        }
+        let started = std::time::Instant::now();
+        let o = c.output().unwrap();
+        let wall_s = started.elapsed().as_secs_f64();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("bit for bit"), "{err}");
+        (std::fs::read_to_string(d.join(name)).unwrap(), err, wall_s)
+    };
+    let (fast, _, _) = run("fast.csv", false);
+    let (paced, err, wall_s) = run("paced.csv", true);
+    assert_eq!(fast, paced);
+    let line = err.lines().find(|l| l.starts_with("realtime:")).unwrap();
+    let played_s: f64 = line["realtime: ".len()..]
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    eprintln!("{line}; process {wall_s:.3} s, due {:.3} s", played_s / 2.0);
+    assert!(played_s > 0.3, "{line}");
+    assert!(
+        wall_s >= played_s / 2.0 - 0.05,
+        "{wall_s} s: faster than the pace"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}
