@@ -433,7 +433,8 @@ fn datum(fix: &Timed<'_, NavSatFix>) -> Option<[f64; 3]> {
 
 /// A fix's covariance is unknown (type 0) or its diagonal is finite: a NaN variance would
 /// become σ = 0 in [`gnss_fix`] (`max(0)`), a fix claiming to be perfect, so such a message is
-/// rejected, as the live path ([`crate::live`]) rejects it.
+/// rejected here, as the live path ([`crate::live`]) rejects it (not only by the core's
+/// plausibility stage, which refuses σ = 0 too).
 pub(crate) fn covariance_usable(x: &NavSatFix) -> bool {
     let c = &x.position_covariance_m2;
     x.position_covariance_type == 0 || [c[0], c[4], c[8]].iter().all(|v| v.is_finite())

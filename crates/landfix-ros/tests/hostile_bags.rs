@@ -368,11 +368,13 @@ fn ros1_bag_cut_anywhere_says_the_rest_is_missing() {
     );
 }
 
-/// A NavSatFix with a NaN variance in a known covariance became σ = 0 (`max(0)` of NaN), a fix
-/// claiming to be perfect; the bag path now rejects it as the live path does (counted, not the
-/// datum), and a fix whose covariance type is 0 (unknown) is still used without σ.
+/// A NavSatFix with a NaN variance in a known covariance makes σ = 0 in `gnss_fix` (`max(0)`
+/// of NaN), a fix claiming to be perfect. The core's plausibility stage (σ > 0) already refused
+/// that σ; the bag reader now rejects such a message itself, as the live path does, so neither
+/// change alone lets it through: counted, not the datum, and a fix whose covariance type is 0
+/// (unknown) is still used without σ.
 #[test]
-fn bug_nan_fix_covariance_is_rejected_not_a_perfect_fix() {
+fn nan_fix_covariance_is_rejected_not_a_perfect_fix() {
     let fix = |k: i64, cov: [f64; 9], cov_type: u8| {
         let mut w = W::new(true);
         w.header(T0_NS + k * 1_000_000_000, "gps")
