@@ -179,32 +179,49 @@ fn check_header(op: u8, len: u64, max_record: u64) -> Result<(), String> {
     Ok(())
 }
 
+/// Bytes of a record that [`frame_head`] looks at: its header and a chunk's header (with the
+/// longest compression name accepted).
+const HEAD_BYTES: usize = 9 + 32 + MAX_COMPRESSION_NAME as usize + 8;
+
 /// Check the framing of the record at `pos` (and the header of a chunk) without allocating.
 pub fn frame_at(buf: &[u8], pos: usize, limits: &Limits) -> Frame {
-    let Some(&op) = buf.get(pos) else {
+    let head = &buf[pos.min(buf.len())..pos.saturating_add(HEAD_BYTES).min(buf.len())];
+    match frame_head(head, buf.len().saturating_sub(pos) as u64, limits) {
+        Frame::Ok { op, body, end } => Frame::Ok {
+            op,
+            body: pos + body,
+            end: pos + end,
+        },
+        other => other,
+    }
+}
+
+/// [`frame_at`] from the first [`HEAD_BYTES`] of a record (fewer where the input ends) and the
+/// `left` bytes from its start to the input's end; offsets relative to the record's start.
+fn frame_head(head: &[u8], left: u64, limits: &Limits) -> Frame {
+    let Some(&op) = head.first() else {
         return Frame::Short("no opcode".into());
     };
-    let Some(len) = le_u64(buf, pos + 1) else {
+    let Some(len) = le_u64(head, 1) else {
         return Frame::Short("record length cut off".into());
     };
     if let Err(why) = check_header(op, len, limits.max_record) {
         return Frame::Corrupt(why);
     }
-    let body = pos + 9;
-    let end = body + len as usize;
+    let end = 9 + len as usize;
     if op == op::CHUNK
         && let Err(why) =
-            check_chunk_header(&buf[body.min(buf.len())..end.min(buf.len())], len, limits)
+            check_chunk_header(&head[9.min(head.len())..end.min(head.len())], len, limits)
     {
         return why;
     }
-    if end > buf.len() {
+    if end as u64 > left {
         return Frame::Short(format!(
             "record of {len} bytes, {} left",
-            buf.len() - body.min(buf.len())
+            left.saturating_sub(9)
         ));
     }
-    Frame::Ok { op, body, end }
+    Frame::Ok { op, body: 9, end }
 }
 
 /// A chunk record's body, its header parsed.
@@ -401,11 +418,42 @@ fn top_record<E>(
 /// The next position after `from` where a complete, consistent chunk or the data-end record
 /// starts (resynchronisation after a corrupt record).
 pub fn resync(buf: &[u8], from: usize, limits: &Limits) -> Option<usize> {
-    (from..buf.len().saturating_sub(8)).find(|&p| {
-        matches!(buf[p], op::CHUNK | op::DATA_END)
-            && matches!(frame_at(buf, p, limits), Frame::Ok { op, body, end }
+    let found = resync_in(&mut &buf[..], from as u64, limits);
+    found.ok().flatten().map(|p| p as usize)
+}
+
+/// Bytes a resynchronisation scan looks at per step.
+const SCAN_BYTES: usize = 64 << 10;
+
+/// [`resync`] over a [`ByteSource`].
+fn resync_in<S: ByteSource>(
+    src: &mut S,
+    from: u64,
+    limits: &Limits,
+) -> std::io::Result<Option<u64>> {
+    let n = src.len();
+    let stop = n.saturating_sub(8);
+    let mut p = from;
+    while p < stop {
+        let win = src.get(p, SCAN_BYTES)?;
+        let upto = win.len().min((stop - p) as usize);
+        let Some(i) = win[..upto]
+            .iter()
+            .position(|&b| matches!(b, op::CHUNK | op::DATA_END))
+        else {
+            p += upto as u64;
+            continue;
+        };
+        p += i as u64;
+        let head = src.get(p, HEAD_BYTES)?;
+        if matches!(frame_head(head, n - p, limits), Frame::Ok { op, body, end }
                 if op == op::CHUNK || end - body == 4)
-    })
+        {
+            return Ok(Some(p));
+        }
+        p += 1;
+    }
+    Ok(None)
 }
 
 /// Walk an MCAP file in memory, tolerating damage: a corrupt record or chunk is reported as
@@ -414,28 +462,51 @@ pub fn resync(buf: &[u8], from: usize, limits: &Limits) -> Option<usize> {
 pub fn walk_bytes<E>(
     buf: &[u8],
     limits: &Limits,
+    f: impl FnMut(Event<'_>) -> Result<bool, E>,
+) -> Result<Walked, Stop<E>> {
+    walk_source(&mut &buf[..], limits, f)
+}
+
+/// [`walk_bytes`] over a reader of `len` bytes (a file of the size `stat` gave), in bounded
+/// memory: the largest record [`Limits::max_record`] allows (and its chunk decompressed) plus
+/// a read-ahead window, whatever the length. Same events, same result as [`walk_bytes`] on the
+/// same bytes; a reader that ends before `len` is [`McapError::Io`].
+pub fn walk_read<E>(
+    src: impl Read,
+    len: u64,
+    limits: &Limits,
+    f: impl FnMut(Event<'_>) -> Result<bool, E>,
+) -> Result<Walked, Stop<E>> {
+    walk_source(&mut ReadSource::new(src, len), limits, f)
+}
+
+/// The tolerant walk ([`walk_bytes`], [`walk_read`]) over any [`ByteSource`], read front to
+/// back.
+pub fn walk_source<S: ByteSource, E>(
+    src: &mut S,
+    limits: &Limits,
     mut f: impl FnMut(Event<'_>) -> Result<bool, E>,
 ) -> Result<Walked, Stop<E>> {
-    if !buf.starts_with(MAGIC) {
+    let io = |e: std::io::Error| Stop::Mcap(McapError::Io(e));
+    let n = src.len();
+    if src.get(0, MAGIC.len()).map_err(io)? != MAGIC {
         return Err(Stop::Mcap(McapError::NotMcap));
     }
     let mut w = Walked::default();
     let mut budget = limits.max_inflated_total;
-    let mut pos = MAGIC.len();
-    while pos < buf.len() {
-        if &buf[pos..] == MAGIC && w.footer_seen {
+    let mut pos = MAGIC.len() as u64;
+    while pos < n {
+        if w.footer_seen && n - pos == 8 && src.get(pos, 8).map_err(io)? == MAGIC {
             break; // the closing magic after the footer
         }
-        let corrupt = move |why: String| Event::Corrupt {
-            at: pos as u64,
-            why,
-        };
-        match frame_at(buf, pos, limits) {
+        let corrupt = move |why: String| Event::Corrupt { at: pos, why };
+        match frame_head(src.get(pos, HEAD_BYTES).map_err(io)?, n - pos, limits) {
             Frame::Ok { op, body, end } => {
                 if op == op::FOOTER {
                     w.footer_seen = true;
                 }
-                match top_record(op, &buf[body..end], pos as u64, limits, &mut budget, &mut f) {
+                let bytes = src.get(pos + body as u64, end - body).map_err(io)?;
+                match top_record(op, bytes, pos, limits, &mut budget, &mut f) {
                     Ok(true) => {}
                     Ok(false) => return Ok(w),
                     Err(Ok(why)) => {
@@ -445,9 +516,9 @@ pub fn walk_bytes<E>(
                     }
                     Err(Err(e)) => return Err(Stop::Caller(e)),
                 }
-                pos = end;
+                pos += end as u64;
             }
-            Frame::Short(why) => match resync(buf, pos + 1, limits) {
+            Frame::Short(why) => match resync_in(src, pos + 1, limits).map_err(io)? {
                 Some(next) => {
                     if !f(corrupt(why)).map_err(Stop::Caller)? {
                         return Ok(w);
@@ -456,8 +527,7 @@ pub fn walk_bytes<E>(
                 }
                 None => {
                     w.truncated = Some(format!(
-                        "file ends inside a record at byte {pos} of {} ({why})",
-                        buf.len()
+                        "file ends inside a record at byte {pos} of {n} ({why})"
                     ));
                     break;
                 }
@@ -466,7 +536,7 @@ pub fn walk_bytes<E>(
                 if !f(corrupt(why)).map_err(Stop::Caller)? {
                     return Ok(w);
                 }
-                match resync(buf, pos + 1, limits) {
+                match resync_in(src, pos + 1, limits).map_err(io)? {
                     Some(next) => pos = next,
                     None => break,
                 }
@@ -555,6 +625,9 @@ pub fn walk_stream_budget<E>(
         pos += 9 + n;
     }
 }
+
+mod source;
+pub use source::{ByteSource, READ_AHEAD, ReadSource};
 
 #[cfg(test)]
 mod tests;

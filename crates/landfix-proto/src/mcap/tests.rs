@@ -1,4 +1,5 @@
 use super::*;
+use std::io::Read;
 
 fn rec(op: u8, body: &[u8]) -> Vec<u8> {
     let mut v = vec![op];
@@ -204,4 +205,114 @@ fn attachments_and_unknown_opcodes_never_reach_the_callback() {
     let (_, bad, _) = walk_all(&b);
     assert!(bad[0].contains("unknown opcode 0x42"), "{bad:?}");
     assert!(stream_all(&b).unwrap_err().contains("unknown opcode"));
+}
+
+/// A reader handing out at most `step` bytes per call (a pipe, a slow disk).
+struct Dribble<'a> {
+    b: &'a [u8],
+    step: usize,
+}
+
+impl Read for Dribble<'_> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = out.len().min(self.step).min(self.b.len());
+        out[..n].copy_from_slice(&self.b[..n]);
+        self.b = &self.b[n..];
+        Ok(n)
+    }
+}
+
+/// Everything a tolerant walk reports: each record whole with its offset, each corruption,
+/// and how it ended (or its error).
+type Trace = (
+    Vec<(u8, u64, Vec<u8>)>,
+    Vec<(u64, String)>,
+    Result<Walked, String>,
+);
+
+fn trace(
+    walk: impl FnOnce(&mut dyn FnMut(Event<'_>) -> Result<bool, ()>) -> Result<Walked, Stop<()>>,
+) -> Trace {
+    let (mut recs, mut bad) = (Vec::new(), Vec::new());
+    let end = walk(&mut |ev| {
+        match ev {
+            Event::Record { op, body, at } => recs.push((op, at, body.to_vec())),
+            Event::Corrupt { at, why } => bad.push((at, why)),
+        }
+        Ok(true)
+    })
+    .map_err(|e| match e {
+        Stop::Mcap(e) => e.to_string(),
+        Stop::Caller(()) => "caller".into(),
+    });
+    (recs, bad, end)
+}
+
+/// The reader walk equals the in-memory walk on `b`, whatever the reader's read sizes.
+fn same_walks(b: &[u8], limits: &Limits) {
+    let want = trace(|f| walk_bytes(b, limits, f));
+    for step in [1, 7, 4096, usize::MAX] {
+        let src = Dribble { b, step };
+        let got = trace(|f| walk_read(src, b.len() as u64, limits, f));
+        assert_eq!(got, want, "read {step} bytes at a time, {} bytes", b.len());
+    }
+}
+
+#[test]
+fn the_reader_walk_equals_the_walk_in_memory_on_damaged_and_fuzzed_inputs() {
+    let m = messages();
+    let mut inputs = vec![
+        file(std::slice::from_ref(&m)),
+        file(&[chunk(&m, "lz4", Some(0xdead_beef)), chunk(&m, "zstd", None)]),
+        file(&[rec(op::ATTACHMENT, &[0; 32]), rec(0x42, &[0; 4])]),
+    ];
+    let base = file(&[
+        chunk(&m, "lz4", None),
+        chunk(&m, "", None),
+        chunk(&m, "zstd", None),
+    ]);
+    for cut in (0..base.len()).step_by(13) {
+        inputs.push(base[..cut].to_vec());
+    }
+    for at in (8..base.len()).step_by(29) {
+        let mut b = base.clone();
+        b[at] ^= 0x5a;
+        inputs.push(b);
+    }
+    let seeds = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fuzz/seeds/mcap_replay");
+    let mut n_seeds = 0;
+    for e in std::fs::read_dir(seeds).unwrap() {
+        inputs.push(std::fs::read(e.unwrap().path()).unwrap());
+        n_seeds += 1;
+    }
+    assert!(n_seeds >= 20, "{n_seeds} seeds");
+    for b in &inputs {
+        same_walks(b, &Limits::for_input(b.len() as u64));
+        // Records capped lower (the recording replay's file limit): still the same walks.
+        same_walks(
+            b,
+            &Limits {
+                max_record: 1000,
+                ..Limits::for_input(b.len() as u64)
+            },
+        );
+    }
+}
+
+#[test]
+fn the_reader_walk_holds_a_window_not_the_input() {
+    // Valid magic, then 64 MiB of zeros (a sparse file): one corrupt record, a scan to the end.
+    let len = 64u64 << 20;
+    let body = std::io::repeat(0).take(len - 8);
+    let mut src = ReadSource::new(std::io::Read::chain(&MAGIC[..], body), len);
+    let (_, bad, end) = trace(|f| walk_source(&mut src, &Limits::for_input(len), f));
+    assert_eq!(bad.len(), 1, "{bad:?}");
+    assert!(bad[0].1.contains("unknown opcode 0x00"), "{bad:?}");
+    assert!(end.unwrap().truncated.is_none());
+    // Two read-ahead windows at most (64 KiB each), not the 64 MiB.
+    assert!(src.held() <= 2 * READ_AHEAD, "{} bytes held", src.held());
+    // A file that shrank under the walk is an error, not a short walk.
+    let b = file(&[messages()]);
+    let (_, _, end) = trace(|f| walk_read(&b[..], b.len() as u64 + 100, &Limits::for_input(0), f));
+    assert!(end.unwrap_err().contains("not at the"), "shrunk");
 }
