@@ -80,15 +80,40 @@ impl Recording {
     }
 }
 
-/// The largest recording [`read_recording`] reads, bytes: a [`Recording`] is held in memory
-/// (every read and solution, to be compared bit for bit), so its size is checked before
-/// anything is read (a sparse file, `/dev/zero`, a FIFO would otherwise be read without end).
+/// The largest recording [`read_recording`] reads, bytes. The file is walked in bounded memory
+/// ([`landfix_proto::mcap::walk_read`]), but a replay holds every read and solution (to compare
+/// them bit for bit, within [`RECORDING_BUDGET_BYTES`]), so a longer file could not replay
+/// anyway; its size is checked before anything is read (a sparse file would cost time).
 pub const MAX_RECORDING_BYTES: u64 = 1 << 30;
 
+/// Largest record or (uncompressed) chunk a recording *file* may hold: the daemon writes 4 MiB
+/// chunks; with the chunk decompressed, the walk of a file holds at most twice this (plus a
+/// 64 KiB read-ahead) whatever the file claims. (In-memory bytes,
+/// [`read_recording_bytes`], keep the walker's general [`MAX_CHUNK_BYTES`].)
+pub const MAX_RECORDING_RECORD_BYTES: u64 = 16 << 20;
+
+/// Memory budget for what a [`Recording`] holds (its reads and the live solutions, and the as
+/// many solutions the replay makes): past it reading stops with an error naming it, so a replay
+/// stays under 256 MB with the walk's buffers ([`MAX_RECORDING_RECORD_BYTES`]) and the binary.
+pub const RECORDING_BUDGET_BYTES: u64 = 192 << 20;
+
+/// What one read costs held (beyond its bytes): its map entry, grown table slack, allocation
+/// header, and its place in the file-order and consumption lists.
+const READ_COST_BYTES: u64 = 128;
+
+/// What one live solution costs held: itself (its vector grown) and the replay's counterpart.
+const SOLUTION_COST_BYTES: u64 = 3 * std::mem::size_of::<Solution>() as u64;
+
 /// Read an MCAP recording, tolerating a cut-off tail. Only a regular file of at most
-/// [`MAX_RECORDING_BYTES`] is read.
+/// [`MAX_RECORDING_BYTES`] is read, front to back in bounded memory, and its reads and
+/// solutions held within [`RECORDING_BUDGET_BYTES`].
 pub fn read_recording(path: &Path) -> Result<Recording, IoError> {
-    use std::io::Read as _;
+    read_recording_within(path, RECORDING_BUDGET_BYTES)
+}
+
+/// [`read_recording`] with a budget of `budget_bytes` for what the recording holds.
+pub fn read_recording_within(path: &Path, budget_bytes: u64) -> Result<Recording, IoError> {
+    use landfix_proto::mcap::{Limits, ReadSource};
     let label = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|e| IoError::Open(label.clone(), e))?;
     let meta = file
@@ -96,27 +121,29 @@ pub fn read_recording(path: &Path) -> Result<Recording, IoError> {
         .map_err(|e| IoError::Open(label.clone(), e))?;
     if !meta.is_file() {
         return Err(IoError::Replay(format!(
-            "{label} is not a regular file (a recording is read whole)"
+            "{label} is not a regular file (a recording's length is checked before it is read)"
         )));
     }
     if meta.len() > MAX_RECORDING_BYTES {
         return Err(IoError::Replay(format!(
-            "{label} is {} B, over the {} B a recording replay holds in memory",
+            "{label} is {} B, over the {} B a recording replay reads (it holds every read and \
+             solution, and a longer file holds more than a replay holds in memory, {} B)",
             meta.len(),
-            MAX_RECORDING_BYTES
+            MAX_RECORDING_BYTES,
+            budget_bytes
         )));
     }
-    let mut buf = Vec::with_capacity(meta.len() as usize);
-    // At most the size stat gave (+1 to see a file that grew meanwhile).
-    file.take(MAX_RECORDING_BYTES + 1)
-        .read_to_end(&mut buf)
-        .map_err(|e| IoError::Open(label.clone(), e))?;
-    if buf.len() as u64 > MAX_RECORDING_BYTES {
-        return Err(IoError::Replay(format!(
-            "{label} grew past {MAX_RECORDING_BYTES} B while read"
-        )));
-    }
-    read_recording_bytes(&buf)
+    let limits = Limits {
+        max_record: MAX_RECORDING_RECORD_BYTES,
+        ..Limits::for_input(meta.len())
+    };
+    // At most the length stat gave: a file that grows meanwhile is read to that length, one
+    // that shrinks is an error.
+    let mut src = ReadSource::new(file, meta.len());
+    read_recording_from(&mut src, &limits, budget_bytes).map_err(|e| match e {
+        IoError::Replay(m) => IoError::Replay(format!("{label}: {m}")),
+        e => e,
+    })
 }
 
 /// [`read_recording`] on bytes in memory.
@@ -129,10 +156,23 @@ pub fn read_recording(path: &Path) -> Result<Recording, IoError> {
 /// ([`Recording::corrupt_records`]); reading resynchronises on the next valid chunk. A file that
 /// merely ends early is reported as truncated, not as corrupt.
 pub fn read_recording_bytes(buf: &[u8]) -> Result<Recording, IoError> {
-    use landfix_proto::mcap::{Event, Limits, McapError, Stop, walk_bytes};
+    let limits = landfix_proto::mcap::Limits::for_input(buf.len() as u64);
+    read_recording_from(&mut &buf[..], &limits, RECORDING_BUDGET_BYTES)
+}
+
+/// The walk of [`read_recording`] and [`read_recording_bytes`] over any byte source.
+fn read_recording_from<S: landfix_proto::mcap::ByteSource>(
+    src: &mut S,
+    limits: &landfix_proto::mcap::Limits,
+    budget_bytes: u64,
+) -> Result<Recording, IoError> {
+    use landfix_proto::mcap::{Event, McapError, Stop, walk_source};
     let mut rec = Recording::default();
-    let mut st = ReadState::default();
-    let walked = walk_bytes(buf, &Limits::for_input(buf.len() as u64), |ev| {
+    let mut st = ReadState {
+        budget_bytes,
+        ..ReadState::default()
+    };
+    let walked = walk_source(src, limits, |ev| {
         match ev {
             Event::Record { op, body, at } => st.record(&mut rec, op, body, at)?,
             Event::Corrupt { at, why } => rec.note_corrupt(at, &why),
@@ -164,9 +204,28 @@ pub const MAX_CHUNK_BYTES: u64 = landfix_proto::mcap::MAX_RECORD_BYTES;
 struct ReadState {
     channels: HashMap<u16, mcap::records::Channel>,
     source_of_channel: HashMap<u16, Option<u16>>,
+    /// What the recording may hold, bytes ([`RECORDING_BUDGET_BYTES`]).
+    budget_bytes: u64,
+    /// What it holds so far (its reads and solutions, at their held cost).
+    held_bytes: u64,
 }
 
 impl ReadState {
+    /// Charge `bytes` more held; past the budget, the error that stops the replay.
+    fn hold(&mut self, bytes: u64, at: u64) -> Result<(), IoError> {
+        self.held_bytes = self.held_bytes.saturating_add(bytes);
+        if self.held_bytes <= self.budget_bytes {
+            return Ok(());
+        }
+        Err(IoError::Replay(format!(
+            "by byte {at}, the recording's reads and solutions need more than a replay's memory \
+             budget of {} MiB ({} B: it holds them all to compare them bit for bit); replay a \
+             shorter recording (record shorter sessions: one `landfix run --record` per part)",
+            self.budget_bytes >> 20,
+            self.budget_bytes
+        )))
+    }
+
     /// One framed record (top level or inside a chunk; never a chunk or an attachment: the
     /// walker takes those apart or skips them).
     fn record(&mut self, rec: &mut Recording, op: u8, body: &[u8], at: u64) -> Result<(), IoError> {
@@ -207,6 +266,7 @@ impl ReadState {
                 rec.header = Some(h);
             }
             ORDER_TOPIC => {
+                self.hold(data.len() as u64, at)?;
                 rec.consumed.extend(
                     data.chunks_exact(4)
                         .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
@@ -215,6 +275,7 @@ impl ReadState {
             SOLUTION_TOPIC => {
                 let s: Solution = serde_json::from_slice(data)
                     .map_err(|e| IoError::Replay(format!("bad solution record: {e}")))?;
+                self.hold(SOLUTION_COST_BYTES, at)?;
                 rec.solutions.push(s);
             }
             t if t.starts_with(RAW_PREFIX) && ch.message_encoding == RAW_ENCODING => {
@@ -233,6 +294,7 @@ impl ReadState {
                         .entry(source)
                         .or_insert_with(|| f.clone());
                 }
+                self.hold(data.len() as u64 + READ_COST_BYTES, at)?;
                 rec.read_order_in_file.push(h.sequence);
                 rec.reads.insert(
                     h.sequence,

@@ -272,3 +272,57 @@ fn kill_9_leaves_a_readable_recording() {
         out.first_mismatch()
     );
 }
+
+/// A recording file is walked from the file (bounded memory) to the same contents as in
+/// memory, cut or whole; what it holds is charged against the memory budget, and past the
+/// budget reading stops with an error naming it.
+#[test]
+fn a_recording_file_reads_as_in_memory_and_within_its_budget() {
+    use landfix_io::mcap_replay::read_recording_within;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("r.mcap");
+    let mut rec = McapRecorder::create(&path, &header(), &["nmea".into(), "nmea".into()]).unwrap();
+    for seq in 0..3000u32 {
+        let bytes: Vec<u8> = (0..(seq % 40 + 1)).map(|k| (seq + k) as u8).collect();
+        rec.write(&RecItem::Raw(Chunk {
+            source: (seq % 2) as u16,
+            seq,
+            t_arrival_ns: u64::from(seq) * 1_000_000,
+            bytes: Arc::from(bytes),
+        }))
+        .unwrap();
+        if seq % 500 == 499 {
+            rec.flush().unwrap();
+        }
+    }
+    rec.finish().unwrap();
+    let full = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    for n in [
+        full.len(),
+        full.len() - 1,
+        full.len() / 2,
+        full.len() / 3 + 5,
+    ] {
+        std::fs::write(&cut, &full[..n]).unwrap();
+        let (a, b) = (
+            read_recording(&cut).unwrap(),
+            read_recording_bytes(&full[..n]).unwrap(),
+        );
+        assert_eq!(a.read_order_in_file, b.read_order_in_file, "cut at {n}");
+        assert_eq!(a.reads, b.reads, "cut at {n}");
+        assert_eq!(
+            (a.truncated, a.corrupt_records),
+            (b.truncated, b.corrupt_records)
+        );
+    }
+    // 3000 reads of 20.5 bytes on average, each charged 128 bytes more: ≈ 446 kB held.
+    let e = read_recording_within(&path, 200 << 10)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("memory budget of 0 MiB (204800 B"), "{e}");
+    assert_eq!(
+        read_recording_within(&path, 1 << 20).unwrap().reads.len(),
+        3000
+    );
+}
