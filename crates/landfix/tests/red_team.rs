@@ -19,6 +19,7 @@
 //! Round 3 (our own): `a_sparse_huge_capture_is_streamed_in_bounded_memory`,
 //! `a_json_lines_input_without_newlines_is_read_in_bounded_memory`,
 //! `a_recording_that_is_a_device_or_too_big_is_not_read` (under `ulimit -v` 1 GiB),
+//! `a_sparse_or_garbage_tailed_recording_replays_in_bounded_memory` (under `ulimit -v` 256 MiB),
 //! `a_record_path_on_an_input_or_the_state_file_is_refused`,
 //! `hostile_sidecar_rows_are_held_skipped_or_refused`.
 
@@ -725,6 +726,68 @@ fn a_recording_that_is_a_device_or_too_big_is_not_read() {
         assert!(failed_cleanly(&o), "{}: {e}", p.display());
         assert!(e.contains(want), "{}: {e}", p.display());
         assert!(t0.elapsed() < Duration::from_secs(20));
+    }
+}
+
+/// 256 MiB of address space, the bound: a recording is walked from the file in a
+/// window (the largest record it may hold, 16 MiB, twice), what it holds is budgeted (192 MiB).
+const RECORDING_VM_LIMIT_KIB: u64 = 256 << 10;
+
+#[test]
+fn a_sparse_or_garbage_tailed_recording_replays_in_bounded_memory() {
+    let d = dir("mcapsparse");
+    // Valid magic, then 900 MB of zeros (sparse): read before as a whole (≈ 890 MB resident).
+    let zeros = d.join("zeros.mcap");
+    sparse(&zeros, 900_000_000);
+    {
+        use std::io::Write as _;
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&zeros)
+            .unwrap();
+        f.write_all(b"\x89MCAP0\r\n").unwrap();
+    }
+    // A real recording's records, then garbage (a byte pattern with no valid chunk), then zeros
+    // to 900 MB.
+    let cfg = can_daemon(&d, "");
+    let rec = d.join("r.mcap");
+    let o = run(&[
+        "run".as_ref(),
+        cfg.as_os_str(),
+        "--record".as_ref(),
+        rec.as_os_str(),
+        "--duration-s".as_ref(),
+        "20".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let garbage = d.join("garbage.mcap");
+    let mut bytes = std::fs::read(&rec).unwrap();
+    bytes.truncate(bytes.len() - 8); // no closing magic: the garbage follows the footer
+    let n = bytes.len();
+    bytes.extend((0..8_000_000u32).map(|k| (k.wrapping_mul(2_654_435_761) >> 13) as u8 | 0x80));
+    std::fs::write(&garbage, &bytes).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&garbage)
+        .unwrap()
+        .set_len(900_000_000)
+        .unwrap();
+    for (p, want) in [
+        (&zeros, "recording has no header"),
+        (
+            &garbage,
+            &format!("damaged records skipped (first at byte {n}") as &str,
+        ),
+    ] {
+        let t0 = Instant::now();
+        let o = run_limited(RECORDING_VM_LIMIT_KIB, &["replay".as_ref(), p.as_os_str()]);
+        let took = t0.elapsed();
+        let e = stderr(&o);
+        eprintln!("{}: {took:?}", p.display());
+        assert!(failed_cleanly(&o), "{}: {e}", p.display());
+        assert!(e.contains(want), "{}: {e}", p.display());
+        // Linear in the length: a scan of 900 MB at well over 100 MB/s on a loaded machine.
+        assert!(took < Duration::from_secs(60), "{took:?}");
     }
 }
 
