@@ -1,6 +1,7 @@
 //! The MCAP container's framing, hardened: the one walker under landfix's recording replay
-//! (`landfix-io`'s `mcap_replay`, tolerant: [`walk_bytes`]) and ROS 2 MCAP bags (`landfix-ros`'s
-//! `ros2_mcap`, strict and streamed: [`walk_stream`]).
+//! (`landfix-io`'s `mcap_replay`, tolerant: [`walk_source`], over bytes in memory,
+//! [`walk_bytes`], or a file streamed through a bounded window, [`walk_read`]) and ROS 2 MCAP
+//! bags (`landfix-ros`'s `ros2_mcap`, strict and streamed: [`walk_stream`]).
 //!
 //! The input is hostile until proven otherwise. Every record's framing (opcode u8, length u64
 //! LE) is checked against the bytes present and against [`Limits::max_record`] *before* anything
