@@ -219,8 +219,9 @@ impl ReadState {
         }
         Err(IoError::Replay(format!(
             "by byte {at}, the recording's reads and solutions need more than a replay's memory \
-             budget of {} MiB ({} B: it holds them all to compare them bit for bit); replay a \
-             shorter recording (record shorter sessions: one `landfix run --record` per part)",
+             budget of {} MiB ({} B: it holds them all to compare them bit for bit); give the \
+             replay more (`landfix replay --memory-budget-mib N`: about 750 MiB per hour of the \
+             paper's four sensors) or record shorter sessions (one `landfix run --record` per part)",
             self.budget_bytes >> 20,
             self.budget_bytes
         )))

@@ -215,3 +215,31 @@ fn a_recording_replays_in_real_time_bit_for_bit() {
     );
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `--memory-budget-mib`: the recording replay's memory budget is the user's to raise (the
+/// library's budget test, `landfix-io/tests/recording.rs`, checks the error past it); 0 is
+/// refused, and the 40-frame recording (a few KiB held) replays within 1 MiB bit for bit.
+#[test]
+fn the_recording_memory_budget_is_a_flag() {
+    let d = dir().join("budget");
+    std::fs::create_dir_all(&d).unwrap();
+    let seed = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fuzz/seeds/mcap_replay/candump-40-frames.mcap"
+    );
+    let o = bin()
+        .args(["replay", seed, "--memory-budget-mib", "0", "-o"])
+        .arg(d.join("zero.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("memory-budget-mib"), "{err}");
+    let o = bin()
+        .args(["replay", seed, "--memory-budget-mib", "1", "-o"])
+        .arg(d.join("one.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("bit for bit"), "{err}");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -70,6 +70,12 @@ pub struct ReplayArgs {
     /// With `--realtime`: this multiple of the recorded pace (0 = as fast as possible).
     #[arg(long, default_value_t = 1.0, value_parser = super::run::speed, requires = "realtime")]
     pub speed: f64,
+    /// For an MCAP recording: the memory its reads and solutions may hold, MiB (the replay holds
+    /// them all to compare them bit for bit; ≈ 750 MiB per hour of the paper's four sensors).
+    /// Past it the replay stops with an error, so a hostile file cannot take the machine.
+    #[arg(long, default_value_t = landfix_io::mcap_replay::RECORDING_BUDGET_BYTES >> 20,
+          value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
+    pub memory_budget_mib: u64,
 }
 
 /// Refuse outputs that are inputs (the input — every file of a bag folder —, the config) or the

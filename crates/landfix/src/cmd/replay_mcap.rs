@@ -26,7 +26,8 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
     }
     std::fs::File::open(&a.input).with_context(|| format!("opening {}", a.input.display()))?;
     let ctx = || format!("replaying {}", a.input.display());
-    let rec = landfix_io::mcap_replay::read_recording(&a.input).with_context(ctx)?;
+    let rec = landfix_io::mcap_replay::read_recording_within(&a.input, a.memory_budget_mib << 20)
+        .with_context(ctx)?;
     let (src, mut engine) = RecordingSource::new(&rec).with_context(ctx)?;
     let mut src = paced(a, src);
     // The solutions are kept for the verdict and the `--mcap` rewrite (which needs them all);
