@@ -19,6 +19,7 @@
 //!   time-out, the estimator flushes its reorder buffer, the recorder closes the file cleanly.
 
 mod outputs;
+mod play_input;
 pub mod playback;
 #[cfg(feature = "ros2")]
 mod ros2_input;
@@ -70,6 +71,9 @@ pub struct RunOptions {
     /// ([`playback`]; 0 = as fast as the estimator takes them). `None`: serial captures are read
     /// as fast as possible and candump logs at their `log_rate`.
     pub playback: Option<f64>,
+    /// Play this ROS bag, MCAP recording or JSON Lines log (at `playback` × its pace) as the
+    /// only source (`runtime/play_input.rs`).
+    pub play: Option<PathBuf>,
 }
 
 impl RunOptions {
@@ -85,6 +89,7 @@ impl RunOptions {
             observer: None,
             stall: None,
             playback: None,
+            play: None,
         }
     }
 }
@@ -133,8 +138,12 @@ fn spawn_named(
 
 /// Run the daemon until `opts.stop` is set (or `max_duration` passes).
 /// With `[ros2] subscribe = "auto"` the source is the ROS 2 sensor topics
-/// (`runtime/ros2_input.rs`), else the serial / CAN devices.
-pub fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
+/// (`runtime/ros2_input.rs`), with `opts.play` a bag / recording / log (`runtime/play_input.rs`),
+/// else the serial / CAN devices.
+pub fn run(cfg: &DaemonConfig, mut opts: RunOptions) -> Result<RunReport, IoError> {
+    if let Some(input) = opts.play.take() {
+        return play_input::run(cfg, opts, &input);
+    }
     if cfg.ros2.as_ref().is_some_and(|r| r.subscribes()) {
         #[cfg(feature = "ros2")]
         return ros2_input::run(cfg, opts);

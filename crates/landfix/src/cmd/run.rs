@@ -1,7 +1,9 @@
 //! `landfix run CONFIG.toml [--record FILE.mcap] [--speed X]`: the live daemon (serial + CAN in,
 //! UDP out). Captures (`file =` sources, candump logs) are played at their recorded pace × `--speed`
 //! (`landfix_io::runtime::playback`); when every source is a capture, their end ends the run with
-//! a summary. Relative paths in CONFIG resolve against its folder.
+//! a summary. `--play INPUT` (a ROS bag, an MCAP recording, a JSON Lines log) is the only source
+//! instead, played at its pace × `--speed` (`landfix_io::runtime::play_input`). Relative paths in
+//! CONFIG resolve against its folder.
 //!
 //! Stops cleanly on SIGINT or SIGTERM: readers stop, the estimator flushes, the recording is
 //! closed with its summary. Logs go to stderr (`RUST_LOG` filters, default `info`).
@@ -35,6 +37,10 @@ pub struct RunArgs {
     /// (arrival sidecars, candump stamps); 0 = as fast as the estimator takes them.
     #[arg(long, default_value_t = 1.0, value_parser = speed)]
     pub speed: f64,
+    /// Play this ROS bag, `run --record` MCAP recording or JSON Lines log as the only source,
+    /// at its recorded pace × `--speed`, into the live outputs; its end ends the run.
+    #[arg(long, conflicts_with_all = ["record", "wait_for_devices"])]
+    pub play: Option<PathBuf>,
 }
 
 /// `--speed`: finite, in [0, 1000].
@@ -97,7 +103,17 @@ pub fn run(a: RunArgs) -> Result<()> {
     cfg.resolve_paths(a.config.parent().unwrap_or(std::path::Path::new("")));
     // `[ros2] subscribe = "auto"`: the ROS 2 sensor topics are the source.
     let ros2_in = cfg.ros2.as_ref().is_some_and(|r| r.subscribes());
-    if cfg.n_sources() == 0 && !ros2_in {
+    if let Some(p) = &a.play
+        && (cfg.n_sources() > 0 || ros2_in)
+    {
+        anyhow::bail!(
+            "--play {}: {} has [[serial]] / [[can]] sources or [ros2] subscribe; one input kind \
+             per daemon: drop them, or drop --play",
+            p.display(),
+            a.config.display()
+        );
+    }
+    if cfg.n_sources() == 0 && !ros2_in && a.play.is_none() {
         anyhow::bail!(
             "{}: no [[serial]] or [[can]] source and no [ros2] subscribe: nothing to read",
             a.config.display()
@@ -106,6 +122,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(st) = &cfg.state {
         // The state file is rewritten every few seconds: it must not be any input.
         let mut inputs: Vec<&std::path::Path> = vec![&a.config];
+        inputs.extend(a.play.as_deref());
         inputs.extend(cfg.serial.iter().map(|d| d.source_path()));
         for c in &cfg.can {
             inputs.extend(c.path.as_deref().into_iter().chain(c.file.as_deref()));
@@ -121,7 +138,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     {
         tracing::warn!("{p}");
     }
-    if cfg.no_source_present() && !a.wait_for_devices && !ros2_in {
+    if cfg.no_source_present() && !a.wait_for_devices && !ros2_in && a.play.is_none() {
         anyhow::bail!(
             "{}: none of its {} sources exists now (see the warnings above); fix the paths, or \
              pass --wait-for-devices to start anyway and keep retrying",
@@ -138,9 +155,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.status_every = Duration::from_secs_f64(a.status_every_s.max(0.1));
     opts.max_duration = a.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
     opts.playback = Some(a.speed);
+    opts.play = a.play.clone();
     let started = std::time::Instant::now();
     let report = landfix_io::runtime::run(&cfg, opts)?;
-    if cfg.no_live_source() {
+    if cfg.no_live_source() && a.play.is_none() {
         summarise_playback(&report, started.elapsed(), a.speed);
     }
     tracing::info!(
@@ -153,6 +171,20 @@ pub fn run(a: RunArgs) -> Result<()> {
     );
     for note in &report.state_notes {
         tracing::warn!("state file: {note}");
+    }
+    if let Some(p) = &a.play {
+        tracing::info!(
+            input = %p.display(),
+            wall_s = format!("{:.1}", started.elapsed().as_secs_f64()),
+            speed = a.speed,
+            solutions = report.solutions,
+            samples = report.reads_consumed,
+            "play ended"
+        );
+        if report.reads_consumed == 0 {
+            anyhow::bail!("--play {}: no sample was read", p.display());
+        }
+        return Ok(());
     }
     if report.reads_consumed == 0 && ros2_in {
         anyhow::bail!(
