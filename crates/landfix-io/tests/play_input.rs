@@ -79,7 +79,7 @@ fn a_bag_played_at_speed_20_sends_replays_solutions_as_pose_packets() {
     );
     assert!(!stop.load(Ordering::Relaxed));
     // The input's end ended the run, paced: 12 s of bag at 20× takes at least 0.55 s.
-    assert!(wall_s >= 0.55 && wall_s < 60.0, "wall {wall_s:.2} s");
+    assert!((0.55..60.0).contains(&wall_s), "wall {wall_s:.2} s");
     assert_eq!(report.solutions, expected.len() as u64);
     assert_eq!(report.packets_sent, expected.len() as u64);
     assert_eq!(packets.len(), expected.len());

@@ -103,16 +103,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     cfg.resolve_paths(a.config.parent().unwrap_or(std::path::Path::new("")));
     // `[ros2] subscribe = "auto"`: the ROS 2 sensor topics are the source.
     let ros2_in = cfg.ros2.as_ref().is_some_and(|r| r.subscribes());
-    if let Some(p) = &a.play
-        && (cfg.n_sources() > 0 || ros2_in)
-    {
-        anyhow::bail!(
-            "--play {}: {} has [[serial]] / [[can]] sources or [ros2] subscribe; one input kind \
-             per daemon: drop them, or drop --play",
-            p.display(),
-            a.config.display()
-        );
-    }
+    // `--play` with device sources is refused by `runtime::play_input` (one input kind).
     if cfg.n_sources() == 0 && !ros2_in && a.play.is_none() {
         anyhow::bail!(
             "{}: no [[serial]] or [[can]] source and no [ros2] subscribe: nothing to read",
