@@ -233,7 +233,10 @@ fn the_recording_memory_budget_is_a_flag() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("memory-budget-mib"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("memory-budget-mib"),
+        "{err}"
+    );
     let o = bin()
         .args(["replay", seed, "--memory-budget-mib", "1", "-o"])
         .arg(d.join("one.csv"))

@@ -119,6 +119,15 @@ pub fn outage_every_spec(s: &str) -> Result<String, String> {
     Ok(s.to_string())
 }
 
+/// `--speed` of `run` and `replay --realtime`: a multiple of the recorded pace, in [0, 1000].
+pub fn playback_speed(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if !(0.0..=1000.0).contains(&v) {
+        return Err("must be in [0, 1000] (0 = as fast as possible)".into());
+    }
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

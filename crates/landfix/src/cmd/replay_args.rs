@@ -68,7 +68,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub realtime: bool,
     /// With `--realtime`: this multiple of the recorded pace (0 = as fast as possible).
-    #[arg(long, default_value_t = 1.0, value_parser = super::run::speed, requires = "realtime")]
+    #[arg(long, default_value_t = 1.0, value_parser = super::flags::playback_speed, requires = "realtime")]
     pub speed: f64,
     /// For an MCAP recording: the memory its reads and solutions may hold, MiB (the replay holds
     /// them all to compare them bit for bit; ≈ 750 MiB per hour of the paper's four sensors).
