@@ -193,8 +193,7 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
         let _ = o.send(counters.clone());
     }
 
-    let heartbeat =
-        (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
+    let heartbeat = outputs::heartbeat(cfg);
     let ctl = LiveControl {
         stop: opts.stop.clone(),
         max_duration: opts.max_duration,
@@ -204,27 +203,18 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
         readers: threads,
     };
     let mut src = LiveSource::new(est_rx, dev, ctl);
-    let mut out = Outputs {
-        pose: &mut senders.pose,
-        nmea: senders.nmea.as_mut(),
-        jsonl: senders.jsonl.as_mut(),
-        text_buf: Vec::with_capacity(512),
-        rec_tx: rec_tx.clone(),
-        rec_status: recorder.as_ref().map(|r| r.status.clone()),
-        counters: &counters,
-        last_overflow: 0,
-        rec_dropped: 0,
+    let mut out = Outputs::new(
+        &mut senders,
+        &views,
         clock,
         state,
-        views: &views,
         unix_origin_ns,
         heartbeat,
-        last_solution_at: Instant::now(),
-        status_every: opts.status_every,
-        last_status: Instant::now(),
-        solutions: 0,
-        last: None,
-    };
+        opts.status_every,
+    );
+    out.rec_tx = rec_tx.clone();
+    out.rec_status = recorder.as_ref().map(|r| r.status.clone());
+    out.counters = &counters;
     // The estimator thread: batches of reads → engine → the live outputs; on stop the readers
     // end first, what they queued is consumed, then the estimator is flushed.
     let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
@@ -234,20 +224,9 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
     })?;
     drop(sinks);
     report.reads_consumed = src.reads_consumed();
-    report.solutions = out.solutions;
-    report.last = out.last;
     let dev = src.decoder();
     let rec_order_dropped = out.rec_dropped;
-    if let Some(k) = out.state.take() {
-        // The shutdown state: the vehicle usually stands at key-off, so this is the one the
-        // next start uses.
-        let last = engine.stored_state(unix_now_s());
-        report.state_notes.extend(k.saver.finish(last));
-    }
-    if cfg.state.is_some() {
-        report.restore = Some(engine.restore_status());
-    }
-    drop(out);
+    out.finish_into(&engine, cfg.state.is_some(), &mut report);
     drop(rec_tx);
     report.packets_sent = senders.pose.stats.sent;
     report.heartbeats = senders.pose.stats.heartbeats;

@@ -49,6 +49,67 @@ pub(super) struct Outputs<'a> {
     pub(super) last: Option<Solution>,
 }
 
+/// No new solution for `[udp] heartbeat_s` (0 = never): a heartbeat.
+pub(super) fn heartbeat(cfg: &crate::config::DaemonConfig) -> Option<Duration> {
+    (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s))
+}
+
+impl<'a> Outputs<'a> {
+    /// The live outputs of one run on `senders`, without a recorder or source counters (the
+    /// device run sets those).
+    pub(super) fn new(
+        senders: &'a mut super::OutputSenders,
+        views: &'a crate::viz::live::LiveViews,
+        clock: MonoClock,
+        state: Option<StateKeeper>,
+        unix_origin_ns: u64,
+        heartbeat: Option<Duration>,
+        status_every: Duration,
+    ) -> Self {
+        Outputs {
+            pose: &mut senders.pose,
+            nmea: senders.nmea.as_mut(),
+            jsonl: senders.jsonl.as_mut(),
+            text_buf: Vec::with_capacity(512),
+            rec_tx: None,
+            rec_status: None,
+            counters: &[],
+            last_overflow: 0,
+            rec_dropped: 0,
+            clock,
+            state,
+            views,
+            unix_origin_ns,
+            heartbeat,
+            last_solution_at: Instant::now(),
+            status_every,
+            last_status: Instant::now(),
+            solutions: 0,
+            last: None,
+        }
+    }
+
+    /// The run's end into `report`: the solutions and the last one, the shutdown state saved
+    /// (the vehicle usually stands at key-off, so it is the one the next start uses) and, with a
+    /// `[state]` table, how this run started.
+    pub(super) fn finish_into(
+        mut self,
+        engine: &Engine,
+        with_state: bool,
+        report: &mut super::RunReport,
+    ) {
+        report.solutions = self.solutions;
+        report.last = self.last;
+        if let Some(k) = self.state.take() {
+            let last = engine.stored_state(unix_now_s());
+            report.state_notes.extend(k.saver.finish(last));
+        }
+        if with_state {
+            report.restore = Some(engine.restore_status());
+        }
+    }
+}
+
 impl Outputs<'_> {
     fn recording_fault(&self) -> bool {
         self.rec_dropped > 0

@@ -22,7 +22,7 @@ use landfix_core::{Sample, Solution};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// A paced input with the daemon's [`DeviceDecoder`] for the sinks' context (health, GPS
 /// time), ended early by the stop flag or the time limit.
@@ -138,8 +138,7 @@ fn drive<S: Source>(
     let unix_origin_ns = crate::record::unix_origin_ns(clock.now_ns());
     let views = crate::viz::live::LiveViews::start(cfg)?;
     let mut senders = OutputSenders::open(cfg)?;
-    let heartbeat =
-        (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s));
+    let heartbeat = super::outputs::heartbeat(cfg);
     let mut src = Played {
         inner: Paced::wall(src, opts.playback.unwrap_or(1.0)),
         dev: DeviceDecoder::new(cfg, &Default::default())?,
@@ -147,27 +146,15 @@ fn drive<S: Source>(
         deadline: opts.max_duration.map(|d| Instant::now() + d),
         samples: 0,
     };
-    let mut out = Outputs {
-        pose: &mut senders.pose,
-        nmea: senders.nmea.as_mut(),
-        jsonl: senders.jsonl.as_mut(),
-        text_buf: Vec::with_capacity(512),
-        rec_tx: None,
-        rec_status: None,
-        counters: &[],
-        last_overflow: 0,
-        rec_dropped: 0,
+    let mut out = Outputs::new(
+        &mut senders,
+        &views,
         clock,
         state,
-        views: &views,
         unix_origin_ns,
         heartbeat,
-        last_solution_at: Instant::now(),
-        status_every: opts.status_every,
-        last_status: Instant::now(),
-        solutions: 0,
-        last: None,
-    };
+        opts.status_every,
+    );
     let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
     pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
         PipelineError::Device(e) => e,
@@ -181,16 +168,7 @@ fn drive<S: Source>(
         "play ended"
     );
     report.reads_consumed = src.samples;
-    report.solutions = out.solutions;
-    report.last = out.last;
-    if let Some(k) = out.state.take() {
-        let last = engine.stored_state(crate::state_file::unix_now_s());
-        report.state_notes.extend(k.saver.finish(last));
-    }
-    if cfg.state.is_some() {
-        report.restore = Some(engine.restore_status());
-    }
-    drop(out);
+    out.finish_into(&engine, cfg.state.is_some(), &mut report);
     report.packets_sent = senders.pose.stats.sent;
     report.heartbeats = senders.pose.stats.heartbeats;
     Ok(report)
