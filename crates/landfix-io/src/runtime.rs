@@ -9,7 +9,7 @@
 //!
 //! - Live readers never block ([`crate::reader`]); a full queue is counted and logged. Offline
 //!   sources (candump logs, serial sources that are files) wait for room instead: nothing lost.
-//! - The estimator thread runs the one driver, [`pipeline::run`]: the source is the estimator
+//! - The estimator thread runs the one driver, [`pipeline::run`](crate::pipeline::run): the source is the estimator
 //!   queue ([`LiveSource`]: batches of what is queued, through the [`DeviceDecoder`]), the sink
 //!   the live outputs (`runtime/outputs.rs`): one pose packet per solution, and the recorder is
 //!   told which reads each batch consumed in which order (that is what makes replay exact).
@@ -29,7 +29,7 @@ use crate::config::{CanSource, DaemonConfig};
 use crate::health::{CountersSnapshot, SourceCounters, SourceHealth};
 use crate::output::{PoseSender, TextSender, sending_socket};
 use crate::pipeline::live::{LiveControl, LiveSource};
-use crate::pipeline::{self, DeviceDecoder, PipelineError, Sink, load_dbc_files, new_engine};
+use crate::pipeline::{DeviceDecoder, load_dbc_files, new_engine};
 use crate::reader::{
     ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source, serial_reader,
     socketcan_reader,
@@ -217,12 +217,7 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
     out.counters = &counters;
     // The estimator thread: batches of reads → engine → the live outputs; on stop the readers
     // end first, what they queued is consumed, then the estimator is flushed.
-    let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
-    pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
-        PipelineError::Device(e) => e,
-        e => IoError::Replay(e.to_string()),
-    })?;
-    drop(sinks);
+    out.drive(&mut src, &mut engine)?;
     report.reads_consumed = src.reads_consumed();
     let dev = src.decoder();
     let rec_order_dropped = out.rec_dropped;

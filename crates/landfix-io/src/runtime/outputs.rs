@@ -89,6 +89,21 @@ impl<'a> Outputs<'a> {
         }
     }
 
+    /// Drive `source` through `engine` into these outputs (the one driver, `pipeline::run`), until
+    /// the source ends or fails.
+    pub(super) fn drive(
+        &mut self,
+        source: &mut dyn crate::pipeline::Source,
+        engine: &mut Engine,
+    ) -> Result<(), crate::IoError> {
+        let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(self)];
+        crate::pipeline::run(source, engine, &mut sinks).map_err(|e| match e {
+            PipelineError::Device(e) => e,
+            e => crate::IoError::Replay(e.to_string()),
+        })?;
+        Ok(())
+    }
+
     /// The run's end into `report`: the solutions and the last one, the shutdown state saved
     /// (the vehicle usually stands at key-off, so it is the one the next start uses) and, with a
     /// `[state]` table, how this run started.

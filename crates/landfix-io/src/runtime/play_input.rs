@@ -15,7 +15,7 @@ use crate::pipeline::bag::BagSource;
 use crate::pipeline::jsonl::JsonlSource;
 use crate::pipeline::paced::Paced;
 use crate::pipeline::{
-    self, DeviceDecoder, InputKind, PipelineError, Sink, Source, Step, estimator_config,
+    self, DeviceDecoder, InputKind, PipelineError, Source, Step, estimator_config,
 };
 use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
@@ -155,12 +155,7 @@ fn drive<S: Source>(
         heartbeat,
         opts.status_every,
     );
-    let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
-    pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
-        PipelineError::Device(e) => e,
-        e => IoError::Replay(e.to_string()),
-    })?;
-    drop(sinks);
+    out.drive(&mut src, &mut engine)?;
     tracing::info!(
         played_s = format!("{:.1}", src.inner.played_s()),
         max_lag_ms = format!("{:.1}", src.inner.max_lag_s() * 1e3),

@@ -10,7 +10,7 @@ use super::{OutputSenders, RunOptions, RunReport, start_state};
 use crate::IoError;
 use crate::config::DaemonConfig;
 use crate::pipeline::ros2_in::{Ros2Source, Ros2SourceOptions, discover};
-use crate::pipeline::{self, DeviceDecoder, PipelineError, Sink, estimator_config};
+use crate::pipeline::{DeviceDecoder, estimator_config};
 use landfix_core::engine::Engine;
 use std::time::{Duration, Instant};
 
@@ -73,12 +73,7 @@ pub(super) fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoE
         heartbeat,
         opts.status_every,
     );
-    let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut out)];
-    pipeline::run(&mut src, &mut engine, &mut sinks).map_err(|e| match e {
-        PipelineError::Device(e) => e,
-        e => IoError::Replay(e.to_string()),
-    })?;
-    drop(sinks);
+    out.drive(&mut src, &mut engine)?;
     let r = src.report();
     r.log("ros2 input ended");
     report.reads_consumed = src.messages_consumed();
