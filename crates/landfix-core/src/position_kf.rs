@@ -32,6 +32,73 @@ struct Past {
     p_sc: Matrix4x3<f64>,
     /// The uncorrected dead-reckoning track (sum of every `move_mean`), m.
     dr: Vector2<f64>,
+    /// How many of the filter's bias rescales this point has had (see [`BiasRescales`]).
+    rescaled: u64,
+}
+
+/// The bias rescales ([`PositionKf::rescale_bias`]) not yet applied to every history point.
+///
+/// A rescale multiplies the GNSS error state of the current state and of every history point by
+/// its factor (once per fix with adaptive noise). A fix reads or corrects only the few newest
+/// points, so a history point takes its pending factors when it is next read or corrected, one
+/// by one in their order: every value goes through the same multiplications as if each rescale
+/// had been applied to the whole history at once (bit for bit), and points that leave the
+/// history unread never take them.
+#[derive(Debug, Clone, Default)]
+struct BiasRescales {
+    /// Factors of rescales `start`, `start + 1`, …, oldest first.
+    factors: VecDeque<f64>,
+    /// Index of `factors[0]` among all rescales.
+    start: u64,
+}
+
+impl BiasRescales {
+    /// Rescales so far (the index of the next one).
+    fn count(&self) -> u64 {
+        self.start + self.factors.len() as u64
+    }
+
+    /// Bring a history point up to date with every rescale.
+    #[inline]
+    fn catch_up(&self, p: &mut Past) {
+        let n = self.count();
+        if p.rescaled == n {
+            return;
+        }
+        let from = (p.rescaled - self.start) as usize;
+        for &k in self.factors.range(from..) {
+            scale_bias(k, &mut p.s, &mut p.p, &mut p.p_sc);
+        }
+        p.rescaled = n;
+    }
+
+    /// Drop the factors every history point has taken.
+    fn trim(&mut self, history: &VecDeque<Past>) {
+        let Some(oldest) = history.iter().map(|h| h.rescaled).min() else {
+            self.start = self.count();
+            self.factors.clear();
+            return;
+        };
+        while self.start < oldest {
+            self.factors.pop_front();
+            self.start += 1;
+        }
+    }
+}
+
+/// Scale the GNSS error state b by `k` in a state, its covariance and cross-covariance.
+#[inline]
+fn scale_bias(k: f64, s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>) {
+    for i in 2..4 {
+        s[i] *= k;
+        for j in 0..4 {
+            p[(i, j)] *= k;
+            p[(j, i)] *= k;
+        }
+        for c in 0..3 {
+            psc[(i, c)] *= k;
+        }
+    }
 }
 
 /// The last accepted fix's innovation, for the adaptive noise estimators.
@@ -93,6 +160,8 @@ pub struct PositionKf {
     bias_var_m2: f64,
     history: VecDeque<Past>,
     history_s: f64,
+    /// Bias rescales the history has still to take.
+    rescales: BiasRescales,
     /// Soft NIS threshold above which fixes are down-weighted (None: plain Kalman update).
     robust_chi2: Option<f64>,
     /// True once initialised.
@@ -129,6 +198,9 @@ pub struct DrStep {
 
 /// Spacing of the state history, s.
 const HISTORY_SPACING_S: f64 = 0.02;
+/// Bias rescales held for the history at most (see [`BiasRescales`]); beyond, every point takes
+/// them at once.
+const MAX_PENDING_RESCALES: usize = 256;
 
 const H: Matrix2x4<f64> = Matrix2x4::new(1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0);
 
@@ -145,6 +217,7 @@ impl PositionKf {
             bias_var_m2: 0.0,
             history: VecDeque::with_capacity(256),
             history_s,
+            rescales: BiasRescales::default(),
             robust_chi2: None,
             initialised: false,
             phi_cache: (f64::NAN, f64::NAN),
@@ -233,6 +306,7 @@ impl PositionKf {
         self.t_s = t_s;
         self.initialised = true;
         self.history.clear();
+        self.rescales.trim(&self.history);
         self.remember();
     }
 
@@ -246,19 +320,18 @@ impl PositionKf {
         {
             return;
         }
-        self.history.push_back(Past {
-            t_s: self.t_s,
-            s: self.s,
-            p: self.p,
-            p_sc: self.p_sc,
-            dr: self.dr_m,
-        });
+        self.history.push_back(self.now());
+        let mut dropped = false;
         while let Some(front) = self.history.front() {
             if self.t_s - front.t_s > self.history_s && self.history.len() > 2 {
                 self.history.pop_front();
+                dropped = true;
             } else {
                 break;
             }
+        }
+        if dropped && !self.rescales.factors.is_empty() {
+            self.rescales.trim(&self.history);
         }
     }
 
@@ -401,50 +474,70 @@ impl PositionKf {
     }
 
     /// Scale the GNSS error state b by `k` (b = σ_c·β with β unchanged) in the state, its
-    /// covariance and every history point.
+    /// covariance and every history point (the points take it when next used: [`BiasRescales`]).
     fn rescale_bias(&mut self, k: f64) {
-        let scale = |s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
-            for i in 2..4 {
-                s[i] *= k;
-                for j in 0..4 {
-                    p[(i, j)] *= k;
-                    p[(j, i)] *= k;
-                }
-                for c in 0..3 {
-                    psc[(i, c)] *= k;
-                }
-            }
-        };
-        scale(&mut self.s, &mut self.p, &mut self.p_sc);
-        for h in self.history.iter_mut() {
-            scale(&mut h.s, &mut h.p, &mut h.p_sc);
+        scale_bias(k, &mut self.s, &mut self.p, &mut self.p_sc);
+        if self.history.is_empty() {
+            self.rescales.start += 1;
+            return;
+        }
+        self.rescales.factors.push_back(k);
+        // Bounded even if no point leaves the history (a clock standing still).
+        if self.rescales.factors.len() > MAX_PENDING_RESCALES {
+            self.catch_up_history();
         }
     }
 
-    /// State at time t (interpolated in the history; the current state when t ≥ now).
-    fn past(&self, t_s: f64) -> Option<Past> {
-        if t_s >= self.t_s {
-            return Some(Past {
-                t_s: self.t_s,
-                s: self.s,
-                p: self.p,
-                p_sc: self.p_sc,
-                dr: self.dr_m,
-            });
+    /// Bring every history point up to date with the rescales (then none is pending).
+    fn catch_up_history(&mut self) {
+        for h in self.history.iter_mut() {
+            self.rescales.catch_up(h);
         }
-        let i = self.history.partition_point(|p| p.t_s <= t_s);
-        if i == 0 {
-            return None;
-        }
-        let a = self.history[i - 1];
-        // Past the last history point: interpolate towards the current state.
-        let b = self.history.get(i).copied().unwrap_or(Past {
+        self.rescales.trim(&self.history);
+    }
+
+    /// The current state as a history point.
+    #[inline]
+    fn now(&self) -> Past {
+        Past {
             t_s: self.t_s,
             s: self.s,
             p: self.p,
             p_sc: self.p_sc,
             dr: self.dr_m,
-        });
+            rescaled: self.rescales.count(),
+        }
+    }
+
+    /// How many history points satisfy `before` (true for a leading run of the points, oldest
+    /// first: the same index as `partition_point`), counted from the newest end, where a fix's
+    /// epoch lies (a few points back).
+    #[inline]
+    fn leading(&self, before: impl Fn(&Past) -> bool) -> usize {
+        let after = self.history.iter().rev().take_while(|h| !before(h)).count();
+        self.history.len() - after
+    }
+
+    /// State at time t (interpolated in the history; the current state when t ≥ now).
+    fn past(&self, t_s: f64) -> Option<Past> {
+        if t_s >= self.t_s {
+            return Some(self.now());
+        }
+        let i = self.leading(|p| p.t_s <= t_s);
+        if i == 0 {
+            return None;
+        }
+        let mut a = self.history[i - 1];
+        self.rescales.catch_up(&mut a);
+        // Past the last history point: interpolate towards the current state.
+        let b = match self.history.get(i) {
+            Some(&h) => {
+                let mut b = h;
+                self.rescales.catch_up(&mut b);
+                b
+            }
+            None => self.now(),
+        };
         let w = if b.t_s > a.t_s {
             (t_s - a.t_s) / (b.t_s - a.t_s)
         } else {
@@ -456,6 +549,7 @@ impl PositionKf {
             p: a.p + (b.p - a.p) * w,
             p_sc: a.p_sc + (b.p_sc - a.p_sc) * w,
             dr: a.dr + (b.dr - a.dr) * w,
+            rescaled: a.rescaled,
         })
     }
 
@@ -556,8 +650,10 @@ impl PositionKf {
             &mut self.p,
             &mut self.p_sc,
         );
-        let first = self.history.partition_point(|h| h.t_s < t_meas_s);
+        let first = self.leading(|h| h.t_s < t_meas_s);
+        let rescales = &self.rescales;
         for h in self.history.range_mut(first..) {
+            rescales.catch_up(h);
             apply(h.t_s - t_meas_s, &mut h.s, &mut h.p, &mut h.p_sc);
         }
         FixOutcome::Accepted { nis }

@@ -246,3 +246,50 @@ fn gate_rejects_and_history_too_late() {
         FixOutcome::TooLate
     );
 }
+
+/// The history takes the bias rescales lazily ([`BiasRescales`]): whenever the points catch up,
+/// every state, covariance and cross-covariance ends bit for bit where points that took each
+/// rescale at once end (late fixes whose σ changes at every fix, as with adaptive noise).
+#[test]
+fn lazy_bias_rescale_is_bit_identical_to_an_eager_one() {
+    let gm = GnssErrorModel {
+        correlated_fraction: 0.5,
+        correlation_time_s: 20.0,
+    };
+    let mut lazy = PositionKf::new(true, 1.0, gm);
+    lazy.initialise(0.0, Vector2::zeros(), Matrix2::identity());
+    let mut eager = lazy.clone();
+    let mut pending_max = 0;
+    for k in 1..=400 {
+        let t = k as f64 * 0.05;
+        for kf in [&mut lazy, &mut eager] {
+            kf.predict(t, &step(0.05, 10.0, 0.01 * t));
+        }
+        // A fix 0.1 s late, its σ changing every time.
+        let sigma = 1.0 + 0.5 * (0.37 * k as f64).sin();
+        let r = Matrix2::identity() * (sigma * sigma);
+        let z = Vector2::new(0.5 * t, 0.1 * (t * 0.3).cos());
+        let a = lazy.update(t - 0.1, &z, &r, Some(1e9));
+        let b = eager.update(t - 0.1, &z, &r, Some(1e9));
+        assert_eq!(a, b, "fix {k}");
+        eager.catch_up_history();
+        pending_max = pending_max.max(lazy.rescales.factors.len());
+    }
+    assert!(
+        pending_max > 1,
+        "the lazy filter held rescales back ({pending_max})"
+    );
+    lazy.catch_up_history();
+    let bits = |kf: &PositionKf| -> Vec<u64> {
+        std::iter::once(kf.now())
+            .chain(kf.history.iter().copied())
+            .flat_map(|h| {
+                (h.s.iter().chain(h.p.iter()).chain(h.p_sc.iter()))
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    assert_eq!(lazy.history.len(), eager.history.len());
+    assert_eq!(bits(&lazy), bits(&eager));
+}
