@@ -153,7 +153,7 @@ impl Engine {
     pub fn push_ref(&mut self, sample: &Sample, out: &mut Vec<Solution>) {
         // Only while nothing was output: a restart after a solution went out would send the
         // output clock backwards (the stray sample then stays, and the far one is a time jump).
-        if self.timeline.only_one_accepted() && self.last_solution.is_none() {
+        if self.timeline.only_one_accepted() {
             self.check_stray_start(sample);
         }
         if let SensorData::Fog(f) = &sample.data {
@@ -518,6 +518,9 @@ impl Engine {
     /// one sample went in and no solution came out (a stored state handed over before is kept).
     #[cold]
     fn check_stray_start(&mut self, next: &Sample) {
+        if self.last_solution.is_some() {
+            return;
+        }
         let dt = next.t_arrival_s - self.timeline.clock_s();
         if dt.is_finite() && dt.abs() > self.cfg.engine.max_time_jump_s {
             let mut fresh = Self::with_valid_config(&self.cfg);

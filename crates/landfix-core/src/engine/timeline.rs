@@ -28,6 +28,12 @@ pub(super) struct FogReading {
     pub angle_rad: f64,
 }
 
+/// No FOG reading held.
+const NO_FOG: FogReading = FogReading {
+    t_s: f64::NEG_INFINITY,
+    angle_rad: 0.0,
+};
+
 /// The engine's time cursors.
 #[derive(Debug, Clone)]
 pub(super) struct Timeline {
@@ -43,8 +49,9 @@ pub(super) struct Timeline {
     started: bool,
     /// The newest FOG sample not yet integrated. The FOG reports an integrated angle, so the
     /// samples in between carry nothing the newest does not: the raw heading is advanced only
-    /// when something reads it, or every FOG_MAX_UNPROCESSED_S.
-    fog_latest: Option<FogReading>,
+    /// when something reads it, or every FOG_MAX_UNPROCESSED_S. None held: `t_s` is −∞ (the
+    /// held times are finite: the fast path's checks).
+    fog_latest: FogReading,
     /// Clock − reorder window at which the next FOG sample must release samples or emit output.
     fog_next_work_s: f64,
     /// Time of the last covariance step, s.
@@ -86,7 +93,7 @@ impl Timeline {
             out_period_s: 1.0 / cfg.engine.output_rate_hz,
             out_k: 0,
             started: false,
-            fog_latest: None,
+            fog_latest: NO_FOG,
             fog_next_work_s: f64::NEG_INFINITY,
             cov_t_s: f64::NEG_INFINITY,
             // Paper: the covariances at every output step, as printed.
@@ -270,19 +277,22 @@ impl Timeline {
         self.release_before() >= self.fog_next_work_s
     }
 
-    /// Keep the newest FOG reading; a repeated or older stamp is ignored, as
-    /// `RawHeading::on_fog` does.
+    /// Keep the newest FOG reading (`t_s` finite: [`Timeline::fog_ok`] passed); a repeated or
+    /// older stamp is ignored, as `RawHeading::on_fog` does. With none held (`t_s` −∞) any
+    /// finite time is newer.
     #[inline]
     pub fn hold_fog(&mut self, t_s: f64, angle_rad: f64) {
-        match self.fog_latest {
-            Some(f) if t_s <= f.t_s => {}
-            _ => self.fog_latest = Some(FogReading { t_s, angle_rad }),
+        if t_s > self.fog_latest.t_s {
+            self.fog_latest = FogReading { t_s, angle_rad };
         }
     }
 
     #[inline]
     pub fn take_fog(&mut self) -> Option<FogReading> {
-        self.fog_latest.take()
+        if self.fog_latest.t_s == f64::NEG_INFINITY {
+            return None;
+        }
+        Some(std::mem::replace(&mut self.fog_latest, NO_FOG))
     }
 
     /// Time of the last covariance step, s.
