@@ -166,8 +166,8 @@ pub struct PositionKf {
     robust_chi2: Option<f64>,
     /// True once initialised.
     initialised: bool,
-    /// Last (Δt, φ(Δt)).
-    phi_cache: (f64, f64),
+    /// φ(Δt) of the last few Δt.
+    phi_cache: DecayCache,
     /// Displacement of the mean since the last covariance step, m.
     disp_m: Vector2<f64>,
     /// The uncorrected dead-reckoning track, m.
@@ -198,6 +198,44 @@ pub struct DrStep {
 
 /// Spacing of the state history, s.
 const HISTORY_SPACING_S: f64 = 0.02;
+/// exp(−Δt/τ) for the Gauss-Markov transitions, remembered per step length Δt (τ fixed per
+/// cache): the steps are sums of the output period, whose rounding gives a handful of distinct
+/// Δt (the covariance steps a handful of multiples), so one remembered Δt missed about half the
+/// time. Direct-mapped on a hash of Δt's bits; exact: an entry holds exp(−Δt/τ) of its Δt, bit
+/// for bit (the empty ones that of the NaN whose bits mark them).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DecayCache {
+    /// (Δt bits, exp(−Δt/τ)).
+    entries: [(u64, f64); DecayCache::LEN],
+    tau: f64,
+}
+
+impl DecayCache {
+    const LEN: usize = 8;
+    /// The bits of an empty entry (a NaN).
+    const EMPTY: u64 = u64::MAX;
+
+    pub(crate) fn new(tau: f64) -> Self {
+        let empty = (-f64::from_bits(Self::EMPTY) / tau).exp();
+        Self {
+            entries: [(Self::EMPTY, empty); Self::LEN],
+            tau,
+        }
+    }
+
+    /// exp(−dt/τ).
+    #[inline]
+    pub(crate) fn get(&mut self, dt: f64) -> f64 {
+        let key = dt.to_bits();
+        let i = (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 61) as usize;
+        let e = &mut self.entries[i];
+        if e.0 != key {
+            *e = (key, (-dt / self.tau).exp());
+        }
+        e.1
+    }
+}
+
 /// Bias rescales held for the history at most (see [`BiasRescales`]); beyond, every point takes
 /// them at once.
 const MAX_PENDING_RESCALES: usize = 256;
@@ -220,7 +258,7 @@ impl PositionKf {
             rescales: BiasRescales::default(),
             robust_chi2: None,
             initialised: false,
-            phi_cache: (f64::NAN, f64::NAN),
+            phi_cache: DecayCache::new(gnss.correlation_time_s),
             disp_m: Vector2::zeros(),
             dr_m: Vector2::zeros(),
             white_var_scale: 1.0,
@@ -339,11 +377,8 @@ impl PositionKf {
         if self.gnss.correlated_fraction <= 0.0 {
             return 0.0;
         }
-        // Steps are mostly one output period: remember the last exp().
-        if dt_s != self.phi_cache.0 {
-            self.phi_cache = (dt_s, (-dt_s / self.gnss.correlation_time_s).exp());
-        }
-        self.phi_cache.1
+        // Steps are a few output periods: remember the last exp()s.
+        self.phi_cache.get(dt_s)
     }
 
     /// Eq. (10), mean: move the position by a dead-reckoned displacement V·T·[cos ψ, sin ψ], m,

@@ -26,6 +26,7 @@
 use nalgebra::{Matrix3, RowVector3, Vector3};
 
 use crate::config::{Config, Mode};
+use crate::position_kf::DecayCache;
 use crate::sample::GnssFix;
 
 /// χ² gate on a height or vertical-velocity innovation (1 dof, 99.9 %).
@@ -75,9 +76,9 @@ pub(super) struct VerticalStage {
     pitch_t_s: f64,
     sin_pitch: f64,
     cos_pitch: f64,
-    /// The last (dt, φ(dt)) of the GNSS height error's transition (steps are mostly one output
-    /// period: the exp() is not recomputed for the same dt).
-    phi_cache: (f64, f64),
+    /// φ(dt) of the GNSS height error's transition per step length (the steps are a few distinct
+    /// output periods: the exp() is not recomputed for a dt seen before).
+    phi_cache: DecayCache,
     pitch_timeout_s: f64,
     /// The model in use: climb = v·sin(θ − x) (true) or x.
     tilt: bool,
@@ -86,7 +87,6 @@ pub(super) struct VerticalStage {
     /// The output height is this channel's (extended) or the fix's (paper).
     outputs_height: bool,
     correlated_fraction: f64,
-    correlation_time_s: f64,
     /// σ_U of the newest fix (drives b's process noise), m.
     sigma_u_m: f64,
     /// Since when heights have been rejected in a row.
@@ -111,13 +111,12 @@ impl VerticalStage {
             pitch_t_s: f64::NEG_INFINITY,
             sin_pitch: 0.0f64.sin(),
             cos_pitch: 0.0f64.cos(),
-            phi_cache: (f64::NAN, f64::NAN),
+            phi_cache: DecayCache::new(tau),
             pitch_timeout_s: cfg.imu.timeout_s,
             tilt: false,
             v_mps: 0.0,
             outputs_height,
             correlated_fraction: f,
-            correlation_time_s: tau,
             sigma_u_m: 0.0,
             rejected_since_s: None,
         }
@@ -192,10 +191,7 @@ impl VerticalStage {
         }
         self.follow_tilt(t);
         let dt = dt.max(0.0);
-        if dt.to_bits() != self.phi_cache.0.to_bits() {
-            self.phi_cache = (dt, (-dt / self.correlation_time_s).exp());
-        }
-        let phi = self.phi_cache.1;
+        let phi = self.phi_cache.get(dt);
         self.s[0] += self.climb() * dt;
         self.s[2] *= phi;
         let mut f = Matrix3::identity();

@@ -293,3 +293,33 @@ fn lazy_bias_rescale_is_bit_identical_to_an_eager_one() {
     assert_eq!(lazy.history.len(), eager.history.len());
     assert_eq!(bits(&lazy), bits(&eager));
 }
+
+/// The decay cache returns exp(−Δt/τ) bit for bit, for repeated, colliding and odd Δt.
+#[test]
+fn decay_cache_is_exact() {
+    let tau = 20.0;
+    let mut cache = DecayCache::new(tau);
+    let mut dts: Vec<f64> = (1..200)
+        .map(|k| k as f64 * 0.01 - (k - 1) as f64 * 0.01)
+        .collect();
+    dts.extend((0..64).map(|k| 0.05 + k as f64 * 1e-17));
+    dts.extend([
+        0.0,
+        -0.0,
+        f64::NAN,
+        f64::from_bits(u64::MAX),
+        f64::INFINITY,
+        1e300,
+        -3.0,
+    ]);
+    for _ in 0..3 {
+        for &dt in &dts {
+            let want = (-dt / tau).exp();
+            let got = cache.get(dt);
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{dt}: {got} vs {want}"
+            );
+        }
+    }
+}
