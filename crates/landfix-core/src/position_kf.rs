@@ -239,6 +239,8 @@ impl DecayCache {
 /// Bias rescales held for the history at most (see [`BiasRescales`]); beyond, every point takes
 /// them at once.
 const MAX_PENDING_RESCALES: usize = 256;
+/// Pending bias rescales from which the ones every point has taken are dropped.
+const TRIM_RESCALES: usize = 32;
 
 const H: Matrix2x4<f64> = Matrix2x4::new(1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0);
 
@@ -368,7 +370,9 @@ impl PositionKf {
                 break;
             }
         }
-        if dropped && !self.rescales.factors.is_empty() {
+        // The oldest factors go once a few have gathered (finding the oldest pending one reads
+        // every point).
+        if dropped && self.rescales.factors.len() >= TRIM_RESCALES {
             self.rescales.trim(&self.history);
         }
     }
