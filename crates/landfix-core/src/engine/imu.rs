@@ -21,6 +21,8 @@ pub(super) struct ImuReading {
     pub vertical_rate_radps: f64,
     /// cos θ · cos φ (FOG tilt compensation).
     pub cos_tilt: f64,
+    /// (sin θ, cos θ) of the pitch the sample carried, if it carried one.
+    pub pitch_sin_cos: Option<(f64, f64)>,
     /// No pitch came with the sample although gravity is to be removed with it.
     pub pitch_missing: bool,
 }
@@ -72,7 +74,52 @@ impl Attitude {
             along_track_mps2: along_track,
             vertical_rate_radps: w,
             cos_tilt: cos_pitch * cos_roll,
+            pitch_sin_cos: imu.pitch_rad.map(|_| (sin_pitch, cos_pitch)),
             pitch_missing,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::hint::black_box;
+
+    /// The vertical channel takes sin θ and cos θ from the attitude's `sin_cos` (one libm sincos)
+    /// where it called `sin` and `cos` on their own: the same bits, over pitches of every size.
+    #[test]
+    fn the_attitudes_sin_cos_equals_sin_and_cos() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut pitches = vec![
+            0.0,
+            -0.0,
+            1e-300,
+            0.5,
+            -0.5,
+            std::f64::consts::FRAC_PI_2,
+            3.0,
+            1e6,
+        ];
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+            pitches.push((u - 0.5) * 4.0);
+        }
+        let mut att = Attitude::default();
+        for p in pitches {
+            let imu = ImuSample {
+                pitch_rad: Some(p),
+                ..ImuSample::planar(0.0, 0.0)
+            };
+            let (s, c) = att.on_sample(&imu).pitch_sin_cos.expect("a pitch");
+            let (s_ref, c_ref) = (black_box(p).sin(), black_box(p).cos());
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (s_ref.to_bits(), c_ref.to_bits()),
+                "{p}"
+            );
         }
     }
 }

@@ -349,7 +349,7 @@ impl Engine {
     /// IMU: attitude; along-track acceleration → speed stage; vertical rate → raw heading.
     fn on_imu(&mut self, t: f64, imu: &ImuSample) {
         let m = self.imu.on_sample(imu);
-        self.vertical.on_pitch(t, imu.pitch_rad);
+        self.vertical.on_pitch(t, m.pitch_sin_cos);
         if m.pitch_missing {
             self.speed.disable_accel_bias();
         }

@@ -148,13 +148,14 @@ impl VerticalStage {
         self.climb_input() + self.climb_per_x() * self.s[1]
     }
 
-    /// An IMU sample's pitch (when it carries one).
+    /// An IMU sample's pitch θ as (sin θ, cos θ), when it carries one (the attitude has them
+    /// already: `imu.rs`).
     #[inline]
-    pub fn on_pitch(&mut self, t: f64, pitch_rad: Option<f64>) {
-        if let Some(p) = pitch_rad {
+    pub fn on_pitch(&mut self, t: f64, pitch_sin_cos: Option<(f64, f64)>) {
+        if let Some((sin_pitch, cos_pitch)) = pitch_sin_cos {
             self.pitch_t_s = t;
-            self.sin_pitch = p.sin();
-            self.cos_pitch = p.cos();
+            self.sin_pitch = sin_pitch;
+            self.cos_pitch = cos_pitch;
         }
     }
 
