@@ -46,6 +46,8 @@ pub(super) struct Timeline {
     out_period_s: f64,
     /// Index of the next output grid point (its time is `out_k · out_period_s`).
     out_k: i64,
+    /// `out_k · out_period_s`, kept with `out_k` (read several times per sample).
+    next_grid_s: f64,
     started: bool,
     /// The newest FOG sample not yet integrated. The FOG reports an integrated angle, so the
     /// samples in between carry nothing the newest does not: the raw heading is advanced only
@@ -92,6 +94,7 @@ impl Timeline {
             t_s: f64::NEG_INFINITY,
             out_period_s: 1.0 / cfg.engine.output_rate_hz,
             out_k: 0,
+            next_grid_s: 0.0,
             started: false,
             fog_latest: NO_FOG,
             fog_next_work_s: f64::NEG_INFINITY,
@@ -145,7 +148,7 @@ impl Timeline {
 
     /// Restart the grid at the first grid point at or after `t`.
     pub fn restart_grid(&mut self, t: f64) {
-        self.out_k = (t / self.out_period_s).ceil() as i64;
+        self.set_out_k((t / self.out_period_s).ceil() as i64);
         self.gap_marker = true;
     }
 
@@ -183,7 +186,7 @@ impl Timeline {
         self.started = true;
         self.t_s = t_s;
         self.cov_t_s = t_s;
-        self.out_k = (t_s / self.out_period_s).ceil() as i64;
+        self.set_out_k((t_s / self.out_period_s).ceil() as i64);
         true
     }
 
@@ -245,7 +248,14 @@ impl Timeline {
 
     #[inline]
     fn next_grid_s(&self) -> f64 {
-        self.out_k as f64 * self.out_period_s
+        self.next_grid_s
+    }
+
+    /// The next grid point's index, and its time.
+    #[inline]
+    fn set_out_k(&mut self, out_k: i64) {
+        self.out_k = out_k;
+        self.next_grid_s = out_k as f64 * self.out_period_s;
     }
 
     /// The next output grid point if it is at or before `t`.
@@ -389,7 +399,7 @@ impl Timeline {
     /// The grid point returned by [`Timeline::grid_point_until`] was emitted.
     #[inline]
     pub fn grid_point_done(&mut self) {
-        self.out_k += 1;
+        self.set_out_k(self.out_k + 1);
     }
 
     /// True once for the first solution after a restarted grid.
