@@ -36,71 +36,6 @@ struct Past {
     rescaled: u64,
 }
 
-/// The bias rescales ([`PositionKf::rescale_bias`]) not yet applied to every history point.
-///
-/// A rescale multiplies the GNSS error state of the current state and of every history point by
-/// its factor (once per fix with adaptive noise). A fix reads or corrects only the few newest
-/// points, so a history point takes its pending factors when it is next read or corrected, one
-/// by one in their order: every value goes through the same multiplications as if each rescale
-/// had been applied to the whole history at once (bit for bit), and points that leave the
-/// history unread never take them.
-#[derive(Debug, Clone, Default)]
-struct BiasRescales {
-    /// Factors of rescales `start`, `start + 1`, …, oldest first.
-    factors: VecDeque<f64>,
-    /// Index of `factors[0]` among all rescales.
-    start: u64,
-}
-
-impl BiasRescales {
-    /// Rescales so far (the index of the next one).
-    fn count(&self) -> u64 {
-        self.start + self.factors.len() as u64
-    }
-
-    /// Bring a history point up to date with every rescale.
-    #[inline]
-    fn catch_up(&self, p: &mut Past) {
-        let n = self.count();
-        if p.rescaled == n {
-            return;
-        }
-        let from = (p.rescaled - self.start) as usize;
-        for &k in self.factors.range(from..) {
-            scale_bias(k, &mut p.s, &mut p.p, &mut p.p_sc);
-        }
-        p.rescaled = n;
-    }
-
-    /// Drop the factors every history point has taken.
-    fn trim(&mut self, history: &VecDeque<Past>) {
-        let Some(oldest) = history.iter().map(|h| h.rescaled).min() else {
-            self.start = self.count();
-            self.factors.clear();
-            return;
-        };
-        while self.start < oldest {
-            self.factors.pop_front();
-            self.start += 1;
-        }
-    }
-}
-
-/// Scale the GNSS error state b by `k` in a state, its covariance and cross-covariance.
-#[inline]
-fn scale_bias(k: f64, s: &mut Vector4<f64>, p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>) {
-    for i in 2..4 {
-        s[i] *= k;
-        for j in 0..4 {
-            p[(i, j)] *= k;
-            p[(j, i)] *= k;
-        }
-        for c in 0..3 {
-            psc[(i, c)] *= k;
-        }
-    }
-}
-
 /// The last accepted fix's innovation, for the adaptive noise estimators.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixInnovation {
@@ -198,44 +133,6 @@ pub struct DrStep {
 
 /// Spacing of the state history, s.
 const HISTORY_SPACING_S: f64 = 0.02;
-/// exp(−Δt/τ) for the Gauss-Markov transitions, remembered per step length Δt (τ fixed per
-/// cache): the steps are sums of the output period, whose rounding gives a handful of distinct
-/// Δt (the covariance steps a handful of multiples), so one remembered Δt missed about half the
-/// time. Direct-mapped on a hash of Δt's bits; exact: an entry holds exp(−Δt/τ) of its Δt, bit
-/// for bit (the empty ones that of the NaN whose bits mark them).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct DecayCache {
-    /// (Δt bits, exp(−Δt/τ)).
-    entries: [(u64, f64); DecayCache::LEN],
-    tau: f64,
-}
-
-impl DecayCache {
-    const LEN: usize = 8;
-    /// The bits of an empty entry (a NaN).
-    const EMPTY: u64 = u64::MAX;
-
-    pub(crate) fn new(tau: f64) -> Self {
-        let empty = (-f64::from_bits(Self::EMPTY) / tau).exp();
-        Self {
-            entries: [(Self::EMPTY, empty); Self::LEN],
-            tau,
-        }
-    }
-
-    /// exp(−dt/τ).
-    #[inline]
-    pub(crate) fn get(&mut self, dt: f64) -> f64 {
-        let key = dt.to_bits();
-        let i = (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 61) as usize;
-        let e = &mut self.entries[i];
-        if e.0 != key {
-            *e = (key, (-dt / self.tau).exp());
-        }
-        e.1
-    }
-}
-
 /// Bias rescales held for the history at most (see [`BiasRescales`]); beyond, every point takes
 /// them at once.
 const MAX_PENDING_RESCALES: usize = 256;
@@ -716,5 +613,10 @@ fn floor_psd(p: &mut Matrix4<f64>) {
     }
 }
 
+mod decay;
+mod rescales;
 #[cfg(test)]
 mod tests;
+
+pub(crate) use decay::DecayCache;
+use rescales::{BiasRescales, scale_bias};
