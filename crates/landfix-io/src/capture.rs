@@ -32,7 +32,6 @@ use crate::sidecar::{self, CaptureBytes, MAX_PIECE_BYTES};
 use landfix_core::engine::Engine;
 use landfix_core::{Sample, Solution};
 use landfix_proto::{Format, StreamDecoder};
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 /// How much of each source the start scan decodes to find the first GPS time, bytes.
@@ -326,13 +325,14 @@ impl ReadsOf {
     }
 }
 
-/// Device-time mode: per source its clock, read position and decoded samples not yet pushed;
-/// the source being drained and the head it must not pass.
+/// Device-time mode: per source its clock, read position and decoded samples not yet pushed
+/// (`pending[i][head[i]..]`: decoded in place, refilled once all went); the source being
+/// drained and the head it must not pass.
 struct DeviceTime {
     start: Option<f64>,
     clocks: Vec<CaptureClock>,
-    pending: Vec<VecDeque<Sample>>,
-    scratch: Vec<Sample>,
+    pending: Vec<Vec<Sample>>,
+    head: Vec<usize>,
     piece: Vec<u8>,
     step: usize,
     cur: Option<(usize, Option<(f64, usize)>)>,
@@ -536,10 +536,18 @@ impl Sidecars {
 }
 
 /// The capture start: the earliest GPS time in the first MiB of any source (read again from
-/// each file: the replay's own readers stay at the start).
+/// each file: the replay's own readers stay at the start). A KVH or Xsens stream is not read:
+/// its decoders yield only KVH records, Xsens data and unknown or malformed frames, none of which
+/// carries GPS time ([`GpsTimeOf::of`]), so the scan would read its whole MiB to find nothing.
 fn capture_start_gps_s(sources: &[Capture]) -> Result<Option<f64>, IoError> {
     let mut start: Option<f64> = None;
     for s in sources {
+        if matches!(
+            s.format,
+            Format::KvhAscii | Format::KvhBinary | Format::Xsens
+        ) {
+            continue;
+        }
         let mut dec = StreamDecoder::new(s.format);
         let mut gps = GpsTimeOf::default();
         let mut first = None;
@@ -576,8 +584,8 @@ impl DeviceTime {
                 .iter()
                 .map(|s| CaptureClock::new(s.format, s.latency_s, s.period_s, start.unwrap_or(0.0)))
                 .collect(),
-            pending: vec![VecDeque::new(); sources.len()],
-            scratch: Vec::with_capacity(256),
+            pending: vec![Vec::with_capacity(256); sources.len()],
+            head: vec![0; sources.len()],
             piece: Vec::new(),
             step: match opts.read_bytes {
                 0 => MAX_PIECE_BYTES,
@@ -596,46 +604,42 @@ impl DeviceTime {
     ) -> Result<Option<Sample>, IoError> {
         loop {
             if let Some((i, bound)) = self.cur {
-                if let Some(t) = self.pending[i].front().map(|s| s.t_arrival_s)
-                    && !bound.is_some_and(|(tb, j)| t > tb || (t == tb && j < i))
-                    && let Some(s) = self.pending[i].pop_front()
+                if let Some(s) = self.pending[i].get(self.head[i])
+                    && !bound
+                        .is_some_and(|(tb, j)| s.t_arrival_s > tb || (s.t_arrival_s == tb && j < i))
                 {
-                    dev.observe_sample(i, &s);
-                    return Ok(Some(s));
+                    self.head[i] += 1;
+                    dev.observe_sample(i, s);
+                    return Ok(Some(*s));
                 }
                 self.cur = None;
             }
             // Keep one decoded sample ahead per source (or its end).
             for (i, src) in sources.iter_mut().enumerate() {
-                while self.pending[i].is_empty() && src.data.pos() < src.data.len() {
+                let pending = &mut self.pending[i];
+                if self.head[i] < pending.len() {
+                    continue;
+                }
+                pending.clear();
+                self.head[i] = 0;
+                while pending.is_empty() && src.data.pos() < src.data.len() {
                     src.data.read_piece(u64::MAX, self.step, &mut self.piece)?;
                     let clock = &mut self.clocks[i];
-                    self.scratch.clear();
-                    dev.decode_dated(
-                        i,
-                        &self.piece,
-                        &mut |m| clock.arrival_of(m),
-                        &mut self.scratch,
-                    );
-                    self.pending[i].extend(self.scratch.drain(..));
+                    dev.decode_dated(i, &self.piece, &mut |m| clock.arrival_of(m), pending);
                 }
             }
-            let pending = &self.pending;
-            let Some(i) = (0..sources.len())
-                .filter(|&i| !pending[i].is_empty())
-                .min_by(|&a, &b| {
-                    pending[a][0]
-                        .t_arrival_s
-                        .total_cmp(&pending[b][0].t_arrival_s)
-                        .then(a.cmp(&b))
-                })
+            let (pending, head) = (&self.pending, &self.head);
+            let front = |i: usize| pending[i].get(head[i]).map(|s| s.t_arrival_s);
+            let Some((i, _)) = (0..sources.len())
+                .filter_map(|i| front(i).map(|t| (i, t)))
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
             else {
                 return Ok(None);
             };
             // Everything of this source up to the next other source's head can go at once.
             let bound = (0..sources.len())
                 .filter(|&j| j != i)
-                .filter_map(|j| pending[j].front().map(|s| (s.t_arrival_s, j)))
+                .filter_map(|j| front(j).map(|t| (t, j)))
                 .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             self.cur = Some((i, bound));
         }

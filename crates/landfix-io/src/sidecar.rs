@@ -195,27 +195,14 @@ impl<R: std::io::BufRead> Rows<R> {
     }
 
     fn next_row(&mut self) -> Result<Option<(usize, u64)>, IoError> {
-        if !self.next_line()? {
-            return Ok(None);
-        }
-        let (off, t) = {
-            let (mut off_s, mut t_s) = ("", "");
-            let last = self.i_off.max(self.i_t);
-            for (i, v) in self.line.trim().split(',').take(last + 1).enumerate() {
-                if i == self.i_off {
-                    off_s = v.trim();
+        let (off, t) = match self.plain_row() {
+            Some(row) => row?,
+            None => {
+                if !self.next_line()? {
+                    return Ok(None);
                 }
-                if i == self.i_t {
-                    t_s = v.trim();
-                }
+                self.parse_line()?
             }
-            let off: usize = off_s
-                .parse()
-                .map_err(|_| self.bad(format!("offset_bytes {off_s:.80?} is not a byte offset")))?;
-            let t: f64 = t_s
-                .parse()
-                .map_err(|_| self.bad(format!("t_arrival_s {t_s:.80?} is not a number")))?;
-            (off, t)
         };
         if !(0.0..MAX_ARRIVAL_S).contains(&t) {
             return Err(self.bad(format!("t_arrival_s {t} not in [0, 1e10) s")));
@@ -236,6 +223,146 @@ impl<R: std::io::BufRead> Rows<R> {
         self.last = Some((off, t_ns));
         Ok(Some((off, t_ns)))
     }
+}
+
+impl<R: std::io::BufRead> Rows<R> {
+    /// The offset and arrival time of the row in `self.line` (the general path).
+    fn parse_line(&self) -> Result<(usize, f64), IoError> {
+        let (mut off_s, mut t_s) = ("", "");
+        let last = self.i_off.max(self.i_t);
+        for (i, v) in self.line.trim().split(',').take(last + 1).enumerate() {
+            if i == self.i_off {
+                off_s = v.trim();
+            }
+            if i == self.i_t {
+                t_s = v.trim();
+            }
+        }
+        let off: usize = off_s
+            .parse()
+            .map_err(|_| self.bad(format!("offset_bytes {off_s:.80?} is not a byte offset")))?;
+        let t: f64 = t_s
+            .parse()
+            .map_err(|_| self.bad(format!("t_arrival_s {t_s:.80?} is not a number")))?;
+        Ok((off, t))
+    }
+
+    /// The next row read in place from the input's buffer when it is a plain line there:
+    /// wholly in the buffer, ending in `\n` (or `\r\n`), every other byte printable ASCII other
+    /// than `#` (so nothing to trim, not blank, not a comment, valid UTF-8), with both columns.
+    /// Then it is the row [`Self::parse_line`] would read from that line, with the same errors
+    /// (its two fields read in the same pass when they are plain digits, else by `str::parse`).
+    /// `None` (nothing consumed) for anything else: the general path decides.
+    fn plain_row(&mut self) -> Option<Result<(usize, f64), IoError>> {
+        let (i_off, i_t) = (self.i_off, self.i_t);
+        let buf = self.input.fill_buf().ok()?;
+        let (mut i, mut field) = (0usize, 0usize);
+        let (mut off, mut t) = (None, None);
+        let used = loop {
+            let start = i;
+            let mut num = None;
+            if field == i_off || field == i_t {
+                // Digits, and for the time a point and more digits: (w, digits, after the point).
+                let (mut w, mut n, mut k) = (0u64, 0usize, 0usize);
+                while let Some(d) = buf.get(i).map(|b| b.wrapping_sub(b'0')).filter(|&d| d <= 9) {
+                    w = w.wrapping_mul(10).wrapping_add(u64::from(d));
+                    (n, i) = (n + 1, i + 1);
+                }
+                if field == i_t && buf.get(i) == Some(&b'.') {
+                    i += 1;
+                    while let Some(d) = buf.get(i).map(|b| b.wrapping_sub(b'0')).filter(|&d| d <= 9)
+                    {
+                        w = w.wrapping_mul(10).wrapping_add(u64::from(d));
+                        (n, k, i) = (n + 1, k + 1, i + 1);
+                    }
+                }
+                num = (1..=19).contains(&n).then_some((w, k));
+            }
+            let mut plain = true;
+            let end = loop {
+                match *buf.get(i)? {
+                    b',' | b'\n' | b'\r' => break i,
+                    b'#' => return None,
+                    0x21..=0x7e => (plain, i) = (false, i + 1),
+                    _ => return None,
+                }
+            };
+            let num = num.filter(|_| plain);
+            if field == i_off {
+                off = Some((start, end, num));
+            }
+            if field == i_t {
+                t = Some((start, end, num));
+            }
+            match buf[end] {
+                b'\n' => break end + 1,
+                b'\r' if buf.get(end + 1) == Some(&b'\n') => break end + 2,
+                b'\r' => return None,
+                _ => (field, i) = (field + 1, end + 1),
+            }
+        };
+        let (Some(off), Some(t)) = (off, t) else {
+            return None;
+        };
+        if buf[0] == b'\n' || buf[0] == b'\r' {
+            return None; // blank
+        }
+        let text = |(a, b, _): (usize, usize, _)| std::str::from_utf8(&buf[a..b]).unwrap_or("");
+        let off = match off.2.and_then(|(w, _)| usize::try_from(w).ok()) {
+            Some(v) => Ok(v),
+            None => text(off)
+                .parse::<usize>()
+                .map_err(|_| text(off).to_string()),
+        };
+        let t = match t.2.and_then(|(w, k)| digits_f64(w, k)) {
+            Some(v) => Ok(v),
+            None => text(t).parse::<f64>().map_err(|_| text(t).to_string()),
+        };
+        self.input.consume(used);
+        self.line_no += 1;
+        Some(match (off, t) {
+            (Err(s), _) => Err(self.bad(format!("offset_bytes {s:.80?} is not a byte offset"))),
+            (Ok(_), Err(s)) => Err(self.bad(format!("t_arrival_s {s:.80?} is not a number"))),
+            (Ok(off), Ok(t)) => Ok((off, t)),
+        })
+    }
+}
+
+/// Exact powers of ten (all representable in an `f64`).
+const POW10: [f64; 20] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19,
+];
+
+/// The decimal w / 10^k (w < 10^19, k ≤ 19) as the `f64` `str::parse` gives (correctly rounded,
+/// ties to even), or `None` when this cannot tell. w ≤ 2^53: w and 10^k are exact and the one
+/// division is correctly rounded (Clinger's fast path, the one std takes). A longer w: the
+/// quotient of the two roundings is a candidate f = m·2^e, checked against the exact value with
+/// integers — it is the correctly rounded double when w/10^k lies strictly between its two
+/// midpoints (2m ± 1)·2^(e−1), or on one with m even, i.e. when w·2^(1−e) lies so between
+/// (2m ± 1)·10^k (exact in u128 for 1 ≤ 1 − e ≤ 64, f ≥ 2^−11) — else its neighbour on that
+/// side is checked (twice at most; never across a power of two, where the spacing changes).
+fn digits_f64(w: u64, k: usize) -> Option<f64> {
+    let f = w as f64 / POW10[k];
+    if w <= 1 << 53 {
+        return Some(f);
+    }
+    let p = 10u128.pow(k as u32);
+    let mut bits = f.to_bits();
+    for _ in 0..3 {
+        let m = (bits & ((1 << 52) - 1)) | (1 << 52);
+        let shift = 1075 + 1 - ((bits >> 52) & 0x7ff) as i64;
+        if !(1..=64).contains(&shift) || m == 1 << 52 {
+            return None;
+        }
+        let x = u128::from(w) << shift;
+        let (lo, hi) = (u128::from(2 * m - 1) * p, u128::from(2 * m + 1) * p);
+        if (lo < x && x < hi) || ((x == lo || x == hi) && m & 1 == 0) {
+            return Some(f64::from_bits(bits));
+        }
+        bits = if x >= hi { bits + 1 } else { bits - 1 };
+    }
+    None
 }
 
 /// The longest piece of a capture held in memory at once, bytes: a sidecar row (or a candump
@@ -436,79 +563,4 @@ pub fn default_path(capture: &Path) -> std::path::PathBuf {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn rows_cover_the_file_and_late_rows_are_held() {
-        let text = "# comment\nt_meas_s,t_arrival_s,offset_bytes,len_bytes\n0.1,0.2,3,4\n0.2,0.19,7,4\n0.3,0.4,11,2\n";
-        let s = parse(text, 20, "x").unwrap();
-        let spans: Vec<_> = s
-            .reads
-            .iter()
-            .map(|r| (r.start, r.end, r.t_arrival_ns))
-            .collect();
-        assert_eq!(
-            spans,
-            vec![
-                (0, 7, 200_000_000),
-                (7, 11, 200_000_000),
-                (11, 20, 400_000_000)
-            ]
-        );
-        assert_eq!(s.held_back, 1);
-        assert_eq!(
-            default_path(Path::new("/d/kvh.bin")),
-            Path::new("/d/kvh.arrivals.csv")
-        );
-    }
-
-    #[test]
-    fn candump_lines_are_their_own_reads() {
-        let log = b"(0000000001.500000) can0 0B4#00\njunk\n(1.25) can0 0B4#01\n(2.000000001) x";
-        let mut r = CandumpReads::new(&log[..], log.len());
-        let mut got = Vec::new();
-        while let Some(x) = r.next_read().unwrap() {
-            got.push((x.start, x.end, x.t_arrival_ns));
-        }
-        // The unstamped line takes the previous stamp, the one stepping back is held; every
-        // byte is in exactly one read.
-        assert_eq!(
-            got,
-            vec![
-                (0, 32, 1_500_000_000),
-                (32, 37, 1_500_000_000),
-                (37, 56, 1_500_000_000),
-                (56, 71, 2_000_000_001)
-            ]
-        );
-        assert_eq!(r.held_back(), 1);
-        assert_eq!(candump_stamp_ns(b"(12345678901.0)"), None);
-        assert_eq!(candump_stamp_ns(b"(1.x)"), None);
-        assert_eq!(candump_stamp_ns(b" (7)"), Some(7_000_000_000));
-        // A line with no end is cut at the piece limit, not held whole.
-        let long = vec![b'a'; MAX_PIECE_BYTES + 10];
-        let mut r = CandumpReads::new(&long[..], long.len());
-        let a = r.next_read().unwrap().unwrap();
-        let b = r.next_read().unwrap().unwrap();
-        assert_eq!((a.end, b.end), (MAX_PIECE_BYTES, MAX_PIECE_BYTES + 10));
-        assert!(r.next_read().unwrap().is_none());
-    }
-
-    #[test]
-    fn hostile_sidecars_are_errors_naming_the_line() {
-        for (text, want) in [
-            ("", "empty"),
-            ("a,b\n", "no `offset_bytes`"),
-            ("offset_bytes,t_arrival_s\nx,1\n", "line 2"),
-            ("offset_bytes,t_arrival_s\n0,nan\n", "not in"),
-            ("offset_bytes,t_arrival_s\n0,-1\n", "not in"),
-            ("offset_bytes,t_arrival_s\n99,1\n", "beyond"),
-            ("offset_bytes,t_arrival_s\n5,1\n4,2\n", "line 3"),
-            ("offset_bytes,t_arrival_s\n5\n", "line 2"),
-        ] {
-            let e = parse(text, 10, "s").unwrap_err().to_string();
-            assert!(e.contains(want), "{text:?}: {e}");
-        }
-    }
-}
+mod tests;

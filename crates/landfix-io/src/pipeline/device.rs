@@ -288,8 +288,8 @@ impl Pipeline {
         self.samples.clear();
         self.dev
             .decode_read(source, t_arrival_ns, bytes, &mut self.samples);
-        for s in self.samples.drain(..) {
-            self.engine.push(s, out);
+        for s in &self.samples {
+            self.engine.push_ref(s, out);
         }
     }
 
