@@ -420,10 +420,19 @@ impl CaptureBytes {
     /// `end` (clamped to the length), at most `max` bytes. Empty when nothing is left before
     /// `end`; an error when the file is shorter than its length was (changed while read).
     pub fn read_piece(&mut self, end: u64, max: usize, buf: &mut Vec<u8>) -> Result<(), IoError> {
-        use std::io::Read as _;
+        use std::io::{BufRead as _, Read as _};
         let end = end.min(self.len);
         let n = end.saturating_sub(self.pos).min(max.max(1) as u64) as usize;
         buf.clear();
+        // Copied from the reader's buffer when it holds the piece (no zeroing first); else (the
+        // buffer's end, the file's end, an error) read as before.
+        let held = self.input.buffer();
+        if held.len() >= n {
+            buf.extend_from_slice(&held[..n]);
+            self.input.consume(n);
+            self.pos += n as u64;
+            return Ok(());
+        }
         buf.resize(n, 0);
         self.input.read_exact(buf).map_err(|e| {
             IoError::Source(

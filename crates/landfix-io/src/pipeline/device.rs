@@ -135,10 +135,13 @@ impl DeviceDecoder {
         // Several gyro records in one read (a batching reader, a burst from the UART) share one
         // arrival stamp; the last is the newest, the others are one nominal period apart
         // (unless their own counter dated them).
-        let n_fog = samples
-            .iter()
-            .filter(|s| matches!(s.data, SensorData::Fog(_)))
-            .count();
+        let n_fog = match samples.len() {
+            0 | 1 => samples.len(), // (one sample: nothing to back-date either way)
+            _ => samples
+                .iter()
+                .filter(|s| matches!(s.data, SensorData::Fog(_)))
+                .count(),
+        };
         if n_fog > 1 && !conv.fog_dated_by_counter() {
             let period = conv.gyro_period_s();
             let mut k = n_fog;
