@@ -137,6 +137,7 @@ fn plain_rows_read_in_place_agree_with_the_general_path() {
         }
     }
     // Both outcomes are exercised.
+    println!("{plain} sidecars read, {failed} failed, the same both ways");
     assert!(plain > 500 && failed > 500, "{plain} read, {failed} failed");
 }
 
@@ -202,6 +203,7 @@ fn digits_read_in_place_are_the_parsed_f64() {
         }
     }
     // The checked path answers most long ones (it declines below 2^-11 and from 2^53 up).
+    println!("digits_f64 answered {long_answered} of {long} decimals longer than 2^53");
     assert!(long_answered * 2 > long, "{long_answered} of {long}");
     // Ties: in [2^(52-j), 2^(53-j)) doubles are 2^-j apart; (2^53 + 2r + 1) / 2^(j+1) is the
     // midpoint of two of them, 5^(j+1) (2^53 + 2r + 1) / 10^(j+1) exactly.
