@@ -9,6 +9,40 @@
 //! first packet that follows, and records the delay. The estimator's reorder window is 0 and the
 //! output rate 1 kHz, so every message makes a solution due at once: the figure is the daemon's
 //! own path (pty → reader thread → queue → decode → engine → UDP), not a buffering choice.
+//!
+//! Also printed, as load-independent evidence: per daemon thread its CPU time, context switches
+//! and run-queue wait (`/proc/self/task/*/schedstat`: time runnable but not running — what a
+//! loaded machine adds to the latency), and for each GPS message without a packet the time from
+//! its receiver time stamp to its write (a GPS message dated behind the odometer message before
+//! it brings no output grid point due, so no packet follows it).
+
+/// (name, CPU s, context switches, run-queue wait s) of every thread of this process.
+fn threads() -> Vec<(String, f64, u64, f64)> {
+    let mut out = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return out;
+    };
+    for t in dir.flatten() {
+        let p = t.path();
+        let read = |f: &str| std::fs::read_to_string(p.join(f)).unwrap_or_default();
+        let name = read("comm").trim().to_string();
+        // schedstat: time on the CPU, time waiting on a run queue (ns), time slices.
+        let ss: Vec<f64> = read("schedstat")
+            .split_whitespace()
+            .filter_map(|v| v.parse().ok())
+            .collect();
+        let cs: u64 = read("status")
+            .lines()
+            .filter(|l| l.contains("ctxt_switches"))
+            .filter_map(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .sum();
+        if ss.len() >= 2 {
+            out.push((name, ss[0] * 1e-9, cs, ss[1] * 1e-9));
+        }
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
 #[path = "../tests/common/mod.rs"]
 mod common;
 
@@ -83,7 +117,11 @@ reorder_window_s = 0.0
     let (obs_tx, obs_rx) = crossbeam_channel::bounded(1);
     let mut opts = RunOptions::new(text, stop.clone());
     opts.observer = Some(obs_tx);
-    let daemon = std::thread::spawn(move || run(&cfg, opts).unwrap());
+    let clock = opts.clock;
+    let daemon = std::thread::Builder::new()
+        .name("daemon".into())
+        .spawn(move || run(&cfg, opts).unwrap())
+        .unwrap();
     let counters: Vec<Arc<landfix_io::health::SourceCounters>> = obs_rx.recv().unwrap();
     while !counters.iter().all(|c| c.connected.load(Ordering::Relaxed)) {
         std::thread::sleep(Duration::from_millis(5));
@@ -97,7 +135,17 @@ reorder_window_s = 0.0
     let (mut last_epoch_s, mut non_increasing, mut packets) = (f64::NEG_INFINITY, 0u64, 0u64);
     let t0 = Instant::now();
     let warmup = 200;
+    let mut missed_stamp_to_write_us: Vec<f64> = Vec::new();
+    let mut missed_reads: Vec<(u64, f64)> = Vec::new();
+    // The two legs of each latency: write → the reader's arrival stamp of the last read,
+    // that stamp → the packet received; and reads per message.
+    let (mut to_read_us, mut to_packet_us, mut split) = (Vec::new(), Vec::new(), 0usize);
+    let (mut threads_a, mut t_a) = (Vec::new(), t0);
     for i in 0..n + warmup {
+        if i == warmup {
+            threads_a = threads();
+            t_a = Instant::now();
+        }
         let due = t0 + Duration::from_millis(4 * i as u64);
         if let Some(w) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(w);
@@ -116,6 +164,7 @@ reorder_window_s = 0.0
             .unwrap();
         let mut msg = Vec::with_capacity(128);
         let is_gps = i % 2 == 0;
+        let stamped = Instant::now();
         if is_gps {
             // Receiver time runs with the wall clock, as a real receiver's does.
             let ms = 100_000_000 + t0.elapsed().as_millis() as u32;
@@ -138,13 +187,21 @@ reorder_window_s = 0.0
             landfix_proto::can::slcan::encode_frame(&f, None, &mut msg);
         }
         let port = if is_gps { &mut gps } else { &mut odo };
+        let c = &counters[usize::from(!is_gps)];
+        let chunks_before = c.chunks.load(Ordering::Relaxed);
         port.write_all(&msg).unwrap();
         let written = Instant::now();
         let r = rx.recv(&mut buf);
         match r {
             Ok(_) => {
+                let received = Instant::now();
                 if i >= warmup {
-                    lat_us.push(written.elapsed().as_secs_f64() * 1e6);
+                    lat_us.push((received - written).as_secs_f64() * 1e6);
+                    let read_at = clock.instant_of(c.last_arrival_ns.load(Ordering::Relaxed));
+                    to_read_us.push(read_at.saturating_duration_since(written).as_secs_f64() * 1e6);
+                    to_packet_us
+                        .push(received.saturating_duration_since(read_at).as_secs_f64() * 1e6);
+                    split += usize::from(c.chunks.load(Ordering::Relaxed) > chunks_before + 1);
                     if is_gps {
                         gps_n += 1;
                     } else {
@@ -156,10 +213,18 @@ reorder_window_s = 0.0
                 if i >= warmup {
                     missed += 1;
                     missed_gps += usize::from(is_gps);
+                    let read_at = clock.instant_of(c.last_arrival_ns.load(Ordering::Relaxed));
+                    missed_stamp_to_write_us.push((written - stamped).as_secs_f64() * 1e6);
+                    missed_reads.push((
+                        c.chunks.load(Ordering::Relaxed) - chunks_before,
+                        read_at.saturating_duration_since(written).as_secs_f64() * 1e6,
+                    ));
                 }
             }
         }
     }
+    let threads_b = threads();
+    let span_s = t_a.elapsed().as_secs_f64();
     stop.store(true, Ordering::Relaxed);
     let report = daemon.join().unwrap();
     lat_us.sort_by(f64::total_cmp);
@@ -179,6 +244,45 @@ reorder_window_s = 0.0
     println!(
         "  {packets} packets up to epoch {last_epoch_s:.3} s (daemon clock) after {:.3} s of writing; {non_increasing} whose epoch did not advance",
         t0.elapsed().as_secs_f64()
+    );
+    for (leg, v) in [
+        ("write → read stamp", &mut to_read_us),
+        ("read stamp → packet", &mut to_packet_us),
+    ] {
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() as f64 - 1.0) * p).round() as usize];
+        println!(
+            "    {leg:<20} p50 {:.0} µs   p90 {:.0} µs   p99 {:.0} µs   p99.9 {:.0} µs   max {:.0} µs",
+            q(0.5),
+            q(0.9),
+            q(0.99),
+            q(0.999),
+            v[v.len() - 1]
+        );
+    }
+    println!("    messages that took more than one read: {split}");
+    println!(
+        "  messages without a packet: stamp → write {missed_stamp_to_write_us:.0?} µs (the message spacing is 4 ms); (reads, write → read stamp µs) {missed_reads:.0?}"
+    );
+    let measured = lat_us.len() + missed;
+    for (name, cpu1, cs1, wait1) in &threads_b {
+        let Some((_, cpu0, cs0, wait0)) = threads_a.iter().find(|t| &t.0 == name) else {
+            continue;
+        };
+        if !(name == "daemon" || name.starts_with("rd-")) {
+            continue;
+        }
+        println!(
+            "    thread {name:<8} CPU {:.3} s, {} context switches, run-queue wait {:.3} s ({:.0} µs per message) over {span_s:.1} s",
+            cpu1 - cpu0,
+            cs1 - cs0,
+            wait1 - wait0,
+            (wait1 - wait0) * 1e6 / measured as f64
+        );
+    }
+    println!(
+        "  engine rejects at the end: {:?}",
+        report.last.map(|s| s.rejected)
     );
     println!(
         "  daemon: {} solutions, {} reads, overflow {:?}",

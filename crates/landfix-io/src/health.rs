@@ -31,6 +31,8 @@ pub struct SourceCounters {
     pub vanished: AtomicU64,
     /// True while the device is open.
     pub connected: AtomicBool,
+    /// Arrival stamp of the latest read, ns on the daemon clock (latency measurements).
+    pub last_arrival_ns: AtomicU64,
 }
 
 /// A plain copy of [`SourceCounters`].

@@ -14,6 +14,11 @@
 //! closes the port, marks the source disconnected, and the reader retries `open` every
 //! `REOPEN_INTERVAL` until the path is back — a stable `/dev/serial/by-id/…` symlink makes that
 //! the same device. After each (re)open the init commands are sent again.
+//!
+//! The estimator sleeps on a [`Doorbell`] between reads, not in a blocking channel receive: a
+//! blocked `crossbeam_channel` receiver spins and calls `sched_yield` before it parks (≈ 1,000
+//! yields a second at the paper's rates, the largest part of the estimator thread's CPU); the
+//! doorbell parks at once, and a reader rings it (one `futex` wake) only when the estimator sleeps.
 
 use crate::health::SourceCounters;
 use crate::record::{Chunk, RecItem};
@@ -22,6 +27,7 @@ use crossbeam_channel::{Sender, TrySendError};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Duration;
 
@@ -51,6 +57,46 @@ pub struct ReaderContext {
     pub stop: Arc<AtomicBool>,
     /// Offline source (file): block on a full queue instead of dropping (back-pressure).
     pub offline: bool,
+    /// Rung after each read queued for the estimator (and when the reader ends).
+    pub bell: Arc<Doorbell>,
+}
+
+/// How the reader threads wake the one thread that waits for their reads (the estimator)
+/// without a spinning receive: the waiter parks ([`std::thread::park_timeout`]), a reader
+/// unparks it only when it is parked. No wake-up is lost: the waiter announces itself, then
+/// looks at the queue once more before it parks; a reader queues, then looks for a waiter
+/// (sequentially consistent fences between the two steps on both sides), and an unpark that
+/// comes before the park makes the park return at once.
+#[derive(Debug, Default)]
+pub struct Doorbell {
+    waiting: AtomicBool,
+    waiter: OnceLock<std::thread::Thread>,
+}
+
+impl Doorbell {
+    /// Wake the waiter if it sleeps (something was queued for it, or a reader ended).
+    pub fn ring(&self) {
+        std::sync::atomic::fence(Ordering::SeqCst);
+        if self.waiting.load(Ordering::Relaxed)
+            && self.waiting.swap(false, Ordering::Relaxed)
+            && let Some(t) = self.waiter.get()
+        {
+            t.unpark();
+        }
+    }
+
+    /// Sleep up to `timeout` unless `ready()` (asked after announcing the wait): until a ring,
+    /// the time-out, or a spurious wake-up (the caller looks again). Always the same thread.
+    pub fn wait(&self, timeout: Duration, ready: impl FnOnce() -> bool) {
+        let me = self.waiter.get_or_init(std::thread::current);
+        debug_assert_eq!(me.id(), std::thread::current().id(), "one waiting thread");
+        self.waiting.store(true, Ordering::Relaxed);
+        std::sync::atomic::fence(Ordering::SeqCst);
+        if !ready() {
+            std::thread::park_timeout(timeout);
+        }
+        self.waiting.store(false, Ordering::Relaxed);
+    }
 }
 
 /// A reader thread that panics ends the run at once, not only at its end: its context,
@@ -63,6 +109,11 @@ impl Drop for ReaderContext {
             tracing::error!(source = %self.name, "reader thread panicked: stopping the run");
             self.stop.store(true, Ordering::Relaxed);
         }
+        // This may be the last sender: close it now (not after this `drop`) and wake the
+        // waiter, so it sees the queue disconnect at once instead of at its poll time-out.
+        let (closed, _) = crossbeam_channel::bounded(1);
+        drop(std::mem::replace(&mut self.estimator_tx, closed));
+        self.bell.ring();
     }
 }
 
@@ -111,6 +162,7 @@ impl ReaderContext {
         let c = &self.counters;
         c.chunks.fetch_add(1, Ordering::Relaxed);
         c.bytes.fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        c.last_arrival_ns.store(t_arrival_ns, Ordering::Relaxed);
         // Recorder first: its copy is the one that must not be lost.
         if let Some(tx) = &self.recorder_tx {
             match self.offer(tx, RecItem::Raw(chunk.clone())) {
@@ -126,7 +178,7 @@ impl ReaderContext {
             }
         }
         match self.offer(&self.estimator_tx, chunk) {
-            Ok(()) => {}
+            Ok(()) => self.bell.ring(),
             Err(TrySendError::Full(_)) => {
                 let n = c.estimator_overflow.fetch_add(1, Ordering::Relaxed);
                 if n.is_power_of_two() {
@@ -441,6 +493,7 @@ mod tests {
             counters: Arc::new(SourceCounters::default()),
             stop: Arc::new(AtomicBool::new(false)),
             offline: true,
+            bell: Arc::default(),
         };
         let consumer = std::thread::spawn(move || {
             let mut seqs = Vec::new();
@@ -475,6 +528,7 @@ mod tests {
             counters: Arc::new(SourceCounters::default()),
             stop: stop.clone(),
             offline: true,
+            bell: Arc::default(),
         };
         drop(ctx.clone());
         assert!(!stop.load(Ordering::Relaxed));
@@ -501,6 +555,7 @@ mod tests {
             counters: Arc::new(SourceCounters::default()),
             stop: Arc::new(AtomicBool::new(false)),
             offline: false,
+            bell: Arc::default(),
         };
         for _ in 0..10 {
             ctx.dispatch(b"abc");

@@ -50,7 +50,7 @@ pub const ORDER_TOPIC: &str = "/landfix/order";
 /// Solution topic.
 pub const SOLUTION_TOPIC: &str = "/landfix/solution";
 /// How often the recorder thread drains its queue.
-pub const RECORDER_POLL: Duration = Duration::from_millis(10);
+pub const RECORDER_POLL: Duration = Duration::from_millis(50);
 /// Prefix of the raw topics.
 pub const RAW_PREFIX: &str = "/raw/";
 
@@ -421,7 +421,8 @@ pub fn recorder_loop(
     let mut failed = false;
     // Poll instead of blocking on the queue: a blocked receiver is woken by every send (1 kHz
     // and more), a polling one drains a batch every RECORDER_POLL. The queue holds a minute of
-    // input, so 10 ms of batching costs nothing in safety and most of the recorder's CPU.
+    // input (65,536 items at ≈ 1,300 a second at the paper's rates), so 50 ms of batching costs
+    // nothing in safety (durability is the `flush_s` chunk close) and 20 wake-ups a second.
     let mut disconnected = false;
     while !disconnected {
         std::thread::sleep(RECORDER_POLL);

@@ -31,8 +31,8 @@ use crate::output::{PoseSender, TextSender, sending_socket};
 use crate::pipeline::live::{LiveControl, LiveSource};
 use crate::pipeline::{DeviceDecoder, load_dbc_files, new_engine};
 use crate::reader::{
-    ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source, serial_reader,
-    socketcan_reader,
+    Doorbell, ReaderContext, SerialSpec, candump_log_reader, file_reader, is_file_source,
+    serial_reader, socketcan_reader,
 };
 use crate::record::{
     Chunk, McapRecorder, RecItem, RecorderReport, RecorderThread, RecordingHeader, spawn_recorder,
@@ -174,6 +174,7 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
 
     let (est_tx, est_rx) = crossbeam_channel::bounded::<Chunk>(cfg.queues.estimator);
     let reader_stop = Arc::new(AtomicBool::new(false));
+    let bell = Arc::new(Doorbell::default());
     let counters: Vec<Arc<SourceCounters>> = names
         .iter()
         .map(|_| Arc::new(SourceCounters::default()))
@@ -186,6 +187,7 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
         recorder_tx: rec_tx.clone(),
         counters: &counters,
         stop: reader_stop.clone(),
+        bell: bell.clone(),
     };
     let plan = opts.playback.map(|x| playback::plan(cfg, x, clock));
     let threads = spawn_readers(cfg, shared, plan.transpose()?.unwrap_or_default())?;
@@ -198,9 +200,10 @@ fn run_devices(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoErro
         stop: opts.stop.clone(),
         max_duration: opts.max_duration,
         stall: opts.stall.clone(),
-        poll: Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20))),
+        poll: outputs::tick_every(heartbeat),
         reader_stop,
         readers: threads,
+        bell,
     };
     let mut src = LiveSource::new(est_rx, dev, ctl);
     let mut out = Outputs::new(
@@ -406,6 +409,7 @@ struct ReaderShared<'a> {
     recorder_tx: Option<crossbeam_channel::Sender<RecItem>>,
     counters: &'a [Arc<SourceCounters>],
     stop: Arc<AtomicBool>,
+    bell: Arc<Doorbell>,
 }
 
 impl ReaderShared<'_> {
@@ -420,6 +424,7 @@ impl ReaderShared<'_> {
             counters: self.counters[i].clone(),
             stop: self.stop.clone(),
             offline,
+            bell: self.bell.clone(),
         }
     }
 }

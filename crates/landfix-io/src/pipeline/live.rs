@@ -5,11 +5,13 @@
 //! samples go to the engine one read at a time ([`Step::Held`]), then the batch ends
 //! ([`Step::BatchEnd`]: the sinks hear which reads it consumed, in order, then get its
 //! solutions) and time passes ([`Step::Tick`]: heartbeats, status lines). With nothing queued
-//! within the poll interval the source ticks. On stop (or the time limit, or when every reader
+//! within the poll interval the source ticks. Between reads the thread sleeps on the readers'
+//! [`Doorbell`] (no spinning receive: see [`crate::reader`]). On stop (or the time limit, or when every reader
 //! has ended) it stops the readers, waits for them, consumes what is still queued one read per
 //! batch, and ends cleanly, so the engine's reorder buffer is flushed.
 
 use super::{DeviceDecoder, PipelineError, Source, Step};
+use crate::reader::Doorbell;
 use crate::record::Chunk;
 use landfix_core::Sample;
 use std::sync::Arc;
@@ -34,6 +36,8 @@ pub struct LiveControl {
     pub reader_stop: Arc<AtomicBool>,
     /// The reader threads, joined at the stop.
     pub readers: Vec<JoinHandle<()>>,
+    /// Rung by the readers after each read they queue (and when one ends).
+    pub bell: Arc<Doorbell>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -125,6 +129,29 @@ impl LiveSource {
         self.phase = Phase::Draining;
     }
 
+    /// The next read within `timeout`, sleeping on the doorbell (not in a spinning receive).
+    fn recv_timeout(
+        &self,
+        timeout: Duration,
+    ) -> Result<Chunk, crossbeam_channel::RecvTimeoutError> {
+        use crossbeam_channel::{RecvTimeoutError, TryRecvError};
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.rx.try_recv() {
+                Ok(c) => return Ok(c),
+                Err(TryRecvError::Disconnected) => return Err(RecvTimeoutError::Disconnected),
+                Err(TryRecvError::Empty) => {}
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(RecvTimeoutError::Timeout);
+            }
+            // A reader that ends rings too, so the queue closing is seen at once (or, if it
+            // rang just before this wait began, at the time-out).
+            self.ctl.bell.wait(left, || !self.rx.is_empty());
+        }
+    }
+
     fn stopped(&self) -> bool {
         self.ctl.stop.load(Ordering::Relaxed)
             || self
@@ -136,13 +163,7 @@ impl LiveSource {
 
 impl Source for LiveSource {
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
-        loop {
-            match self.next_step()? {
-                Step::Sample(s) | Step::Held(s) => return Ok(Some(s)),
-                Step::End => return Ok(None),
-                Step::BatchEnd | Step::Tick => {}
-            }
-        }
+        self.sample_by_steps()
     }
 
     fn next_step(&mut self) -> Result<Step, PipelineError> {
@@ -201,7 +222,7 @@ impl Source for LiveSource {
                 std::thread::sleep(Duration::from_millis(1));
                 continue;
             }
-            match self.rx.recv_timeout(self.ctl.poll) {
+            match self.recv_timeout(self.ctl.poll) {
                 Ok(c) => self.open_batch(c),
                 Err(crossbeam_channel::RecvTimeoutError::Timeout) => return Ok(Step::Tick),
                 // Every reader has ended (candump logs only): nothing more will come.

@@ -119,6 +119,19 @@ pub trait Source {
         Ok(self.next_sample()?.map_or(Step::End, Step::Sample))
     }
 
+    /// The next sample of a source written in steps ([`Source::next_step`]): steps until a
+    /// sample or the end, passing over batch ends and ticks. A source that implements
+    /// `next_step` implements `next_sample` with this.
+    fn sample_by_steps(&mut self) -> Result<Option<Sample>, PipelineError> {
+        loop {
+            match self.next_step()? {
+                Step::Sample(s) | Step::Held(s) => return Ok(Some(s)),
+                Step::End => return Ok(None),
+                Step::BatchEnd | Step::Tick => {}
+            }
+        }
+    }
+
     /// Every batch of solutions the samples made, before the sinks get it: a source may stamp
     /// them with what it knows (device health, GNSS info) or note when they were made.
     fn annotate(&mut self, _sols: &mut [Solution]) {}

@@ -12,6 +12,10 @@
 //! solutions do not depend on the speed, only when the sinks get them.
 //!
 //! The clock is injected ([`PaceClock`]): [`WallClock`] in use, a fake one in the tests.
+//!
+//! [`Paced::ticking`] makes the adapter yield a [`Step::Tick`] every so often while it plays
+//! (`run --play`): during a gap in the input the sinks still get their ticks (heartbeats, status
+//! lines) and a caller that checks a stop flag between steps sees it within one tick period.
 
 use super::{DeviceDecoder, PipelineError, Source, Step};
 use landfix_core::{Sample, Solution};
@@ -19,6 +23,8 @@ use std::time::{Duration, Instant};
 
 /// The longest single sleep, s (a wait is split so a clock that jumps is noticed).
 const MAX_SLEEP_S: f64 = 0.25;
+/// A tick this close to due is made now, s.
+const TICK_SLACK_S: f64 = 1e-6;
 
 /// The clock a [`Paced`] source waits on.
 pub trait PaceClock {
@@ -62,6 +68,11 @@ pub struct Paced<S, C = WallClock> {
     start: Option<(f64, f64)>,
     last_t_s: f64,
     max_lag_s: f64,
+    /// With [`Paced::ticking`]: the tick period, the clock at the last tick, and the step
+    /// held back while a tick went out.
+    tick_every_s: Option<f64>,
+    last_tick_s: Option<f64>,
+    pending: Option<Step>,
 }
 
 impl<S: Source> Paced<S> {
@@ -85,7 +96,18 @@ impl<S: Source, C: PaceClock> Paced<S, C> {
             start: None,
             last_t_s: f64::NAN,
             max_lag_s: 0.0,
+            tick_every_s: None,
+            last_tick_s: None,
+            pending: None,
         }
+    }
+
+    /// Yield a [`Step::Tick`] every `every_s` (> 0) of the clock while paced (speed > 0; the
+    /// samples and their release times are unchanged): a wait for a sample is slept in pieces
+    /// that end at the next tick. Without (the default) no tick is made and a wait is one sleep.
+    pub fn ticking(mut self, every_s: f64) -> Self {
+        self.tick_every_s = (every_s.is_finite() && every_s > 0.0).then_some(every_s);
+        self
     }
 
     /// The inner source.
@@ -117,22 +139,61 @@ impl<S: Source, C: PaceClock> Paced<S, C> {
         self.max_lag_s
     }
 
-    /// Wait until `s` is due.
-    fn hold(&mut self, s: &Sample) {
+    /// When `s` is due on the clock (`None`: at once — unpaced, or no finite arrival time).
+    fn due_s(&mut self, s: &Sample) -> Option<f64> {
         let t = s.t_arrival_s;
         if self.speed <= 0.0 || !t.is_finite() {
-            return;
+            return None;
         }
         let (t0, wall0) = *self.start.get_or_insert((t, self.clock.now_s()));
         self.last_t_s = self.last_t_s.max(t);
-        let due = wall0 + (t - t0).max(0.0) / self.speed;
+        Some(wall0 + (t - t0).max(0.0) / self.speed)
+    }
+
+    /// Wait until `s` is due.
+    fn hold(&mut self, s: &Sample) {
+        let Some(due) = self.due_s(s) else {
+            return;
+        };
+        while !self.due_after_sleep(due, MAX_SLEEP_S) {}
+    }
+
+    /// Sleep toward `due` for at most `max_s`; whether it is due now (the lag noted).
+    fn due_after_sleep(&mut self, due: f64, max_s: f64) -> bool {
+        let now = self.clock.now_s();
+        if now >= due {
+            self.max_lag_s = self.max_lag_s.max(now - due);
+            return true;
+        }
+        self.clock.sleep_s((due - now).min(max_s));
+        false
+    }
+
+    /// [`Source::next_step`] with ticks every `every_s`: a step is held back while a tick is
+    /// due or its sample is not.
+    fn ticking_step(&mut self, every_s: f64) -> Result<Step, PipelineError> {
         loop {
+            let step = match self.pending.take() {
+                Some(step) => step,
+                None => self.inner.next_step()?,
+            };
             let now = self.clock.now_s();
-            if now >= due {
-                self.max_lag_s = self.max_lag_s.max(now - due);
-                return;
+            let last = *self.last_tick_s.get_or_insert(now);
+            // A tick within a microsecond of due is due: no sleep shorter than the clock's
+            // resolution at its magnitude (the clock would not move).
+            if now - last >= every_s - TICK_SLACK_S {
+                self.last_tick_s = Some(now);
+                self.pending = Some(step);
+                return Ok(Step::Tick);
             }
-            self.clock.sleep_s((due - now).min(MAX_SLEEP_S));
+            if let Step::Sample(s) | Step::Held(s) = &step
+                && let Some(due) = self.due_s(s)
+                && !self.due_after_sleep(due, (every_s - (now - last)).min(MAX_SLEEP_S))
+            {
+                self.pending = Some(step);
+                continue;
+            }
+            return Ok(step);
         }
     }
 }
@@ -147,6 +208,9 @@ impl<S: Source, C: PaceClock> Source for Paced<S, C> {
     }
 
     fn next_step(&mut self) -> Result<Step, PipelineError> {
+        if let Some(every_s) = self.tick_every_s.filter(|_| self.is_paced()) {
+            return self.ticking_step(every_s);
+        }
         let step = self.inner.next_step()?;
         if let Step::Sample(s) | Step::Held(s) = &step {
             self.hold(s);
@@ -268,6 +332,67 @@ mod tests {
             clock.now_s()
         );
         assert!((paced.played_s() - 4.9).abs() < 1e-9);
+    }
+
+    /// Ticking at 0.1 s: a tick every 0.1 s of the clock, through a 2 s gap in the input too (no
+    /// step is more than 0.1 s after the one before, so a stop flag checked between steps is
+    /// seen within 0.1 s); the
+    /// samples are released at the times they are without ticks, and the solutions through the
+    /// driver are the same.
+    #[test]
+    fn ticking_fills_a_gap_with_ticks_and_releases_on_time() {
+        let mut samples: Vec<Sample> = Vec::new();
+        for k in 0..40 {
+            // 0.1 s spacing with no input from 1.0 s to 3.0 s.
+            let t = 100.0 + k as f64 * 0.1 + if k >= 10 { 2.0 } else { 0.0 };
+            samples.push(odo(t));
+            if k % 10 == 0 {
+                let fix = GnssFix::position(52.5, 13.4 + 1e-6 * k as f64, 40.0);
+                samples.push(Sample::at(t - 0.01, SensorData::Gnss(fix)));
+            }
+        }
+        let plain_clock = FakeClock::default();
+        plain_clock.now_s.set(10.0);
+        let want = releases(&samples, 1.0, &plain_clock);
+        let clock = FakeClock::default();
+        clock.now_s.set(10.0);
+        let mut p = Paced::with_clock(SliceSource::new(&samples), 1.0, clock.clone()).ticking(0.1);
+        let (mut got, mut ticks, mut last_s, mut max_step_s) = (Vec::new(), 0, 10.0, 0.0_f64);
+        loop {
+            let step = p.next_step().unwrap();
+            let now = clock.now_s();
+            max_step_s = max_step_s.max(now - last_s);
+            last_s = now;
+            match step {
+                Step::Sample(_) => got.push(now),
+                Step::Tick => ticks += 1,
+                Step::End => break,
+                Step::Held(_) | Step::BatchEnd => unreachable!(),
+            }
+        }
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-9, "released at {g}, due {w}");
+        }
+        // 5.9 s of input from 10.0 s on the clock: a tick every 0.1 s, 58 or 59 of them (a
+        // float step may put one just before the end); no step more than 0.1 s after the last.
+        assert!((58..=59).contains(&ticks), "{ticks} ticks");
+        assert!(max_step_s <= 0.1 + 1e-9, "{max_step_s} s between steps");
+        let cfg = landfix_core::config::Config::default();
+        let solve = |src: &mut dyn Source| {
+            let sols = Collect::default();
+            let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(sols.clone())];
+            let mut engine = landfix_core::engine::Engine::new(&cfg).unwrap();
+            crate::pipeline::run(src, &mut engine, &mut sinks).unwrap();
+            sols.take()
+        };
+        let plain = solve(&mut SliceSource::new(&samples));
+        let ticked = solve(
+            &mut Paced::with_clock(SliceSource::new(&samples), 1.0, FakeClock::default())
+                .ticking(0.1),
+        );
+        assert!(!plain.is_empty());
+        assert_eq!(plain, ticked);
     }
 
     /// On the real clock: 0.2 s of input at speed 1 and 0.8 s at speed 4 each take 0.2 s of

@@ -590,13 +590,7 @@ impl Drop for Ros2Source {
 
 impl Source for Ros2Source {
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
-        loop {
-            match self.next_step()? {
-                Step::Sample(s) | Step::Held(s) => return Ok(Some(s)),
-                Step::End => return Ok(None),
-                Step::BatchEnd | Step::Tick => {}
-            }
-        }
+        self.sample_by_steps()
     }
 
     fn next_step(&mut self) -> Result<Step, PipelineError> {

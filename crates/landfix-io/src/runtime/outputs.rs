@@ -54,6 +54,11 @@ pub(super) fn heartbeat(cfg: &crate::config::DaemonConfig) -> Option<Duration> {
     (cfg.udp.heartbeat_s > 0.0).then(|| Duration::from_secs_f64(cfg.udp.heartbeat_s))
 }
 
+/// How often the outputs want a tick when no input comes: 20 ms, or the heartbeat if shorter.
+pub(super) fn tick_every(heartbeat: Option<Duration>) -> Duration {
+    Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20)))
+}
+
 impl<'a> Outputs<'a> {
     /// The live outputs of one run on `senders`, without a recorder or source counters (the
     /// device run sets those).

@@ -140,7 +140,9 @@ fn drive<S: Source>(
     let mut senders = OutputSenders::open(cfg)?;
     let heartbeat = super::outputs::heartbeat(cfg);
     let mut src = Played {
-        inner: Paced::wall(src, opts.playback.unwrap_or(1.0)),
+        // Ticks while it waits: heartbeats and status lines through a gap, a stop seen at once.
+        inner: Paced::wall(src, opts.playback.unwrap_or(1.0))
+            .ticking(super::outputs::tick_every(heartbeat).as_secs_f64()),
         dev: DeviceDecoder::new(cfg, &Default::default())?,
         stop: opts.stop.clone(),
         deadline: opts.max_duration.map(|d| Instant::now() + d),
