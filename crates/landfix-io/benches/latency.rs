@@ -137,6 +137,7 @@ reorder_window_s = 0.0
     let warmup = 200;
     let mut missed_stamp_to_write_us: Vec<f64> = Vec::new();
     let mut missed_reads: Vec<(u64, f64)> = Vec::new();
+    let (mut prev_write, mut stamp_note, mut missed_notes) = (t0, (0.0, 0.0), Vec::new());
     // The two legs of each latency: write → the reader's arrival stamp of the last read,
     // that stamp → the packet received; and reads per message.
     let (mut to_read_us, mut to_packet_us, mut split) = (Vec::new(), Vec::new(), 0usize);
@@ -167,7 +168,13 @@ reorder_window_s = 0.0
         let stamped = Instant::now();
         if is_gps {
             // Receiver time runs with the wall clock, as a real receiver's does.
-            let ms = 100_000_000 + t0.elapsed().as_millis() as u32;
+            let elapsed_us = t0.elapsed().as_micros();
+            let ms = 100_000_000 + (elapsed_us / 1000) as u32;
+            // What the millisecond stamp drops, and the time since the odometer message.
+            stamp_note = (
+                (elapsed_us % 1000) as f64,
+                stamped.saturating_duration_since(prev_write).as_secs_f64() * 1e6,
+            );
             let p = BestPos {
                 header: Header::new(landfix_proto::novatel::id::BESTPOS, 2300, ms),
                 solution_status: SolutionStatus::SOL_COMPUTED,
@@ -191,6 +198,7 @@ reorder_window_s = 0.0
         let chunks_before = c.chunks.load(Ordering::Relaxed);
         port.write_all(&msg).unwrap();
         let written = Instant::now();
+        prev_write = written;
         let r = rx.recv(&mut buf);
         match r {
             Ok(_) => {
@@ -215,6 +223,7 @@ reorder_window_s = 0.0
                     missed_gps += usize::from(is_gps);
                     let read_at = clock.instant_of(c.last_arrival_ns.load(Ordering::Relaxed));
                     missed_stamp_to_write_us.push((written - stamped).as_secs_f64() * 1e6);
+                    missed_notes.push(stamp_note);
                     missed_reads.push((
                         c.chunks.load(Ordering::Relaxed) - chunks_before,
                         read_at.saturating_duration_since(written).as_secs_f64() * 1e6,
@@ -263,6 +272,9 @@ reorder_window_s = 0.0
     println!("    messages that took more than one read: {split}");
     println!(
         "  messages without a packet: stamp → write {missed_stamp_to_write_us:.0?} µs (the message spacing is 4 ms); (reads, write → read stamp µs) {missed_reads:.0?}"
+    );
+    println!(
+        "  messages without a packet: (µs the ms stamp drops, µs since the odometer message was written) {missed_notes:.0?}"
     );
     let measured = lat_us.len() + missed;
     for (name, cpu1, cs1, wait1) in &threads_b {

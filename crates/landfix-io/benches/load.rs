@@ -29,8 +29,9 @@ fn proc_cpu_s(pid: u32) -> f64 {
     ticks / clk_tck()
 }
 
-/// (thread name, CPU seconds, voluntary + involuntary context switches) of every thread.
-fn threads(pid: u32) -> Vec<(String, f64, u64)> {
+/// (thread name, CPU seconds, voluntary + involuntary context switches, involuntary ones,
+/// run-queue wait s) of every thread.
+fn threads(pid: u32) -> Vec<(String, f64, u64, u64, f64)> {
     let mut out = Vec::new();
     let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
         return out;
@@ -47,12 +48,24 @@ fn threads(pid: u32) -> Vec<(String, f64, u64)> {
             (f[11].parse::<f64>().unwrap_or(0.0) + f[12].parse::<f64>().unwrap_or(0.0)) / clk_tck();
         let st =
             std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status")).unwrap_or_default();
-        let cs: u64 = st
-            .lines()
-            .filter(|l| l.contains("ctxt_switches"))
-            .filter_map(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-            .sum();
-        out.push((name, cpu, cs));
+        let count = |key: &str| -> u64 {
+            st.lines()
+                .filter(|l| l.contains(key))
+                .filter_map(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+                .sum()
+        };
+        // schedstat: on-CPU ns, run-queue wait ns (runnable, not running: the machine's load).
+        let wait_s = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/schedstat"))
+            .ok()
+            .and_then(|v| v.split_whitespace().nth(1)?.parse::<f64>().ok())
+            .map_or(0.0, |ns| ns * 1e-9);
+        out.push((
+            name,
+            cpu,
+            count("ctxt_switches"),
+            count("nonvoluntary_ctxt_switches"),
+            wait_s,
+        ));
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
     out
@@ -223,11 +236,14 @@ fn main() {
         threads
     );
     let span = (wall_b.unwrap() - wall_a.unwrap()).as_secs_f64();
-    for ((name, c1, s1), (_, c0, s0)) in threads_b.iter().zip(&threads_a) {
+    for ((name, c1, s1, i1, w1), (_, c0, s0, i0, w0)) in threads_b.iter().zip(&threads_a) {
         println!(
-            "    thread {name:<16} {:5.2} % CPU, {:6.0} context switches/s",
+            "    thread {name:<16} {:5.2} % CPU ({:.3} s), {:6.0} context switches/s ({:.0} involuntary), run-queue wait {:.2} ms/s",
             100.0 * (c1 - c0) / span,
-            (s1 - s0) as f64 / span
+            c1 - c0,
+            (s1 - s0) as f64 / span,
+            (i1 - i0) as f64 / span,
+            1e3 * (w1 - w0) / span
         );
     }
     println!("  {packets} pose packets received; SIGTERM → exit {status} in {stop_ms:.0} ms");

@@ -23,7 +23,7 @@
 //! - A live source batches: [`Step::Held`] samples until [`Step::BatchEnd`] (sinks hear
 //!   [`Sink::consumed`], then [`Sink::write`]), and [`Step::Tick`]s when time passes
 //!   ([`Sink::tick`]: heartbeats, status lines). Offline sources deliver each sample's
-//!   solutions at once and never tick.
+//!   solutions at once and never tick (unless paced with ticks: [`paced::Paced::ticking`]).
 //!
 //! [`run_branches`] is the driver loop (read → push → write to every sink → finish the
 //! estimators); it is written once. A **branch** ([`Branch`]) is one estimator ([`Estimate`]:
