@@ -541,6 +541,41 @@ mod tests {
         assert_eq!(erx.try_iter().count(), 1);
     }
 
+    /// No wake-up is lost: 2,000 reads queued one at a time by another thread, each waited for
+    /// with a 10 s time-out, all arrive within 5 s (one lost ring would cost 10 s).
+    #[test]
+    fn the_doorbell_loses_no_wake_up() {
+        let (tx, rx) = crossbeam_channel::bounded::<u32>(4);
+        let bell = Arc::new(Doorbell::default());
+        let ring = bell.clone();
+        let (ack_tx, ack_rx) = crossbeam_channel::bounded::<()>(1);
+        let producer = std::thread::spawn(move || {
+            for i in 0..2000 {
+                tx.send(i).unwrap();
+                ring.ring();
+                ack_rx.recv().unwrap();
+            }
+        });
+        let t0 = std::time::Instant::now();
+        for want in 0..2000 {
+            let got = loop {
+                if let Ok(v) = rx.try_recv() {
+                    break v;
+                }
+                bell.wait(Duration::from_secs(10), || !rx.is_empty());
+            };
+            assert_eq!(got, want);
+            ack_tx.send(()).unwrap();
+        }
+        producer.join().unwrap();
+        let took = t0.elapsed();
+        eprintln!("2000 rings in {took:?}");
+        assert!(
+            took < Duration::from_secs(5),
+            "{took:?}: a wake-up was lost"
+        );
+    }
+
     #[test]
     fn full_queues_count_and_never_block() {
         let (etx, _erx) = crossbeam_channel::bounded(2);
