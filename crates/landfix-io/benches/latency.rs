@@ -68,6 +68,51 @@ fn note_epoch(b: &[u8], last: &mut f64, non_increasing: &mut u64, packets: &mut 
     }
 }
 
+/// Replay `path` read by read in the consumption order; for each GPS read (source 0) after
+/// which no solution came, print its samples' times and the engine's grid neighbours.
+fn explain_quiet_gps_reads(cfg: &DaemonConfig, path: &std::path::Path) {
+    let rec = landfix_io::mcap_replay::read_recording(path).unwrap();
+    let dbc = landfix_io::pipeline::load_dbc_files(cfg).unwrap();
+    let mut dev = landfix_io::pipeline::DeviceDecoder::new(cfg, &dbc).unwrap();
+    let mut engine = landfix_io::pipeline::new_engine(cfg).unwrap();
+    let (mut samples, mut out) = (Vec::new(), Vec::new());
+    let (mut last_sol_t, mut prev_t_meas, mut quiet) = (f64::NAN, f64::NAN, 0);
+    for seq in &rec.consumed {
+        let r = &rec.reads[seq];
+        samples.clear();
+        out.clear();
+        dev.decode_read(
+            usize::from(r.source),
+            r.t_arrival_ns,
+            &r.bytes,
+            &mut samples,
+        );
+        for s in &samples {
+            engine.push(*s, &mut out);
+        }
+        if r.source == 0 && out.is_empty() && quiet < 10 {
+            quiet += 1;
+            let t: Vec<(f64, f64)> = samples
+                .iter()
+                .map(|s| (s.t_meas_s, s.t_arrival_s))
+                .collect();
+            println!(
+                "    quiet GPS read {seq}: samples (t_meas, t_arrival) {t:.6?}, previous sample t_meas {prev_t_meas:.6}, last solution t {last_sol_t:.6}"
+            );
+        }
+        if let Some(s) = out.last() {
+            last_sol_t = s.t_s;
+        }
+        if let Some(s) = samples.last() {
+            prev_t_meas = s.t_meas_s;
+        }
+    }
+    println!(
+        "  replayed {} reads: {quiet} GPS reads made no solution",
+        rec.consumed.len()
+    );
+}
+
 fn main() {
     let n: usize = std::env::args()
         .skip(1)
@@ -118,6 +163,11 @@ reorder_window_s = 0.0
     let mut opts = RunOptions::new(text, stop.clone());
     opts.observer = Some(obs_tx);
     let clock = opts.clock;
+    // `LATENCY_RECORD=1`: record the run, then replay it read by read and list the GPS reads
+    // that made no solution due (what the engine saw of the messages without a packet).
+    let record = std::env::var_os("LATENCY_RECORD").map(|_| dir.path().join("latency.mcap"));
+    opts.record = record.clone();
+    let cfg_again = cfg.clone();
     let daemon = std::thread::Builder::new()
         .name("daemon".into())
         .spawn(move || run(&cfg, opts).unwrap())
@@ -296,6 +346,9 @@ reorder_window_s = 0.0
         "  engine rejects at the end: {:?}",
         report.last.map(|s| s.rejected)
     );
+    if let Some(path) = &record {
+        explain_quiet_gps_reads(&cfg_again, path);
+    }
     println!(
         "  daemon: {} solutions, {} reads, overflow {:?}",
         report.solutions,
