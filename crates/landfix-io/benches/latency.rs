@@ -77,6 +77,7 @@ fn explain_quiet_gps_reads(cfg: &DaemonConfig, path: &std::path::Path) {
     let mut engine = landfix_io::pipeline::new_engine(cfg).unwrap();
     let (mut samples, mut out) = (Vec::new(), Vec::new());
     let (mut last_sol_t, mut prev_t_meas, mut quiet) = (f64::NAN, f64::NAN, 0);
+    let mut last_reset_m = f64::NAN;
     for seq in &rec.consumed {
         let r = &rec.reads[seq];
         samples.clear();
@@ -87,6 +88,7 @@ fn explain_quiet_gps_reads(cfg: &DaemonConfig, path: &std::path::Path) {
             &r.bytes,
             &mut samples,
         );
+        let (rejected_before, reset_before) = (engine.rejected(), last_reset_m);
         for s in &samples {
             engine.push(*s, &mut out);
         }
@@ -97,11 +99,13 @@ fn explain_quiet_gps_reads(cfg: &DaemonConfig, path: &std::path::Path) {
                 .map(|s| (s.t_meas_s, s.t_arrival_s))
                 .collect();
             println!(
-                "    quiet GPS read {seq}: samples (t_meas, t_arrival) {t:.6?}, previous sample t_meas {prev_t_meas:.6}, last solution t {last_sol_t:.6}"
+                "    quiet GPS read {seq}: samples (t_meas, t_arrival) {t:.6?}, previous sample t_meas {prev_t_meas:.6}, last solution t {last_sol_t:.6}; rejects changed: {}; last reset before {reset_before:.1} m",
+                engine.rejected() != rejected_before
             );
         }
         if let Some(s) = out.last() {
             last_sol_t = s.t_s;
+            last_reset_m = s.last_reset_m;
         }
         if let Some(s) = samples.last() {
             prev_t_meas = s.t_meas_s;
