@@ -23,7 +23,7 @@
 //! - A live source batches: [`Step::Held`] samples until [`Step::BatchEnd`] (sinks hear
 //!   [`Sink::consumed`], then [`Sink::write`]), and [`Step::Tick`]s when time passes
 //!   ([`Sink::tick`]: heartbeats, status lines). Offline sources deliver each sample's
-//!   solutions at once and never tick.
+//!   solutions at once and never tick (unless paced with ticks: [`paced::Paced::ticking`]).
 //!
 //! [`run_branches`] is the driver loop (read → push → write to every sink → finish the
 //! estimators); it is written once. A **branch** ([`Branch`]) is one estimator ([`Estimate`]:
@@ -117,6 +117,19 @@ pub trait Source {
     /// batches its reads and ticks when time passes.
     fn next_step(&mut self) -> Result<Step, PipelineError> {
         Ok(self.next_sample()?.map_or(Step::End, Step::Sample))
+    }
+
+    /// The next sample of a source written in steps ([`Source::next_step`]): steps until a
+    /// sample or the end, passing over batch ends and ticks. A source that implements
+    /// `next_step` implements `next_sample` with this.
+    fn sample_by_steps(&mut self) -> Result<Option<Sample>, PipelineError> {
+        loop {
+            match self.next_step()? {
+                Step::Sample(s) | Step::Held(s) => return Ok(Some(s)),
+                Step::End => return Ok(None),
+                Step::BatchEnd | Step::Tick => {}
+            }
+        }
     }
 
     /// Every batch of solutions the samples made, before the sinks get it: a source may stamp
