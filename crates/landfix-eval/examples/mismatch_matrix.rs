@@ -4,8 +4,9 @@
 //!
 //! `cargo run --release -p landfix-eval --example mismatch_matrix -- [default|short] [SEED...]`
 //!
-//! Seeds 11 12 13 by default (the reporting seeds; the estimator's parameters were chosen on
-//! seeds 1 2 3). Prints a Markdown table: per row the NEES in-band share (mean over the seeds,
+//! Seeds 21 22 23 by default (the held-out reporting seeds of docs/evaluation.md; the estimator's
+//! parameters are chosen on other seeds). `MISMATCH_ROWS="a|b"`: only the rows whose label
+//! contains one of the `|`-separated texts (and the matched row). Prints a Markdown table: per row the NEES in-band share (mean over the seeds,
 //! worst seed in brackets) and the horizontal RMSE relative to the matched row of the same seed
 //! and setting (mean, worst), off | on; rows that miss NEES ≥ 0.9 or RMSE ≤ 1.3× are marked.
 //! See landfix_eval::mismatch.
@@ -24,9 +25,11 @@ fn main() {
     };
     let mut seeds: Vec<u64> = rest.iter().filter_map(|s| s.parse().ok()).collect();
     if seeds.is_empty() {
-        seeds = vec![11, 12, 13];
+        seeds = vec![21, 22, 23];
     }
-    let only: Option<String> = std::env::var("MISMATCH_ROWS").ok();
+    let only: Option<Vec<String>> = std::env::var("MISMATCH_ROWS")
+        .ok()
+        .map(|v| v.split('|').map(str::to_owned).collect());
     // `ADAPTIVE_TOML="[adaptive]..."`: an [adaptive] table over the defaults (for choosing the
     // estimator's parameters on other seeds than the reported ones).
     let overlay = std::env::var("ADAPTIVE_TOML").ok().map(|t| {
@@ -52,7 +55,7 @@ fn main() {
     for row in rows(&[0.5, 2.0, 3.0]) {
         if let Some(f) = &only
             && !row.scaled.is_empty()
-            && !row.label.contains(f.as_str())
+            && !f.iter().any(|f| row.label.contains(f.as_str()))
         {
             continue;
         }
@@ -66,7 +69,10 @@ fn main() {
         }
         if std::env::var("MISMATCH_DEBUG").is_ok() {
             for c in &cells {
-                eprintln!("{}: adapted at the end {:?}", row.label, c.1.adapted);
+                eprintln!(
+                    "{}: NEES on {:.3}, RMSE on {:.3} m; adapted at the end {}",
+                    row.label, c.1.nees_in_band, c.1.rmse_m, c.1.adapted
+                );
             }
         }
         let stat = |f: &dyn Fn(&Pair, &Pair) -> f64, worst_max: bool| {
