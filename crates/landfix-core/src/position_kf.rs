@@ -106,6 +106,8 @@ pub struct PositionKf {
     /// Factors on the white and correlated fix variances (adaptive, extended; 1 otherwise).
     white_var_scale: f64,
     corr_var_scale: f64,
+    /// The largest correlated factor so far (the position covariance follows only a new one).
+    corr_var_scale_max: f64,
     /// The last accepted fix's innovation.
     last_innovation: Option<FixInnovation>,
 }
@@ -152,14 +154,40 @@ impl PositionKf {
             dr_m: Vector2::zeros(),
             white_var_scale: 1.0,
             corr_var_scale: 1.0,
+            corr_var_scale_max: 1.0,
             last_innovation: None,
         }
     }
 
     /// Factors on the white and correlated parts of every fix variance (adaptive noise).
+    ///
+    /// A changed correlated factor is a changed belief about the GNSS error's size, not a
+    /// changed error (unlike a PDOP change, where the error scales with the geometry and
+    /// [`PositionKf::update`] scales the error state with it): the mean is kept and the
+    /// covariance follows the factor at once: the error state's covariance × the ratio, and
+    /// when the factor passes its largest value so far, the position's covariance × the ratio
+    /// to that value too (the position took in the fixes' slow error under the smaller belief,
+    /// so its σ was as understated as the error state's). Lowered, or raised back below that
+    /// value, the position's covariance is left to the fixes: a factor that wanders at a
+    /// value does not ratchet it up. Without this the covariance built under the old factor
+    /// was carried while the fixes were weighted under the new one, and the error state's mean
+    /// was scaled by the factor's ratio, stepping the position.
     pub fn set_noise_var_scales(&mut self, white: f64, corr: f64) {
+        let old = self.corr_var_scale;
         self.white_var_scale = white;
         self.corr_var_scale = corr;
+        if corr != old && old > 0.0 && corr > 0.0 && self.bias_var_m2 > 0.0 {
+            let ratio = corr / old;
+            self.rescale_cov(ratio.sqrt(), 2);
+            self.bias_var_m2 *= ratio;
+            if corr > self.corr_var_scale_max {
+                let raise = corr / self.corr_var_scale_max;
+                self.rescale_cov(raise.sqrt(), 0);
+                // The error state has its share already: only the position rows keep it.
+                self.rescale_cov(1.0 / raise.sqrt(), 2);
+            }
+        }
+        self.corr_var_scale_max = self.corr_var_scale_max.max(corr);
     }
 
     /// The last accepted fix's innovation (taken: each is seen once).
@@ -397,6 +425,27 @@ impl PositionKf {
         }
         for r in 0..4 {
             self.p_sc[(r, 2)] *= factor;
+        }
+    }
+
+    /// Scale the GNSS error state's uncertainty by `k` (its covariance, cross-covariances and
+    /// consider correlations), and from `first` = 0 the position's too, in the state and every
+    /// history point; the mean is kept.
+    fn rescale_cov(&mut self, k: f64, first: usize) {
+        let scale = |p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
+            for i in first..4 {
+                for j in 0..4 {
+                    p[(i, j)] *= k;
+                    p[(j, i)] *= k;
+                }
+                for c in 0..3 {
+                    psc[(i, c)] *= k;
+                }
+            }
+        };
+        scale(&mut self.p, &mut self.p_sc);
+        for h in self.history.iter_mut() {
+            scale(&mut h.p, &mut h.p_sc);
         }
     }
 

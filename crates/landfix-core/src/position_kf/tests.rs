@@ -246,3 +246,45 @@ fn gate_rejects_and_history_too_late() {
         FixOutcome::TooLate
     );
 }
+
+/// An adaptive change of the correlated factor keeps the mean and moves the covariance: the
+/// error state's with every change, the position's only past the largest factor so far.
+#[test]
+fn correlated_factor_rescales_the_covariance_not_the_mean() {
+    let gm = GnssErrorModel {
+        correlated_fraction: 0.5,
+        correlation_time_s: 20.0,
+    };
+    let mut kf = PositionKf::new(true, 1.0, gm);
+    let r = Matrix2::identity();
+    kf.initialise(0.0, Vector2::zeros(), r);
+    for k in 1..=100 {
+        let t = k as f64 * 0.05;
+        kf.predict(t, &step(0.05, 1.0, 0.0));
+        kf.update(t, &Vector2::new(0.05 * t + 0.3, -0.2), &r, None);
+    }
+    let (s0, p0) = (kf.s, kf.p);
+    assert!(s0[2].abs() > 1e-3, "an error state to keep: {}", s0[2]);
+    // Raised 1 → 4 (σ × 2): the mean stays, the whole covariance × 4.
+    kf.set_noise_var_scales(1.0, 4.0);
+    assert_eq!(kf.s, s0);
+    for i in 0..4 {
+        for j in 0..4 {
+            assert_abs_diff_eq!(kf.p[(i, j)], 4.0 * p0[(i, j)], epsilon = 1e-12);
+        }
+    }
+    // Lowered to 2: the error state's block × 1/2, cross terms × 1/√2, the position's kept.
+    kf.set_noise_var_scales(1.0, 2.0);
+    assert_abs_diff_eq!(kf.p[(0, 0)], 4.0 * p0[(0, 0)], epsilon = 1e-12);
+    assert_abs_diff_eq!(kf.p[(2, 2)], 2.0 * p0[(2, 2)], epsilon = 1e-12);
+    assert_abs_diff_eq!(
+        kf.p[(0, 2)],
+        4.0 * p0[(0, 2)] / 2f64.sqrt(),
+        epsilon = 1e-12
+    );
+    // Back to 4 (not past the largest so far): the position's still kept.
+    kf.set_noise_var_scales(1.0, 4.0);
+    assert_abs_diff_eq!(kf.p[(0, 0)], 4.0 * p0[(0, 0)], epsilon = 1e-12);
+    assert_abs_diff_eq!(kf.p[(2, 2)], 4.0 * p0[(2, 2)], epsilon = 1e-12);
+    assert_eq!(kf.s, s0);
+}
