@@ -40,6 +40,9 @@
 //!   true correlation time drove λ_c to 0.7 and the NEES in band from 0.97 to 0.87), so the loop
 //!   only ever adds correlated share; an over-stated share costs little (the 0.5× rows).
 //!   The correlation time stays as configured (a 10-minute drive does not determine it).
+//!   The factor in use (`engine/adapt.rs`) is the larger of this loop's and the slow-error
+//!   estimate of [`SlowGnssError`] (`adaptive/gnss.rs`: the fixes' own slow error, faster and
+//!   not read through the filter's covariance).
 //! - **Gyro angle random walk** λ_arw: at standstill each zero-velocity window of length W gives
 //!   the raw heading rate r = b + n, Var(n) = ARW²/W; two consecutive windows of one stop:
 //!   λ_arw² = mean of (r_k − r_j)²/(ARW²·(1/W_k + 1/W_j)) (the bias cancels).
@@ -538,6 +541,9 @@ impl AdaptiveNoise {
         (d2.is_finite() && d2 <= bound && sj.r_aa > 0.0).then(|| (d2 - deriv_var) / sj.r_aa)
     }
 }
+
+mod gnss;
+pub use gnss::SlowGnssError;
 
 #[cfg(test)]
 mod tests;

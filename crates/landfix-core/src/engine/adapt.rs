@@ -14,7 +14,9 @@
 
 use nalgebra::Matrix2;
 
-use crate::adaptive::{AcceptedFix, AdaptiveNoise, Limits, NoiseScales, OdometerSample};
+use crate::adaptive::{
+    AcceptedFix, AdaptiveNoise, Limits, NoiseScales, OdometerSample, SlowGnssError,
+};
 use crate::config::{Config, Mode};
 use crate::position_kf::FixInnovation;
 
@@ -22,6 +24,10 @@ use crate::position_kf::FixInnovation;
 #[derive(Debug, Clone)]
 struct Estimators {
     est: AdaptiveNoise,
+    /// The correlated GNSS error's size from the fix-minus-dead-reckoning series.
+    slow: SlowGnssError,
+    /// Bounds of the correlated factor.
+    corr_bounds: (f64, f64),
     gnss: bool,
     gyro: bool,
     odometer: bool,
@@ -43,6 +49,12 @@ impl Adapt {
         }
         Self(Some(Estimators {
             est: AdaptiveNoise::new(Limits::of(cfg)),
+            slow: SlowGnssError::new(
+                cfg.gnss.correlated_fraction.powi(2),
+                cfg.gnss.correlation_time_s,
+                a.time_constant_s,
+            ),
+            corr_bounds: (a.min_scale.max(1.0), a.max_scale.max(1.0)),
             gnss: a.gnss,
             gyro: a.gyro,
             odometer: a.odometer,
@@ -65,22 +77,35 @@ impl Adapt {
     pub fn on_fix(&mut self, inn: &FixInnovation, r: &Matrix2<f64>) -> Option<(f64, f64)> {
         let a = self.0.as_mut().filter(|a| a.gnss)?;
         let u = [0, 1].map(|i| inn.nu_m[i] / inn.s_m2[(i, i)].max(f64::MIN_POSITIVE).sqrt());
-        a.est.on_fix(AcceptedFix {
+        let fix = AcceptedFix {
             t_s: inn.t_s,
             e_m: [inn.fix_minus_dr_m[0], inn.fix_minus_dr_m[1]],
             r_m2: [r[(0, 0)], r[(1, 1)]],
             u,
-        });
+        };
+        a.est.on_fix(fix);
         let s = a.est.scales(1.0);
+        let corr_in_use = a.current.gnss_corr;
+        a.slow
+            .on_fix(&fix, s.gnss_white.powi(2), corr_in_use.powi(2));
+        let (lo, hi) = a.corr_bounds;
+        let slow = a
+            .slow
+            .corr2()
+            .map_or(1.0, |v| v.max(0.0).sqrt().clamp(lo, hi));
+        // The whiteness loop sees a correlated error the model under-states only slowly, the
+        // slow-error estimate sees one with a longer correlation time only in part: the larger.
+        let corr = s.gnss_corr.max(slow);
         a.current.gnss_white = s.gnss_white;
-        a.current.gnss_corr = s.gnss_corr;
-        Some((s.gnss_white, s.gnss_corr))
+        a.current.gnss_corr = corr;
+        Some((s.gnss_white, corr))
     }
 
     /// Staged re-acquisition or an outage: no fix pair spans it.
     pub fn break_fixes(&mut self) {
         if let Some(a) = self.0.as_mut() {
             a.est.break_fix_chain();
+            a.slow.break_chain();
         }
     }
 
