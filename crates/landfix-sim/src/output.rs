@@ -39,7 +39,7 @@ pub fn read_samples_jsonl(text: &str) -> Result<Vec<Sample>, crate::SimError> {
     for (i, line) in text.lines().enumerate() {
         match parser.parse(line.as_bytes(), |_, _| {}) {
             landfix_core::SampleLine::Skip => {}
-            landfix_core::SampleLine::Sample(s) => out.push(*s),
+            landfix_core::SampleLine::Sample(s) => out.push(s),
             landfix_core::SampleLine::Bad(e) => {
                 return Err(crate::SimError::Samples(format!("line {}: {e}", i + 1)));
             }

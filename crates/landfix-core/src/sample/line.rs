@@ -10,6 +10,7 @@
 
 use std::borrow::Cow;
 
+mod fast;
 mod scan;
 
 use super::{
@@ -23,7 +24,7 @@ pub enum SampleLine {
     /// Blank or a `#` comment.
     Skip,
     /// A sample.
-    Sample(Box<Sample>),
+    Sample(Sample),
     /// Not a sample: why.
     Bad(String),
 }
@@ -44,6 +45,14 @@ impl SampleLineParser {
     /// Parse one line (with or without its `\n`). `unknown(field, sensor)` is called the first
     /// time a field name the format does not know is met.
     pub fn parse(&mut self, bytes: &[u8], unknown: impl FnMut(&str, &str)) -> SampleLine {
+        match fast::line(bytes) {
+            Some(s) => SampleLine::Sample(s),
+            None => self.parse_text(bytes, unknown),
+        }
+    }
+
+    /// The paths behind [`fast::line`]: UTF-8, trim, skip, the scanner or serde, the exact path.
+    fn parse_text(&mut self, bytes: &[u8], unknown: impl FnMut(&str, &str)) -> SampleLine {
         let text = match std::str::from_utf8(bytes) {
             Ok(t) => t.trim(),
             Err(e) => return SampleLine::Bad(format!("not valid UTF-8 ({e})")),
@@ -52,7 +61,7 @@ impl SampleLineParser {
             return SampleLine::Skip;
         }
         match self.parse_fast(text, unknown) {
-            Ok(s) => SampleLine::Sample(Box::new(s)),
+            Ok(s) => SampleLine::Sample(s),
             Err(unknown) => self.parse_exact(text, unknown),
         }
     }
@@ -96,7 +105,7 @@ impl SampleLineParser {
             Err(e) => return SampleLine::Bad(e.to_string()),
         };
         self.check_fields(text, &s, unknown);
-        SampleLine::Sample(Box::new(s))
+        SampleLine::Sample(s)
     }
 
     fn check_fields(&mut self, text: &str, s: &Sample, mut unknown: impl FnMut(&str, &str)) {

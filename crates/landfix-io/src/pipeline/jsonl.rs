@@ -119,67 +119,112 @@ fn skip_line(r: &mut impl BufRead) -> std::io::Result<usize> {
     }
 }
 
+impl JsonlSource {
+    /// The next line whole in the reader's buffer, parsed there (no copy): `None` when the
+    /// buffer holds no newline (a line across its end, the last line without one, the end).
+    fn next_in_buffer(&mut self) -> Result<Option<SampleLine>, PipelineError> {
+        let buf = self
+            .reader
+            .fill_buf()
+            .map_err(|e| PipelineError::Input(format!("reading {}: {e}", self.path.display())))?;
+        let Some(i) = memchr::memchr(b'\n', buf) else {
+            return Ok(None);
+        };
+        // Under the buffer's 64 KiB: never longer than MAX_LINE_BYTES.
+        let n = i + 1;
+        self.lines += 1;
+        self.bytes += n as u64;
+        if self.lines.is_multiple_of(4096)
+            && let Some(p) = self.progress.as_mut()
+        {
+            p(self.bytes);
+        }
+        let (path, line_no, warn) = (&self.path, self.lines, &mut self.warn);
+        let parsed = self.parser.parse(&buf[..n], |k, sensor| {
+            warn(&format!(
+                "warning: {}:{line_no}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
+                path.display()
+            ))
+        });
+        self.reader.consume(n);
+        Ok(Some(parsed))
+    }
+
+    /// The next line read by copying (see [`JsonlSource::next_in_buffer`]), parsed; `None` at
+    /// the end, `Some(SampleLine::Skip)` for a line too long and skipped.
+    fn next_copied(&mut self) -> Result<Option<SampleLine>, PipelineError> {
+        self.line.clear();
+        let read_err = |e: std::io::Error| {
+            PipelineError::Input(format!("reading {}: {e}", self.path.display()))
+        };
+        // At most MAX_LINE_BYTES of a line are held (/dev/zero, a sparse file: no newline).
+        let mut n = (&mut self.reader)
+            .take(MAX_LINE_BYTES)
+            .read_until(b'\n', &mut self.line)
+            .map_err(read_err)?;
+        if n == 0 {
+            return Ok(None);
+        }
+        let too_long = n as u64 == MAX_LINE_BYTES && self.line.last() != Some(&b'\n');
+        if too_long {
+            n += skip_line(&mut self.reader).map_err(read_err)?;
+        }
+        self.lines += 1;
+        self.bytes += n as u64;
+        if too_long {
+            let e = format!(
+                "{}:{}: line longer than 1 MiB",
+                self.path.display(),
+                self.lines
+            );
+            if self.strict {
+                return Err(PipelineError::Input(e));
+            }
+            self.bad += 1;
+            if self.bad <= REPORTED_BAD_LINES {
+                (self.warn)(&format!("{e}: skipped"));
+            }
+            return Ok(Some(SampleLine::Skip));
+        }
+        if self.lines.is_multiple_of(4096)
+            && let Some(p) = self.progress.as_mut()
+        {
+            p(self.bytes);
+        }
+        let (path, line_no, warn) = (&self.path, self.lines, &mut self.warn);
+        Ok(Some(self.parser.parse(&self.line, |k, sensor| {
+            warn(&format!(
+                "warning: {}:{line_no}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
+                path.display()
+            ))
+        })))
+    }
+}
+
 impl Source for JsonlSource {
     fn next_sample(&mut self) -> Result<Option<Sample>, PipelineError> {
         loop {
-            self.line.clear();
-            let read_err = |e: std::io::Error| {
-                PipelineError::Input(format!("reading {}: {e}", self.path.display()))
+            let parsed = match self.next_in_buffer()? {
+                Some(p) => p,
+                None => match self.next_copied()? {
+                    Some(p) => p,
+                    None => return Ok(None),
+                },
             };
-            // At most MAX_LINE_BYTES of a line are held (/dev/zero, a sparse file: no newline).
-            let mut n = (&mut self.reader)
-                .take(MAX_LINE_BYTES)
-                .read_until(b'\n', &mut self.line)
-                .map_err(read_err)?;
-            if n == 0 {
-                return Ok(None);
-            }
-            let too_long = n as u64 == MAX_LINE_BYTES && self.line.last() != Some(&b'\n');
-            if too_long {
-                n += skip_line(&mut self.reader).map_err(read_err)?;
-            }
-            self.lines += 1;
-            self.bytes += n as u64;
-            if too_long {
-                let e = format!(
-                    "{}:{}: line longer than 1 MiB",
-                    self.path.display(),
-                    self.lines
-                );
-                if self.strict {
-                    return Err(PipelineError::Input(e));
-                }
-                self.bad += 1;
-                if self.bad <= REPORTED_BAD_LINES {
-                    (self.warn)(&format!("{e}: skipped"));
-                }
-                continue;
-            }
-            if self.lines.is_multiple_of(4096)
-                && let Some(p) = self.progress.as_mut()
-            {
-                p(self.bytes);
-            }
-            let (path, line_no, warn) = (&self.path, self.lines, &mut self.warn);
-            let parsed = self.parser.parse(&self.line, |k, sensor| {
-                warn(&format!(
-                    "warning: {}:{line_no}: unknown field `{k}` in a `{sensor}` sample, ignored (reported once)",
-                    path.display()
-                ))
-            });
+            let line_no = self.lines;
             match parsed {
                 SampleLine::Skip => {}
-                SampleLine::Sample(s) => return Ok(Some(*s)),
+                SampleLine::Sample(s) => return Ok(Some(s)),
                 SampleLine::Bad(e) if self.strict => {
                     return Err(PipelineError::Input(format!(
                         "{}:{line_no}: {e}",
-                        path.display()
+                        self.path.display()
                     )));
                 }
                 SampleLine::Bad(e) => {
                     self.bad += 1;
                     if self.bad <= REPORTED_BAD_LINES {
-                        warn(&format!("{}:{line_no}: skipped: {e}", path.display()));
+                        (self.warn)(&format!("{}:{line_no}: skipped: {e}", self.path.display()));
                     }
                 }
             }
