@@ -31,7 +31,8 @@ pub fn push_f64(out: &mut String, v: f64) {
             return push_digits(out, neg, digits, exp);
         }
     }
-    if !s.as_bytes().contains(&b'e') {
+    // zmij's exponent form ends in `e` and at most 4 more bytes (`e-324`); its plain form has none.
+    if !s.as_bytes().iter().rev().take(5).any(|&b| b == b'e') {
         // zmij's plain form is std's, except that integers end in ".0".
         out.push_str(s.strip_suffix(".0").unwrap_or(s));
     } else {
@@ -64,6 +65,10 @@ fn halfway(v: f64) -> Option<(u64, i32)> {
     m >>= t;
     e += t as i32;
     let q = e + 1;
+    // 5^28 > 2^64: `checked_pow` below would overflow (the same `None`, found sooner).
+    if !(-27..=27).contains(&q) {
+        return None;
+    }
     let k = if q < 0 {
         5u64.checked_pow(q.unsigned_abs())?.checked_mul(m)?
     } else {

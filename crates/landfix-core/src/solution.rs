@@ -250,9 +250,21 @@ impl Solution {
 
     /// Append one CSV row (no newline). Floats use Rust's shortest round-trip formatting (the
     /// characters of `{}`, through [`crate::fmt_f64`]), so the text is bit-exact and deterministic.
+    /// A file of rows is written faster, with the same text, by a [`CsvRowWriter`].
     pub fn write_csv_row(&self, out: &mut String) {
-        use crate::fmt_f64::{push_f64 as f, push_u32 as u};
+        self.write_csv_with(out, |out, _, v| crate::fmt_f64::push_f64(out, v));
+    }
+
+    /// The row of [`Solution::write_csv_row`] with each float written by `float(out, column, v)`
+    /// (`column`: 0.. over the float columns only, [`CSV_FLOAT_COLUMNS`] of them).
+    fn write_csv_with(&self, out: &mut String, mut float: impl FnMut(&mut String, usize, f64)) {
+        use crate::fmt_f64::push_u32 as u;
         let r = &self.rejected;
+        let mut k = 0;
+        let mut f = |out: &mut String, v: f64| {
+            float(out, k, v);
+            k += 1;
+        };
         for v in self.leading_floats() {
             f(out, v);
             out.push(',');
@@ -281,6 +293,61 @@ impl Solution {
             out.push(',');
             f(out, v);
         }
+    }
+}
+
+/// How many float columns a CSV row has (24 leading, `outage_s`, 3 after the counts, 6 `adapt_*`).
+const CSV_FLOAT_COLUMNS: usize = 34;
+
+/// Writes a file's CSV rows ([`Solution::write_csv_row`], the same text) reusing the previous
+/// row's characters for every float column whose value has the same bits (a σ, a scale, a
+/// factor that did not change since the last output step: about half of them).
+#[derive(Debug, Clone)]
+pub struct CsvRowWriter {
+    /// The previous row's text.
+    prev: String,
+    /// Per float column: the previous row's value (bits) and where its text is in `prev`.
+    bits: [u64; CSV_FLOAT_COLUMNS],
+    spans: [(u32, u32); CSV_FLOAT_COLUMNS],
+    /// Whether `prev` holds a row.
+    primed: bool,
+}
+
+impl Default for CsvRowWriter {
+    fn default() -> Self {
+        Self {
+            prev: String::with_capacity(1024),
+            bits: [0; CSV_FLOAT_COLUMNS],
+            spans: [(0, 0); CSV_FLOAT_COLUMNS],
+            primed: false,
+        }
+    }
+}
+
+impl CsvRowWriter {
+    /// Append `s`'s row (no newline) as [`Solution::write_csv_row`] would.
+    pub fn write_row(&mut self, s: &Solution, out: &mut String) {
+        let base = out.len();
+        let Self {
+            prev,
+            bits,
+            spans,
+            primed,
+        } = self;
+        s.write_csv_with(out, |out, k, v| {
+            let start = out.len() - base;
+            let b = v.to_bits();
+            // Same bits, same text (push_f64 is a function of the bits alone).
+            match prev.get(spans[k].0 as usize..spans[k].1 as usize) {
+                Some(text) if *primed && bits[k] == b => out.push_str(text),
+                _ => crate::fmt_f64::push_f64(out, v),
+            }
+            bits[k] = b;
+            spans[k] = (start as u32, (out.len() - base) as u32);
+        });
+        prev.clear();
+        prev.push_str(&out[base..]);
+        *primed = true;
     }
 }
 
@@ -359,5 +426,58 @@ mod tests {
                 assert_eq!(s.is_finite(), v.is_finite(), "{v}");
             }
         }
+    }
+
+    /// Rows where each field keeps its value or takes a new one (special values, halfway
+    /// decimals, random bits) at random: the row writer writes `write_csv_row`'s text each time.
+    #[test]
+    fn the_row_writer_writes_the_rows_text() {
+        type Field = fn(&mut Solution) -> &mut f64;
+        let fields: [Field; 8] = [
+            |s| &mut s.t_s,
+            |s| &mut s.east_m,
+            |s| &mut s.sigma_yaw_rate_radps,
+            |s| &mut s.outage_s,
+            |s| &mut s.last_reset_m,
+            |s| &mut s.odometer_scale,
+            |s| &mut s.adapted.gnss_white,
+            |s| &mut s.adapted.accel,
+        ];
+        let pool = [
+            0.0,
+            -0.0,
+            1.0,
+            0.1,
+            1e-7,
+            2f64.powi(-25),
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let (mut w, mut s) = (CsvRowWriter::default(), Solution::default());
+        let mut reused = 0;
+        for _ in 0..20_000 {
+            for field in fields {
+                let r = next();
+                match r % 4 {
+                    0 => *field(&mut s) = pool[(r >> 8) as usize % pool.len()],
+                    1 => *field(&mut s) = f64::from_bits(r >> 3),
+                    _ => reused += 1,
+                }
+            }
+            s.rejected.gnss_position = (next() % 3) as u32;
+            let mut want = String::new();
+            s.write_csv_row(&mut want);
+            let mut got = String::from("before,");
+            w.write_row(&s, &mut got);
+            assert_eq!(&got["before,".len()..], want);
+        }
+        assert!(reused > 50_000, "{reused}");
     }
 }

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use landfix_core::Solution;
+use landfix_core::{CsvRowWriter, Solution};
 
 use super::{BatchContext, PipelineError, Sink};
 use crate::outfile::Output;
@@ -24,6 +24,8 @@ pub struct SolutionsWriter {
     name: PathBuf,
     format: SolutionFormat,
     row: String,
+    /// CSV rows: the previous row's text reused for the columns that did not change.
+    csv: CsvRowWriter,
     flush: bool,
 }
 
@@ -34,7 +36,8 @@ impl SolutionsWriter {
             out: Output::open(path)?,
             name: path.map_or_else(|| "standard output".into(), Path::to_path_buf),
             format,
-            row: String::with_capacity(512),
+            row: String::with_capacity(1024),
+            csv: CsvRowWriter::default(),
             flush: false,
         };
         if format == SolutionFormat::Csv {
@@ -58,7 +61,7 @@ impl SolutionsWriter {
     pub fn write_one(&mut self, s: &Solution) -> Result<(), PipelineError> {
         self.row.clear();
         match self.format {
-            SolutionFormat::Csv => s.write_csv_row(&mut self.row),
+            SolutionFormat::Csv => self.csv.write_row(s, &mut self.row),
             SolutionFormat::Jsonl => {
                 let json = serde_json::to_string(s).map_err(|e| self.err(e))?;
                 self.row.push_str(&json);
