@@ -1,7 +1,7 @@
 //! The first path of [`super::SampleLineParser`]: a line of bytes straight to a [`Sample`] when
 //! it is the kind landfix itself writes — all ASCII, one flat object whose fields are all the
-//! sample's own (no unknown field, no `null`, no duplicate), names without escapes, numbers,
-//! and escape-free strings. Keys are matched as one 128-bit word (no string comparisons) and
+//! sample's own (no unknown field, no `null`, no duplicate), names and tags without escapes,
+//! and numbers. Keys are matched as one 128-bit word (no string comparisons) and
 //! numbers are read in the same pass as their grammar (`number`).
 //!
 //! It gives up (`None`) on anything else, and then the paths of before decide (UTF-8 check,
@@ -143,11 +143,25 @@ impl Cursor<'_> {
         (self.b.get(self.i) == Some(&c)).then(|| self.i += 1)
     }
 
-    /// A string of printable ASCII without escapes, at most 16 bytes, packed (longer: none of
-    /// the names or tags, give up).
+    /// A string without escapes, under 16 bytes, packed: a candidate for a name or a tag,
+    /// `None` when it cannot be one. In a 16-byte window only the closing quote (and NUL) is
+    /// looked for: a word that equals a name's or a tag's holds only that name's plain ASCII, so an escape,
+    /// a control or a non-ASCII byte inside makes it no name and the caller gives up.
+    #[inline(always)]
     fn packed_string(&mut self) -> Option<u128> {
         self.eat(b'"')?;
         let start = self.i;
+        if let Some(s) = self.b.get(start..start + 16) {
+            let w = u128::from_le_bytes(s.try_into().ok()?);
+            // The first quote or NUL (a NUL would vanish in the word: `fog\0` packs as `fog`).
+            let p = (zero_bytes(w ^ (ONES * 0x22)) | zero_bytes(w)).trailing_zeros() / 8;
+            let p = p as usize;
+            if p >= 16 || s[p] != b'"' {
+                return None;
+            }
+            self.i = start + p + 1;
+            return Some(w & ((1u128 << (8 * p)) - 1));
+        }
         loop {
             match *self.b.get(self.i)? {
                 b'"' => break,
@@ -157,15 +171,28 @@ impl Cursor<'_> {
         }
         let len = self.i - start;
         self.i += 1;
-        let w = match self.b.get(start..start + 16) {
-            Some(s) => u128::from_le_bytes(s.try_into().ok()?),
-            None => pack(self.b.get(start..self.i - 1)?),
-        };
-        match len {
-            0..16 => Some(w & ((1u128 << (8 * len)) - 1)),
-            16 => Some(w),
-            _ => None,
+        (len < 16).then(|| pack(&self.b[start..start + len]))
+    }
+
+    /// The digits from here on appended to `m` (wrapping: exact while `m` stays under 2^64),
+    /// eight at a time where there are eight; how many.
+    fn digits(&mut self, m: &mut u64) -> usize {
+        let start = self.i;
+        while let Some(chunk) = self.b.get(self.i..self.i + 8) {
+            let v = u64::from_le_bytes(chunk.try_into().unwrap_or_default());
+            if !eight_digits(v) {
+                break;
+            }
+            *m = m
+                .wrapping_mul(100_000_000)
+                .wrapping_add(eight_digits_value(v));
+            self.i += 8;
         }
+        while let Some(&d @ b'0'..=b'9') = self.b.get(self.i) {
+            *m = m.wrapping_mul(10).wrapping_add(u64::from(d - b'0'));
+            self.i += 1;
+        }
+        self.i - start
     }
 
     /// A number as JSON writes it (`-? (0 | [1-9][0-9]*) (. [0-9]+)? ([eE] [+-]? [0-9]+)?`),
@@ -173,37 +200,30 @@ impl Cursor<'_> {
     fn number(&mut self) -> Option<f64> {
         let start = self.i;
         let neg = self.eat(b'-').is_some();
-        // The digits as one integer while at most 19 significant ones (then exact in a u64).
+        // The digits as one integer `m`; `sig` of them significant (exact in a u64 up to 19).
         let mut m = 0u64;
-        let mut sig = 0u32;
-        let mut digit = |m: &mut u64, d: u8| {
-            if *m != 0 || d != b'0' {
-                sig += 1;
-            }
-            *m = m.wrapping_mul(10).wrapping_add(u64::from(d - b'0'));
-        };
-        match *self.b.get(self.i)? {
+        let int_digits = match *self.b.get(self.i)? {
             b'0' => {
                 self.i += 1;
                 if let Some(b'0'..=b'9') = self.b.get(self.i) {
                     return None;
                 }
+                0
             }
-            b'1'..=b'9' => {
-                while let Some(&d @ b'0'..=b'9') = self.b.get(self.i) {
-                    digit(&mut m, d);
-                    self.i += 1;
-                }
-            }
+            b'1'..=b'9' => self.digits(&mut m),
             _ => return None,
-        }
+        };
+        let mut sig = int_digits;
         let mut e10 = 0i64;
         if self.eat(b'.').is_some() {
             let from = self.i;
-            while let Some(&d @ b'0'..=b'9') = self.b.get(self.i) {
-                digit(&mut m, d);
-                self.i += 1;
+            if int_digits == 0 {
+                // 0.000ddd: the zeros before the first other digit are not significant.
+                while let Some(b'0') = self.b.get(self.i) {
+                    self.i += 1;
+                }
             }
+            sig += self.digits(&mut m);
             if self.i == from {
                 return None;
             }
@@ -243,6 +263,34 @@ impl Cursor<'_> {
         };
         v.is_finite().then_some(v)
     }
+}
+
+/// 0x01 in each of the 16 bytes.
+const ONES: u128 = u128::MAX / 0xff;
+
+/// The high bit of each zero byte of `x` (exact: no borrow between bytes).
+fn zero_bytes(x: u128) -> u128 {
+    let low = ONES * 0x7f;
+    !(((x & low).wrapping_add(low)) | x | low)
+}
+
+/// Whether the 8 bytes of `v` are all ASCII digits.
+fn eight_digits(v: u64) -> bool {
+    const F0: u64 = 0xf0f0_f0f0_f0f0_f0f0;
+    (v & F0) | ((v.wrapping_add(0x0606_0606_0606_0606) & F0) >> 4) == 0x3333_3333_3333_3333
+}
+
+/// The value of 8 ASCII digits (the first byte the most significant), in three multiplications.
+fn eight_digits_value(v: u64) -> u64 {
+    const MASK: u64 = 0x0000_00ff_0000_00ff;
+    const MUL1: u64 = 100 + (1_000_000 << 32);
+    const MUL2: u64 = 1 + (10_000 << 32);
+    let v = v.wrapping_sub(0x3030_3030_3030_3030);
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    (v & MASK)
+        .wrapping_mul(MUL1)
+        .wrapping_add(((v >> 16) & MASK).wrapping_mul(MUL2))
+        >> 32
 }
 
 /// 2^k for a normal exponent.

@@ -74,6 +74,14 @@ fn what_the_paths_behind_must_decide_is_left_to_them() {
         r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":1,}"#,
         "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\",\"angle_rad\":1}\x0b{}",
         "# {\"t_meas_s\":1}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\0\",\"angle_rad\":1}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\",\"angle_rad\0\":1,\"x\":0}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"f\\og\",\"angle_rad\":1}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\\\",\"angle_rad\":1}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\",\"angle_rad\":1,\"é\":1}",
+        "{\"t_meas_s\":1,\"t_arrival_s\":1,\"sensor\":\"fog\",\"angle_rad\":1,\"a\tb\":1}",
+        r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_rad":1,"sigma_speed_mpsx":1}"#,
+        r#"{"t_meas_s":1,"t_arrival_s":1,"sensor":"fog","angle_radangle_rad":1}"#,
         "  \n",
     ];
     for l in lines {
