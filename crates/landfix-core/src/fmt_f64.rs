@@ -31,14 +31,20 @@ pub fn push_f64(out: &mut String, v: f64) {
             return push_digits(out, neg, digits, exp);
         }
     }
-    // zmij's exponent form ends in `e` and at most 4 more bytes (`e-324`); its plain form has none.
-    if !s.as_bytes().iter().rev().take(5).any(|&b| b == b'e') {
+    if !has_exponent(s.as_bytes()) {
         // zmij's plain form is std's, except that integers end in ".0".
         out.push_str(s.strip_suffix(".0").unwrap_or(s));
     } else {
         let (neg, digits, exp) = decimal(s);
         push_digits(out, neg, digits, exp);
     }
+}
+
+/// Whether zmij's text is its exponent form: an `e` then 1 to 3 digits, maybe after a `-`, so
+/// 2 to 5 bytes from the end (`e5`, `e-324`); its plain form has none. Four compares, no search.
+fn has_exponent(b: &[u8]) -> bool {
+    let at = |k: usize| b.len() >= k && b[b.len() - k] == b'e';
+    at(2) | at(3) | at(4) | at(5)
 }
 
 /// Append `u` as `write!(out, "{u}")` would.
