@@ -31,13 +31,20 @@ pub fn push_f64(out: &mut String, v: f64) {
             return push_digits(out, neg, digits, exp);
         }
     }
-    if !s.as_bytes().contains(&b'e') {
+    if !has_exponent(s.as_bytes()) {
         // zmij's plain form is std's, except that integers end in ".0".
         out.push_str(s.strip_suffix(".0").unwrap_or(s));
     } else {
         let (neg, digits, exp) = decimal(s);
         push_digits(out, neg, digits, exp);
     }
+}
+
+/// Whether zmij's text is its exponent form: an `e` then 1 to 3 digits, maybe after a `-`, so
+/// 2 to 5 bytes from the end (`e5`, `e-324`); its plain form has none. Four compares, no search.
+fn has_exponent(b: &[u8]) -> bool {
+    let at = |k: usize| b.len() >= k && b[b.len() - k] == b'e';
+    at(2) | at(3) | at(4) | at(5)
 }
 
 /// Append `u` as `write!(out, "{u}")` would.
@@ -64,6 +71,10 @@ fn halfway(v: f64) -> Option<(u64, i32)> {
     m >>= t;
     e += t as i32;
     let q = e + 1;
+    // 5^28 > 2^64: `checked_pow` below would overflow (the same `None`, found sooner).
+    if !(-27..=27).contains(&q) {
+        return None;
+    }
     let k = if q < 0 {
         5u64.checked_pow(q.unsigned_abs())?.checked_mul(m)?
     } else {
