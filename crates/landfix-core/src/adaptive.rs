@@ -20,7 +20,9 @@
 //! stand for more (tilt, vibration, model error): the configured values are defaults with a
 //! margin (the FOG's 1e-4 rad/√s is 5× the DSP-3000's datasheet ARW), and shrinking them to
 //! the isolated estimate cost NEES on the matrix's tuning seeds. Until an estimate has
-//! [`MIN_SAMPLES`] samples it is not applied (λ = 1).
+//! [`MIN_SAMPLES`] samples it is not applied (λ = 1) — except the accelerometer's, which starts
+//! at its upper bound: "learn before trusting" (see [`AdaptiveNoise::on_odometer`] and
+//! docs/evaluation.md, "Unknown sensors").
 //!
 //! The estimators (νᵢ: innovation, R: configured covariance, f: `gnss.correlated_fraction`):
 //! - **GNSS white part** λ_w: two consecutive accepted fixes j, k (≤ [`PAIR_MAX_DT_S`] apart) with
@@ -443,10 +445,12 @@ impl AdaptiveNoise {
         self.scale_of(&self.odo_var)
     }
 
-    /// σ factor of the accelerometer noise (1 until [`MIN_SAMPLES`] comparisons), bounded by
-    /// its own `max_accel_scale`.
+    /// σ factor of the accelerometer noise, bounded by its own `max_accel_scale`; until
+    /// [`MIN_SAMPLES`] comparisons, that bound: an accelerometer is trusted only once its noise
+    /// is learnt (a configured R_aa can be 100× too small for an unknown vehicle's, and the
+    /// speed filter would follow it; the odometer alone carries the speed meanwhile).
     fn accel_scale(&self) -> f64 {
-        self.accel_var.mean().map_or(1.0, |v| {
+        self.accel_var.mean().map_or(self.lim.max_accel_scale, |v| {
             v.max(0.0)
                 .sqrt()
                 .clamp(self.lim.min_scale, self.lim.max_accel_scale)
