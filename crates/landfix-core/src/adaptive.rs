@@ -54,6 +54,9 @@
 //! - **Odometer noise** λ_o: accepted comparisons d = v_GNSS − k·v_odo (speed along the slope),
 //!   their slow mean (scale error, slip) removed: E[(d − d̄)²] = σ_GNSS² + λ_o²·w·R_vv, with
 //!   w = (1 − a)² + a² for an odometer value interpolated at fraction a between two readings.
+//!   Without GNSS (no fix yet), the factor is instead the odometer's own white noise (measured
+//!   as below) against the configured R_vv, deflating only, ≥ 1/`max_scale`
+//!   ([`AdaptiveNoise::odometer_white_scale`]; why: `engine::adapt`'s `on_odometer`).
 //! - **Accelerometer noise** λ_acc (the speed filter's R_aa, eq. (7)): the mean IMU acceleration ā
 //!   of each odometer interval against the odometer's own derivative across it,
 //!   r = ā − (v_hi − v_lo)/(t_hi − t_lo), v_lo and v_hi the calibrated odometer speeds
@@ -261,6 +264,8 @@ pub struct AdaptiveNoise {
     accel_var: RunningMean,
     /// The odometer's white-noise variance, (m/s)².
     odo_white: RunningMean,
+    /// Configured R_vv of the newest usable odometer sample, (m/s)².
+    odo_r_vv: f64,
 }
 
 impl Limits {
@@ -298,6 +303,7 @@ impl AdaptiveNoise {
             accel_mean: RunningMean::default(),
             accel_var: RunningMean::default(),
             odo_white: RunningMean::default(),
+            odo_r_vv: 0.0,
         }
     }
 
@@ -445,6 +451,17 @@ impl AdaptiveNoise {
         self.scale_of(&self.odo_var)
     }
 
+    /// σ factor of the odometer noise from its own white noise (the second-difference estimate
+    /// of [`AdaptiveNoise::on_odometer`]) against the configured R_vv of the newest usable
+    /// sample, within [1/`max_scale`, 1]: for use without a GNSS speed to compare with (see
+    /// `engine::adapt`). None until that estimate has [`MIN_SAMPLES`] samples.
+    pub fn odometer_white_scale(&self) -> Option<f64> {
+        let w = self.odo_white.mean()?;
+        let r = self.odo_r_vv;
+        (r > 0.0 && w.is_finite())
+            .then(|| (w.max(0.0) / r).sqrt().clamp(1.0 / self.lim.max_scale, 1.0))
+    }
+
     /// σ factor of the accelerometer noise, bounded by its own `max_accel_scale`; until
     /// [`MIN_SAMPLES`] comparisons, that bound: an accelerometer is trusted only once its noise
     /// is learnt (a configured R_aa can be 100× too small for an unknown vehicle's, and the
@@ -463,6 +480,9 @@ impl AdaptiveNoise {
             self.odo_ring.pop_front();
         }
         self.odo_ring.push_back((s, false));
+        if s.usable {
+            self.odo_r_vv = s.r_vv;
+        }
         self.odometer_white_noise();
         for j in 0..self.odo_ring.len() {
             let (sj, done) = self.odo_ring[j];

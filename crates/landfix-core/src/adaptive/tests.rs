@@ -152,3 +152,43 @@ fn accelerometer_noise_from_the_odometer_derivative() {
         assert!((got / k - 1.0).abs() < tol, "true {k}, estimated {got}");
     }
 }
+
+/// Without GNSS the odometer factor is its white noise against the configured R_vv, within
+/// [1/`max_scale`, 1]. A 10 Hz odometer on the 20 s sine drive above, R_vv = 0.01 (m/s)²:
+/// white σ 0.05 m/s → factor 0.5. The second differences of neighbours are correlated
+/// (ρ = −2/3 at lag 1, 1/6 at lag 2; their squares ρ²), which nearly doubles the variance of the
+/// mean of squares: σ(λ²)/λ² ≈ √(2·1.94/1200) = 0.057 over τ = 120 s, so |λ/0.5 − 1| < 0.15
+/// is a 5σ bound. σ 0.001 m/s (factor 0.01) is held at 1/5, σ 0.2 m/s (2) at 1. The sine's
+/// curvature adds (0.1²/2 · 0.31 m/s³)² ≈ 2.5e-6 (m/s)², 0.1 % of the smallest variance that
+/// is not clamped. Until the estimate has [`MIN_SAMPLES`] samples there is none, and the
+/// accelerometer factor is its upper bound.
+#[test]
+fn odometer_white_noise_deflates_its_factor_within_bounds() {
+    let run = |sigma_v: f64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut a = AdaptiveNoise::new(lim());
+        let w = std::f64::consts::TAU / 20.0;
+        assert_eq!(a.scales(1e-5).accel, 30.0, "not learnt: least trust");
+        assert!(a.odometer_white_scale().is_none());
+        for i in 1..3000 {
+            let t = i as f64 * 0.1;
+            let v = 10.0 + (1.0 - (w * t).cos()) / w;
+            let n_v: f64 = StandardNormal.sample(&mut rng);
+            a.on_odometer(OdometerSample {
+                t_s: t,
+                v_mps: v + sigma_v * n_v,
+                a_mps2: None,
+                dt_s: 0.1,
+                r_vv: 0.01,
+                r_aa: 0.0027,
+                usable: true,
+            });
+        }
+        a.odometer_white_scale().unwrap()
+    };
+    let got = run(0.05);
+    eprintln!("white σ 0.05 m/s on R_vv 0.01: factor {got:.3} (0.5 ± 0.075)");
+    assert!((got / 0.5 - 1.0).abs() < 0.15, "{got}");
+    assert_eq!(run(0.001), 0.2);
+    assert_eq!(run(0.2), 1.0);
+}

@@ -26,6 +26,10 @@ struct Estimators {
     gyro: bool,
     odometer: bool,
     accel: bool,
+    /// A GNSS fix has been accepted (the odometer is then judged against GNSS speed only).
+    fix_seen: bool,
+    /// The odometer factor in use comes from the odometer's own white noise.
+    odometer_from_white: bool,
     /// End of the last zero-velocity window (a window starting there is of the same stop), s.
     last_window_end_s: f64,
     current: NoiseScales,
@@ -47,6 +51,8 @@ impl Adapt {
             gyro: a.gyro,
             odometer: a.odometer,
             accel: a.accel,
+            fix_seen: false,
+            odometer_from_white: false,
             last_window_end_s: f64::NAN,
             current: NoiseScales::default(),
         }))
@@ -63,7 +69,11 @@ impl Adapt {
     /// A fix passed the gate (not in staging) with innovation `inn` and noise `r`: the GNSS
     /// estimators; returns the (white, correlated) σ factors.
     pub fn on_fix(&mut self, inn: &FixInnovation, r: &Matrix2<f64>) -> Option<(f64, f64)> {
-        let a = self.0.as_mut().filter(|a| a.gnss)?;
+        let a = self.0.as_mut()?;
+        a.fix_seen = true;
+        if !a.gnss {
+            return None;
+        }
         let u = [0, 1].map(|i| inn.nu_m[i] / inn.s_m2[(i, i)].max(f64::MIN_POSITIVE).sqrt());
         a.est.on_fix(AcceptedFix {
             t_s: inn.t_s,
@@ -139,12 +149,37 @@ impl Adapt {
         self.0.as_ref().is_some_and(|a| a.accel)
     }
 
-    /// An odometer sample with the mean IMU acceleration; returns the accelerometer σ factor.
-    pub fn on_odometer(&mut self, sample: OdometerSample) -> Option<f64> {
+    /// An odometer sample with the mean IMU acceleration; returns the accelerometer σ factor
+    /// and, when it changes, the odometer σ factor.
+    ///
+    /// The odometer factor: before any GNSS fix (odometry + IMU only), the odometer's own white
+    /// noise against its configured R_vv, deflating only (≥ 1/`max_scale`). The configured R_vv
+    /// is an error budget (scale error and slip as well as noise); nothing without GNSS observes
+    /// scale or slip, and the accelerometer, whose bias is learnt from this very odometer, cannot
+    /// correct them either: there R_vv only decides how much the speed follows an accelerometer
+    /// of unknown noise and bias instead of the wheels, and the wheels' short-term noise is
+    /// measurable from themselves. With GNSS the GNSS-speed comparisons set it
+    /// ([`Adapt::on_speed`]); the first fix restores the configured value.
+    pub fn on_odometer(&mut self, sample: OdometerSample) -> Option<(f64, Option<f64>)> {
         let a = self.0.as_mut().filter(|a| a.accel)?;
         a.est.on_odometer(sample);
         let s = a.est.scales(1.0);
         a.current.accel = s.accel;
-        Some(s.accel)
+        let odometer = if !a.odometer {
+            None
+        } else if !a.fix_seen {
+            a.est
+                .odometer_white_scale()
+                .inspect(|_| a.odometer_from_white = true)
+        } else if a.odometer_from_white {
+            a.odometer_from_white = false;
+            Some(1.0)
+        } else {
+            None
+        };
+        if let Some(k) = odometer {
+            a.current.odometer = k;
+        }
+        Some((s.accel, odometer))
     }
 }

@@ -387,8 +387,11 @@ impl SpeedStage {
                 r_aa: r[(1, 1)],
                 usable,
             };
-            if let Some(k_accel) = adapt.on_odometer(sample) {
+            if let Some((k_accel, k_odometer)) = adapt.on_odometer(sample) {
                 self.kf.set_accel_sigma_scale(k_accel);
+                if let Some(k) = k_odometer {
+                    self.kf.set_odometer_sigma_scale(k);
+                }
             }
         }
         self.odometer_update(t, v_cal, a_imu);
