@@ -15,7 +15,8 @@
 //!
 //! **Why bounded.** λ ∈ [`min_scale`, `max_scale`] (1–5 by default): an estimate from a short or
 //! unrepresentative stretch (a stop-free drive, an open-sky hour) cannot switch a sensor off or
-//! make it exact. By default the factors only inflate (min 1): each estimator sees one error
+//! make it exact. By default the factors only inflate (min 1; the one exception is the odometer
+//! before any GNSS fix, from its own white noise, below): each estimator sees one error
 //! source in isolation (the gyro at standstill, the GNSS over 50 ms), while the configured σ may
 //! stand for more (tilt, vibration, model error): the configured values are defaults with a
 //! margin (the FOG's 1e-4 rad/√s is 5× the DSP-3000's datasheet ARW), and shrinking them to
@@ -266,6 +267,8 @@ pub struct AdaptiveNoise {
     odo_white: RunningMean,
     /// Configured R_vv of the newest usable odometer sample, (m/s)².
     odo_r_vv: f64,
+    /// An odometer sample came with an IMU acceleration (there is an accelerometer to distrust).
+    accel_seen: bool,
 }
 
 impl Limits {
@@ -304,6 +307,7 @@ impl AdaptiveNoise {
             accel_var: RunningMean::default(),
             odo_white: RunningMean::default(),
             odo_r_vv: 0.0,
+            accel_seen: false,
         }
     }
 
@@ -451,6 +455,11 @@ impl AdaptiveNoise {
         self.scale_of(&self.odo_var)
     }
 
+    /// An odometer sample has come with an IMU acceleration.
+    pub fn accel_seen(&self) -> bool {
+        self.accel_seen
+    }
+
     /// σ factor of the odometer noise from its own white noise (the second-difference estimate
     /// of [`AdaptiveNoise::on_odometer`]) against the configured R_vv of the newest usable
     /// sample, within [1/`max_scale`, 1]: for use without a GNSS speed to compare with (see
@@ -465,9 +474,15 @@ impl AdaptiveNoise {
     /// σ factor of the accelerometer noise, bounded by its own `max_accel_scale`; until
     /// [`MIN_SAMPLES`] comparisons, that bound: an accelerometer is trusted only once its noise
     /// is learnt (a configured R_aa can be 100× too small for an unknown vehicle's, and the
-    /// speed filter would follow it; the odometer alone carries the speed meanwhile).
+    /// speed filter would follow it; the odometer alone carries the speed meanwhile). 1 while
+    /// no acceleration has come at all (no accelerometer: nothing to distrust).
     fn accel_scale(&self) -> f64 {
-        self.accel_var.mean().map_or(self.lim.max_accel_scale, |v| {
+        let unlearnt = if self.accel_seen {
+            self.lim.max_accel_scale
+        } else {
+            1.0
+        };
+        self.accel_var.mean().map_or(unlearnt, |v| {
             v.max(0.0)
                 .sqrt()
                 .clamp(self.lim.min_scale, self.lim.max_accel_scale)
@@ -483,6 +498,7 @@ impl AdaptiveNoise {
         if s.usable {
             self.odo_r_vv = s.r_vv;
         }
+        self.accel_seen |= s.a_mps2.is_some();
         self.odometer_white_noise();
         for j in 0..self.odo_ring.len() {
             let (sj, done) = self.odo_ring[j];

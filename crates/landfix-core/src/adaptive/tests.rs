@@ -160,15 +160,16 @@ fn accelerometer_noise_from_the_odometer_derivative() {
 /// mean of squares: σ(λ²)/λ² ≈ √(2·1.94/1200) = 0.057 over τ = 120 s, so |λ/0.5 − 1| < 0.15
 /// is a 5σ bound. σ 0.001 m/s (factor 0.01) is held at 1/5, σ 0.2 m/s (2) at 1. The sine's
 /// curvature adds (0.1²/2 · 0.31 m/s³)² ≈ 2.5e-6 (m/s)², 0.1 % of the smallest variance that
-/// is not clamped. Until the estimate has [`MIN_SAMPLES`] samples there is none, and the
-/// accelerometer factor is its upper bound.
+/// is not clamped. Until the estimate has [`MIN_SAMPLES`] samples there is none. The
+/// accelerometer factor is 1 while no acceleration came, its upper bound once one has and its
+/// noise is not learnt.
 #[test]
 fn odometer_white_noise_deflates_its_factor_within_bounds() {
     let run = |sigma_v: f64| {
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let mut a = AdaptiveNoise::new(lim());
         let w = std::f64::consts::TAU / 20.0;
-        assert_eq!(a.scales(1e-5).accel, 30.0, "not learnt: least trust");
+        assert_eq!(a.scales(1e-5).accel, 1.0, "no accelerometer yet");
         assert!(a.odometer_white_scale().is_none());
         for i in 1..3000 {
             let t = i as f64 * 0.1;
@@ -184,7 +185,21 @@ fn odometer_white_noise_deflates_its_factor_within_bounds() {
                 usable: true,
             });
         }
-        a.odometer_white_scale().unwrap()
+        // No acceleration came: nothing to distrust.
+        assert_eq!(a.scales(1e-5).accel, 1.0);
+        let k = a.odometer_white_scale().unwrap();
+        // The first acceleration: an accelerometer whose noise is not learnt, least trust.
+        a.on_odometer(OdometerSample {
+            t_s: 300.0,
+            v_mps: 10.0,
+            a_mps2: Some(0.0),
+            dt_s: 0.1,
+            r_vv: 0.01,
+            r_aa: 0.0027,
+            usable: true,
+        });
+        assert_eq!(a.scales(1e-5).accel, 30.0, "not learnt: least trust");
+        k
     };
     let got = run(0.05);
     eprintln!("white σ 0.05 m/s on R_vv 0.01: factor {got:.3} (0.5 ± 0.075)");

@@ -152,7 +152,8 @@ impl Adapt {
     /// An odometer sample with the mean IMU acceleration; returns the accelerometer σ factor
     /// and, when it changes, the odometer σ factor.
     ///
-    /// The odometer factor: before any GNSS fix (odometry + IMU only), the odometer's own white
+    /// The odometer factor: before any GNSS fix, once an accelerometer is there (odometry + IMU
+    /// only; without an accelerometer R_vv only smooths the odometer), the odometer's own white
     /// noise against its configured R_vv, deflating only (≥ 1/`max_scale`). The configured R_vv
     /// is an error budget (scale error and slip as well as noise); nothing without GNSS observes
     /// scale or slip, and the accelerometer, whose bias is learnt from this very odometer, cannot
@@ -167,7 +168,7 @@ impl Adapt {
         a.current.accel = s.accel;
         let odometer = if !a.odometer {
             None
-        } else if !a.fix_seen {
+        } else if !a.fix_seen && a.est.accel_seen() {
             a.est
                 .odometer_white_scale()
                 .inspect(|_| a.odometer_from_white = true)

@@ -126,6 +126,9 @@ pub fn evaluate_dir(
     let mut summary = Vec::new();
     let mut plots = None;
     let mut md_cal: Vec<String> = Vec::new();
+    let mut md_split = String::from(
+        "\n## End error split (offset applied)\n\nThe last solution inside the outage against the reference shifted by the time offset, split along / across the reference's direction of travel over ±0.5 s (+ along: ahead; + cross: left); its 1σ along and across; NEES in band with the offset applied (the reference's own lag is an error of the evaluation, ≈ 2 m along-track at highway speed).\n\n| window | run | along m | cross m | σ along m | σ cross m | NEES in band (offset applied) |\n|---|---|---|---|---|---|---|\n",
+    );
     // One run set per window (they may overlap); no window → one run set without outages.
     let sets: Vec<Vec<OutageWindow>> = if wins.is_empty() {
         vec![Vec::new()]
@@ -179,8 +182,20 @@ pub fn evaluate_dir(
                     (m, o)
                 };
                 let (mut m, o) = score(&p.reference);
-                let (_, os) = score(&p.reference_shifted);
+                let (ms, os) = score(&p.reference_shifted);
                 let run = proto.name(&r.name);
+                if let Some(w) = ws.first() {
+                    let sp = end_split(&r.solutions, &p.reference_shifted, w.end_s());
+                    let f = |i: usize| fmt2(sp.map(|v| v[i]));
+                    md_split += &format!(
+                        "| {label} | {run} | {} | {} | {} | {} | {} |\n",
+                        f(0),
+                        f(1),
+                        f(2),
+                        f(3),
+                        fmt2(ms.nees_in_band_fraction)
+                    );
+                }
                 md += &format!(
                     "| {label} | {run} | {} | {} | {} | {} |\n",
                     fmt2(o.end_error_m),
@@ -218,7 +233,45 @@ pub fn evaluate_dir(
         .map(|n| format!("\n- {n}"))
         .collect::<String>();
     md += "\n";
+    md += &md_split;
     finish(p, md, pct, all_runs, summary, plots)
+}
+
+/// The last valid solution at or before `t_end_s` against `reference` at its epoch: error along
+/// and across the reference's direction of travel (over ±0.5 s, or the last second at the reference's end) and the solution's σ in those
+/// directions, m. None without a solution or a reference around it.
+fn end_split(
+    sols: &[landfix_core::Solution],
+    reference: &Reference,
+    t_end_s: f64,
+) -> Option<[f64; 4]> {
+    let s = sols
+        .iter()
+        .rev()
+        .find(|s| s.t_s <= t_end_s && s.status != landfix_core::Status::Invalid)?;
+    let r = reference.at(s.t_s)?;
+    // Centred over ±0.5 s; at the end of the reference, over the last second.
+    let (a, b) = match (reference.at(s.t_s - 0.5), reference.at(s.t_s + 0.5)) {
+        (Some(a), Some(b)) => (a, b),
+        _ => (reference.at(s.t_s - 1.0)?, r),
+    };
+    let (dx, dy) = (b.east_m - a.east_m, b.north_m - a.north_m);
+    let n = dx.hypot(dy);
+    if n < 1e-3 {
+        return None;
+    }
+    let (ux, uy) = (dx / n, dy / n);
+    let e = reference
+        .datum()
+        .geodetic_to_enu(s.lat_deg, s.lon_deg, s.height_m);
+    let (ex, ey) = (e[0] - r.east_m, e[1] - r.north_m);
+    let (se2, sn2, c) = (s.sigma_east_m.powi(2), s.sigma_north_m.powi(2), s.cov_en_m2);
+    Some([
+        ex * ux + ey * uy,
+        -ex * uy + ey * ux,
+        (se2 * ux * ux + sn2 * uy * uy + 2.0 * c * ux * uy).sqrt(),
+        (se2 * uy * uy + sn2 * ux * ux - 2.0 * c * ux * uy).sqrt(),
+    ])
 }
 
 /// The protocols to run: a priori always; cross-validated and in-sample with calibration.
