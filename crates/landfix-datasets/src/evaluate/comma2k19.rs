@@ -126,9 +126,7 @@ pub fn evaluate_dir(
     let mut summary = Vec::new();
     let mut plots = None;
     let mut md_cal: Vec<String> = Vec::new();
-    let mut md_split = String::from(
-        "\n## End error split (offset applied)\n\nThe last solution inside the outage against the reference shifted by the time offset, split along / across the reference's direction of travel over ±0.5 s (+ along: ahead; + cross: left); its 1σ along and across; NEES in band with the offset applied (the reference's own lag is an error of the evaluation, ≈ 2 m along-track at highway speed).\n\n| window | run | along m | cross m | σ along m | σ cross m | NEES in band (offset applied) |\n|---|---|---|---|---|---|---|\n",
-    );
+    let mut md_split = String::from(SPLIT_HEADER);
     // One run set per window (they may overlap); no window → one run set without outages.
     let sets: Vec<Vec<OutageWindow>> = if wins.is_empty() {
         vec![Vec::new()]
@@ -184,18 +182,7 @@ pub fn evaluate_dir(
                 let (mut m, o) = score(&p.reference);
                 let (ms, os) = score(&p.reference_shifted);
                 let run = proto.name(&r.name);
-                if let Some(w) = ws.first() {
-                    let sp = end_split(&r.solutions, &p.reference_shifted, w.end_s());
-                    let f = |i: usize| fmt2(sp.map(|v| v[i]));
-                    md_split += &format!(
-                        "| {label} | {run} | {} | {} | {} | {} | {} |\n",
-                        f(0),
-                        f(1),
-                        f(2),
-                        f(3),
-                        fmt2(ms.nees_in_band_fraction)
-                    );
-                }
+                md_split += &split_row(&label, &run, &r.solutions, &p, ws, &ms);
                 md += &format!(
                     "| {label} | {run} | {} | {} | {} | {} |\n",
                     fmt2(o.end_error_m),
@@ -233,8 +220,35 @@ pub fn evaluate_dir(
         .map(|n| format!("\n- {n}"))
         .collect::<String>();
     md += "\n";
-    md += &md_split;
-    finish(p, md, pct, all_runs, summary, plots)
+    finish(p, md + &md_split, pct, all_runs, summary, plots)
+}
+
+/// Header of the end-error split table.
+const SPLIT_HEADER: &str = "\n## End error split (offset applied)\n\nThe last solution inside the outage against the reference shifted by the time offset, split along / across the reference's direction of travel over ±0.5 s (+ along: ahead; + cross: left); its 1σ along and across; NEES in band with the offset applied (the reference's own lag is an error of the evaluation, ≈ 2 m along-track at highway speed).\n\n| window | run | along m | cross m | σ along m | σ cross m | NEES in band (offset applied) |\n|---|---|---|---|---|---|---|\n";
+
+/// One row of the end-error split table: the run's split at the end of the window `ws` against
+/// the shifted reference and its NEES in band there (`ms`).
+fn split_row(
+    label: &str,
+    run: &str,
+    sols: &[landfix_core::Solution],
+    p: &Prepared,
+    ws: &[OutageWindow],
+    ms: &RunMetrics,
+) -> String {
+    let Some(w) = ws.first() else {
+        return String::new();
+    };
+    let sp = end_split(sols, &p.reference_shifted, w.end_s());
+    let f = |i: usize| fmt2(sp.map(|v| v[i]));
+    format!(
+        "| {label} | {run} | {} | {} | {} | {} | {} |\n",
+        f(0),
+        f(1),
+        f(2),
+        f(3),
+        fmt2(ms.nees_in_band_fraction)
+    )
 }
 
 /// The last valid solution at or before `t_end_s` against `reference` at its epoch: error along
