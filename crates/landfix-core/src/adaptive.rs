@@ -15,12 +15,15 @@
 //!
 //! **Why bounded.** λ ∈ [`min_scale`, `max_scale`] (1–5 by default): an estimate from a short or
 //! unrepresentative stretch (a stop-free drive, an open-sky hour) cannot switch a sensor off or
-//! make it exact. By default the factors only inflate (min 1): each estimator sees one error
+//! make it exact. By default the factors only inflate (min 1; the one exception is the odometer
+//! before any GNSS fix, from its own white noise, below): each estimator sees one error
 //! source in isolation (the gyro at standstill, the GNSS over 50 ms), while the configured σ may
 //! stand for more (tilt, vibration, model error): the configured values are defaults with a
 //! margin (the FOG's 1e-4 rad/√s is 5× the DSP-3000's datasheet ARW), and shrinking them to
 //! the isolated estimate cost NEES on the matrix's tuning seeds. Until an estimate has
-//! [`MIN_SAMPLES`] samples it is not applied (λ = 1).
+//! [`MIN_SAMPLES`] samples it is not applied (λ = 1) — except the accelerometer's, which starts
+//! at its upper bound: "learn before trusting" (see [`AdaptiveNoise::on_odometer`] and
+//! docs/evaluation.md, "Unknown sensors").
 //!
 //! The estimators (νᵢ: innovation, R: configured covariance, f: `gnss.correlated_fraction`):
 //! - **GNSS white part** λ_w: two consecutive accepted fixes j, k (≤ [`PAIR_MAX_DT_S`] apart) with
@@ -55,6 +58,9 @@
 //! - **Odometer noise** λ_o: accepted comparisons d = v_GNSS − k·v_odo (speed along the slope),
 //!   their slow mean (scale error, slip) removed: E[(d − d̄)²] = σ_GNSS² + λ_o²·w·R_vv, with
 //!   w = (1 − a)² + a² for an odometer value interpolated at fraction a between two readings.
+//!   Without GNSS (no fix yet), the factor is instead the odometer's own white noise (measured
+//!   as below) against the configured R_vv, deflating only, ≥ 1/`max_scale`
+//!   ([`AdaptiveNoise::odometer_white_scale`]; why: `engine::adapt`'s `on_odometer`).
 //! - **Accelerometer noise** λ_acc (the speed filter's R_aa, eq. (7)): the mean IMU acceleration ā
 //!   of each odometer interval against the odometer's own derivative across it,
 //!   r = ā − (v_hi − v_lo)/(t_hi − t_lo), v_lo and v_hi the calibrated odometer speeds
@@ -262,6 +268,10 @@ pub struct AdaptiveNoise {
     accel_var: RunningMean,
     /// The odometer's white-noise variance, (m/s)².
     odo_white: RunningMean,
+    /// Configured R_vv of the newest usable odometer sample, (m/s)².
+    odo_r_vv: f64,
+    /// An odometer sample came with an IMU acceleration (there is an accelerometer to distrust).
+    accel_seen: bool,
 }
 
 impl Limits {
@@ -299,6 +309,8 @@ impl AdaptiveNoise {
             accel_mean: RunningMean::default(),
             accel_var: RunningMean::default(),
             odo_white: RunningMean::default(),
+            odo_r_vv: 0.0,
+            accel_seen: false,
         }
     }
 
@@ -446,10 +458,34 @@ impl AdaptiveNoise {
         self.scale_of(&self.odo_var)
     }
 
-    /// σ factor of the accelerometer noise (1 until [`MIN_SAMPLES`] comparisons), bounded by
-    /// its own `max_accel_scale`.
+    /// An odometer sample has come with an IMU acceleration.
+    pub fn accel_seen(&self) -> bool {
+        self.accel_seen
+    }
+
+    /// σ factor of the odometer noise from its own white noise (the second-difference estimate
+    /// of [`AdaptiveNoise::on_odometer`]) against the configured R_vv of the newest usable
+    /// sample, within [1/`max_scale`, 1]: for use without a GNSS speed to compare with (see
+    /// `engine::adapt`). None until that estimate has [`MIN_SAMPLES`] samples.
+    pub fn odometer_white_scale(&self) -> Option<f64> {
+        let w = self.odo_white.mean()?;
+        let r = self.odo_r_vv;
+        (r > 0.0 && w.is_finite())
+            .then(|| (w.max(0.0) / r).sqrt().clamp(1.0 / self.lim.max_scale, 1.0))
+    }
+
+    /// σ factor of the accelerometer noise, bounded by its own `max_accel_scale`; until
+    /// [`MIN_SAMPLES`] comparisons, that bound: an accelerometer is trusted only once its noise
+    /// is learnt (a configured R_aa can be 100× too small for an unknown vehicle's, and the
+    /// speed filter would follow it; the odometer alone carries the speed meanwhile). 1 while
+    /// no acceleration has come at all (no accelerometer: nothing to distrust).
     fn accel_scale(&self) -> f64 {
-        self.accel_var.mean().map_or(1.0, |v| {
+        let unlearnt = if self.accel_seen {
+            self.lim.max_accel_scale
+        } else {
+            1.0
+        };
+        self.accel_var.mean().map_or(unlearnt, |v| {
             v.max(0.0)
                 .sqrt()
                 .clamp(self.lim.min_scale, self.lim.max_accel_scale)
@@ -462,6 +498,10 @@ impl AdaptiveNoise {
             self.odo_ring.pop_front();
         }
         self.odo_ring.push_back((s, false));
+        if s.usable {
+            self.odo_r_vv = s.r_vv;
+        }
+        self.accel_seen |= s.a_mps2.is_some();
         self.odometer_white_noise();
         for j in 0..self.odo_ring.len() {
             let (sj, done) = self.odo_ring[j];
