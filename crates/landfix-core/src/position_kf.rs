@@ -439,34 +439,25 @@ impl PositionKf {
 
     /// Scale the GNSS error state's uncertainty by `k` (its covariance, cross-covariances and
     /// consider correlations), and from `first` = 0 the position's too, in the state and every
-    /// history point; the mean is kept.
+    /// history point (the points take it when next used: [`BiasRescales`]); the mean is kept.
     fn rescale_cov(&mut self, k: f64, first: usize) {
-        let scale = |p: &mut Matrix4<f64>, psc: &mut Matrix4x3<f64>| {
-            for i in first..4 {
-                for j in 0..4 {
-                    p[(i, j)] *= k;
-                    p[(j, i)] *= k;
-                }
-                for c in 0..3 {
-                    psc[(i, c)] *= k;
-                }
-            }
-        };
-        scale(&mut self.p, &mut self.p_sc);
-        for h in self.history.iter_mut() {
-            scale(&mut h.p, &mut h.p_sc);
-        }
+        self.rescale(Rescale::cov(k, first));
     }
 
     /// Scale the GNSS error state b by `k` (b = σ_c·β with β unchanged) in the state, its
     /// covariance and every history point (the points take it when next used: [`BiasRescales`]).
     fn rescale_bias(&mut self, k: f64) {
-        scale_bias(k, &mut self.s, &mut self.p, &mut self.p_sc);
+        self.rescale(Rescale::bias(k));
+    }
+
+    /// Apply a rescale to the current state now and log it for the history points.
+    fn rescale(&mut self, r: Rescale) {
+        r.apply(&mut self.s, &mut self.p, &mut self.p_sc);
         if self.history.is_empty() {
             self.rescales.start += 1;
             return;
         }
-        self.rescales.factors.push_back(k);
+        self.rescales.factors.push_back(r);
         // Bounded even if no point leaves the history (a clock standing still).
         if self.rescales.factors.len() > MAX_PENDING_RESCALES {
             self.catch_up_history();
@@ -668,4 +659,4 @@ mod rescales;
 mod tests;
 
 pub(crate) use decay::DecayCache;
-use rescales::{BiasRescales, scale_bias};
+use rescales::{BiasRescales, Rescale};
