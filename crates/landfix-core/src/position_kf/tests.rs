@@ -252,6 +252,17 @@ fn gate_rejects_and_history_too_late() {
 /// rescale at once end (late fixes whose σ changes at every fix, as with adaptive noise).
 #[test]
 fn lazy_bias_rescale_is_bit_identical_to_an_eager_one() {
+    lazy_rescales_match_eager_ones(false);
+}
+
+/// The same with the correlated factor changing before every fix (its covariance rescales
+/// join the log: [`PositionKf::set_noise_var_scales`]).
+#[test]
+fn lazy_covariance_rescale_is_bit_identical_to_an_eager_one() {
+    lazy_rescales_match_eager_ones(true);
+}
+
+fn lazy_rescales_match_eager_ones(corr_changes: bool) {
     let gm = GnssErrorModel {
         correlated_fraction: 0.5,
         correlation_time_s: 20.0,
@@ -264,6 +275,12 @@ fn lazy_bias_rescale_is_bit_identical_to_an_eager_one() {
         let t = k as f64 * 0.05;
         for kf in [&mut lazy, &mut eager] {
             kf.predict(t, &step(0.05, 10.0, 0.01 * t));
+        }
+        if corr_changes {
+            let corr = 1.0 + 2.0 * (0.23 * k as f64).sin().abs();
+            for kf in [&mut lazy, &mut eager] {
+                kf.set_noise_var_scales(1.0, corr);
+            }
         }
         // A fix 0.1 s late, its σ changing every time.
         let sigma = 1.0 + 0.5 * (0.37 * k as f64).sin();
