@@ -243,6 +243,16 @@ mod tests {
     use std::cell::Cell;
     use std::rc::Rc;
 
+    /// The default engine's solutions of a source.
+    fn solve(src: &mut dyn Source) -> Vec<landfix_core::Solution> {
+        let cfg = landfix_core::config::Config::default();
+        let sols = Collect::default();
+        let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(sols.clone())];
+        let mut engine = landfix_core::engine::Engine::new(&cfg).unwrap();
+        crate::pipeline::run(src, &mut engine, &mut sinks).unwrap();
+        sols.take()
+    }
+
     /// A clock that moves only when slept on, its time shared with the test.
     #[derive(Clone, Default)]
     struct FakeClock {
@@ -313,14 +323,6 @@ mod tests {
         let clock = FakeClock::default();
         assert!(releases(&samples, 0.0, &clock).iter().all(|&t| t == 0.0));
         assert_eq!(clock.sleeps.get(), 0);
-        let cfg = landfix_core::config::Config::default();
-        let solve = |src: &mut dyn Source| {
-            let sols = Collect::default();
-            let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(sols.clone())];
-            let mut engine = landfix_core::engine::Engine::new(&cfg).unwrap();
-            crate::pipeline::run(src, &mut engine, &mut sinks).unwrap();
-            sols.take()
-        };
         let plain = solve(&mut SliceSource::new(&samples));
         let mut paced = Paced::with_clock(SliceSource::new(&samples), 3.0, clock.clone());
         let paced_sols = solve(&mut paced);
@@ -378,14 +380,6 @@ mod tests {
         // float step may put one just before the end); no step more than 0.1 s after the last.
         assert!((58..=59).contains(&ticks), "{ticks} ticks");
         assert!(max_step_s <= 0.1 + 1e-9, "{max_step_s} s between steps");
-        let cfg = landfix_core::config::Config::default();
-        let solve = |src: &mut dyn Source| {
-            let sols = Collect::default();
-            let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(sols.clone())];
-            let mut engine = landfix_core::engine::Engine::new(&cfg).unwrap();
-            crate::pipeline::run(src, &mut engine, &mut sinks).unwrap();
-            sols.take()
-        };
         let plain = solve(&mut SliceSource::new(&samples));
         let ticked = solve(
             &mut Paced::with_clock(SliceSource::new(&samples), 1.0, FakeClock::default())
