@@ -12,7 +12,7 @@ use crate::config::DaemonConfig;
 use crate::pipeline::ros2_in::{Ros2Source, Ros2SourceOptions, discover};
 use crate::pipeline::{DeviceDecoder, estimator_config};
 use landfix_core::engine::Engine;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// Run the daemon on the ROS 2 sensor topics until `opts.stop` (or `max_duration`).
 pub(super) fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoError> {
@@ -60,7 +60,7 @@ pub(super) fn run(cfg: &DaemonConfig, opts: RunOptions) -> Result<RunReport, IoE
         max_duration: deadline.map(|d| d.saturating_duration_since(Instant::now())),
         clock,
         unix_origin_ns,
-        poll: Duration::from_millis(20).min(heartbeat.unwrap_or(Duration::from_millis(20))),
+        poll: super::outputs::tick_every(heartbeat),
         status_every: opts.status_every,
     };
     let mut src = Ros2Source::start(found, ros, dev, so)?;
